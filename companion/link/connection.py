@@ -100,7 +100,7 @@ def wait_vehicle_heartbeat(conn, timeout_s: float, sysid: int | None = None) -> 
         remaining = deadline - time.monotonic()
         if remaining <= 0:
             who = f"vehicle sysid {sysid}" if sysid else "a vehicle"
-            raise LinkError(f"no heartbeat from {who} within {timeout_s:.0f} s; is it running and is the connection right?")
+            raise LinkError(f"no heartbeat from {who} within {timeout_s:g} s; is it running and is the connection right?")
         msg = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=min(remaining, 0.5))
         if msg is None:
             continue
