@@ -1,0 +1,57 @@
+# Two UAVs swap places head-on along one line at 10 m, twice: the smallest collision-
+# avoidance case (and the saddle of PAPER_NOTES 7 in miniature). Quick to fly.
+format_version: 1
+name: headon_2
+description: Two UAVs 20 m apart swap places head-on and fly back.
+
+origin:                      # PX4 SITL's default home
+  lat_deg: 47.397742
+  lon_deg: 8.545594
+  alt_m: 488.0
+
+airframes:
+  paper_quad:
+    mass_kg: 1.3
+    diagonal_m: 0.45
+    inertia_kg_m2: [0.02, 0.02, 0.04]
+    max_speed_m_s: 8.0
+    max_accel_m_s2: 4.0
+
+points:
+  west: {enu_m: [0, 0, 10], yaw_deg: 90}     # camera east, towards the other
+  east: {enu_m: [20, 0, 10], yaw_deg: 270}   # camera west
+
+schedule:
+  start_s: 2.0
+  hop_time_s: 8.0
+  hold_s: 2.0
+  end_s: 22.0
+
+vehicles:
+  - {sysid: 1, airframe: paper_quad, start: west, route: [{point: east, yaw_deg: 90}, {point: west, yaw_deg: 270}]}
+  - {sysid: 2, airframe: paper_quad, start: east, route: [{point: west, yaw_deg: 270}, {point: east, yaw_deg: 90}]}
+
+controller:
+  k: 1
+  X: 0.1
+  a0: 1.0
+  lambda: 1.0
+  sigma: 1.0
+  safety_distance_m: 1.5
+  sensing_radius_m: 8.0
+  max_neighbours: 1
+  attitude_weight: 1.0
+  attitude_axis_weights: [1.0, 1.2, 1.4]
+  position_scale_m: 5.0
+  gain_K: 1.0
+  gain_c: 1.5
+  damping_linear_1_s: 1.5
+  damping_angular_1_s: 4.0
+  theta_floor: 0.05
+  camera: {half_angle_deg: 45.0, range_m: 20.0, enabled: false}
+  gp: {enabled: false, switch_on_s: null, window_n: 250, sample_hz: 10.0, kernel: se_iso,
+       forgetting_factor: 1.0, confidence_delta: 0.05, refit_period_s: 5.0}
+
+safety:
+  contact_distance_m: 0.5
+  ground_tolerance_m: 0.1
