@@ -1,0 +1,647 @@
+"""Sliding-window Gaussian-process model of the unknown dynamics (paper §IV).
+
+What is learned
+    An ACCELERATION residual in se(3) order, six outputs::
+
+        y = ξ̇ − 𝕀♯ ad*_ξ(𝕀ξ) − u        (ξ = (Ω, v) body rates and velocity, u the commanded
+                                          body acceleration of companion.core.control)
+
+    components 0–2 angular [rad/s²], 3–5 linear [m/s²]. The control law subtracts the mean
+    μ_GP(p) as an acceleration (PAPER_NOTES 10: one form everywhere; a wrench is 𝕀 μ_GP).
+
+Inputs and embedding (PAPER_NOTES 15)
+    p = (R, q, Ω, v) is embedded by :func:`embed_state` as the blocks
+    [q (3, m) | rotation (3, rad, the rotation vector log R; or 9, vec R row-major,
+    dimensionless) | Ω (3, rad/s) | v (3, m/s)]: 12-D with ``rotation="log"`` (default),
+    18-D with ``"vec"``. log R jumps at 180° of rotation; ``"vec"`` is continuous
+    everywhere and is the choice when headings sweep through ±180°. Each block is
+    standardized by ONE scale (its RMS standard deviation over the window at the last
+    hyperparameter fit, floored by ``GPConfig.block_std_floor``; before the first fit
+    ``GPConfig.init_block_std``), so an isotropic length-scale is meaningful across metres,
+    radians and m/s. Scales stay fixed between fits so window updates stay incremental.
+    Wind is time-varying, not a function of the state: the GP learns a state-conditioned
+    average of it over the window, and the forgetting window is what lets it track.
+
+Model
+    Squared-exponential correlation c(x, x') = exp(−½ Σ_d (x_d − x'_d)²/ℓ_d²) on the
+    standardized inputs, isotropic (one ℓ, as in the paper) or ARD (one ℓ per input).
+    Output j ~ GP(0, a_j² c) with noise N(0, a_j² ρ²): zero prior mean; one kernel shape
+    and one noise-to-signal ratio ρ shared by the six outputs, so a single Cholesky factor
+    serves all of them; per-output amplitudes a_j (``per_output_amplitude=True``, since
+    rad/s² and m/s² differ in scale; the mean does not depend on a_j) or one shared
+    amplitude (the paper's "identical kernels"). Variances returned are of the latent
+    function (no observation noise).
+
+Window and updates
+    At most ``window_size`` = 250 points (paper §V); adding to a full window drops the
+    oldest. Only the inverse Cholesky factor L⁻¹ of C = K_c + ρ² I is kept: appending a
+    point adds a row (O(n²)); dropping the oldest is the rank-one update
+    C₂₂ = L₂₂L₂₂ᵀ + l₂₁l₂₁ᵀ, whose factor L₂₂M has M = chol(I + wwᵀ) in closed form
+    (Gill, Golub, Murray & Saunders 1974), and M⁻¹ too, so L⁻¹ is updated in O(n²)
+    without a refit. Every ``refactor_every`` updates the factor is recomputed from scratch
+    to stop round-off drift.
+
+Hot path
+    ``predict`` keeps H = [αᵀ; L⁻¹] (α = C⁻¹Y) so one mean + variance is one exponential
+    of n values and one (6 + n) × n matrix-vector product.
+
+Hyperparameters
+    ``fit_hyperparameters`` (off the hot path: call it occasionally) re-standardizes the
+    window and maximizes the log marginal likelihood over log ℓ and log ρ with L-BFGS-B,
+    analytic gradient, several starts; the amplitudes a_j are profiled out in closed form
+    (a_j² = y_jᵀC⁻¹y_j / n, the exact maximizer), so this is the full maximization.
+
+Public API
+    ``GPConfig`` (frozen), ``GPHyperparameters`` (frozen), ``FitResult`` (frozen),
+    ``embed_state(R_ned_frd, pos_ned_m, omega_frd_rad_s, vel_frd_m_s, rotation="log")``,
+    ``input_dim(rotation)``, ``log_marginal_likelihood(theta, x_std, y, ard=...,
+    per_output_amplitude=...) -> (lml, grad)``,
+    ``SlidingWindowGP(config)`` with ``.add(x, y6)``, ``.predict(x) -> (mean (6,),
+    var (6,))``, ``.predict_many(X) -> (mean (k, 6), var (k, 6))``,
+    ``.fit_hyperparameters(rng=None) -> FitResult``, ``.set_hyperparameters(h)``,
+    ``.log_marginal_likelihood()``, ``.bound(delta, x=None) -> BoundReport``,
+    ``.refactor()``, ``.clear()``, and properties ``n_points``, ``x_embedded``, ``y``,
+    ``hyperparameters``, ``config``. x is always an embedded vector (see
+    :func:`embed_state`). Errors: ``GPError`` and subclasses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cholesky, cho_solve
+from scipy.linalg.blas import dger as _dger
+from scipy.linalg.lapack import dtrtri as _dtrtri
+from scipy.optimize import minimize
+from scipy.spatial.distance import cdist
+from scipy.spatial.transform import Rotation
+from scipy.stats import qmc
+
+from companion.core.gp_bound import N_OUTPUTS, BoundReport, make_bound_report
+
+ROTATION_EMBEDDINGS = ("log", "vec")
+_LOG_2PI = math.log(2.0 * math.pi)
+_AMPLITUDE2_FLOOR = 1e-24
+"""Smallest a_j² [output unit²]: keeps the LML finite when an output is identically zero."""
+
+
+class GPError(Exception):
+    """Base class of the GP's errors."""
+
+
+class GPConfigError(GPError, ValueError):
+    """A GPConfig or hyperparameter value is out of range."""
+
+
+class GPInputError(GPError, ValueError):
+    """An input or output array has the wrong shape or is not finite."""
+
+
+class GPNotEnoughDataError(GPError):
+    """Too few points in the window for the requested operation."""
+
+
+class GPNumericalError(GPError):
+    """The Gram matrix lost positive definiteness (ρ too small for the data)."""
+
+
+@dataclass(frozen=True)
+class GPConfig:
+    """GP settings; units in brackets, sources in the comments."""
+
+    window_size: int = 250
+    """n, points kept in the sliding window (paper §V: n = 250)."""
+    rotation_embedding: str = "log"
+    """"log" (rotation vector, 12-D inputs) or "vec" (vec R, 18-D); PAPER_NOTES 15."""
+    ard: bool = False
+    """One length-scale per input (ARD) instead of the paper's isotropic one."""
+    per_output_amplitude: bool = True
+    """Amplitude a_j per output (True) or one for all six (the paper's identical kernels)."""
+    init_length_scale: float = 1.0
+    """ℓ before the first fit [standardized units, i.e. block standard deviations]."""
+    init_signal_std: tuple[float, ...] = (1.0, 1.0, 1.0, 0.5, 0.5, 0.5)
+    """a_j before the first fit [rad/s² ×3, m/s² ×3]; order of a 0.02 N·m / 0.65 N wrench on
+    the paper's airframe (J ≈ 0.02 kg m², m ≈ 1.3 kg)."""
+    init_noise_ratio: float = 0.1
+    """ρ = σ_n/a before the first fit [dimensionless]."""
+    init_block_std: tuple[float, float, float, float] = (2.0, 0.3, 0.5, 1.0)
+    """Block scales before the first fit: position [m], rotation [rad], Ω [rad/s], v [m/s]."""
+    block_std_floor: tuple[float, float, float, float] = (0.05, 0.01, 0.01, 0.02)
+    """Smallest block scale used when standardizing [m, rad, rad/s, m/s]: a block that
+    barely varies (hover) must not be blown up into noise."""
+    length_scale_bounds: tuple[float, float] = (0.05, 100.0)
+    """Search box for ℓ [standardized units]."""
+    noise_ratio_bounds: tuple[float, float] = (1e-3, 10.0)
+    """Search box for ρ; the lower end bounds cond(C) by about 1 + n/ρ² ≈ 2.5e8."""
+    n_restarts: int = 4
+    """Extra optimizer starts beyond the current/initial hyperparameters."""
+    max_optimizer_iter: int = 200
+    """L-BFGS-B iteration cap per start."""
+    min_points_for_fit: int = 10
+    """Fewer points than this: fit_hyperparameters raises GPNotEnoughDataError."""
+    refactor_every: int = 1000
+    """Incremental updates between full refactorizations (round-off guard)."""
+    rkhs_norm_bound: float | None = None
+    """B of Lemma 1 [dimensionless]; None = plug-in ‖μ_j‖_k, flagged as an estimate."""
+    noise_subgaussian_ratio: float = 1.0
+    """R of the Chowdhury–Gopalan β, in units of the GP's noise std [dimensionless]."""
+
+    def __post_init__(self) -> None:
+        if self.window_size < 2:
+            raise GPConfigError(f"window_size must be >= 2, got {self.window_size}")
+        if self.rotation_embedding not in ROTATION_EMBEDDINGS:
+            raise GPConfigError(f"rotation_embedding must be one of {ROTATION_EMBEDDINGS}")
+        if len(self.init_signal_std) != N_OUTPUTS or min(self.init_signal_std) <= 0:
+            raise GPConfigError("init_signal_std needs 6 positive values")
+        if len(self.init_block_std) != 4 or min(self.init_block_std) <= 0:
+            raise GPConfigError("init_block_std needs 4 positive values")
+        if len(self.block_std_floor) != 4 or min(self.block_std_floor) <= 0:
+            raise GPConfigError("block_std_floor needs 4 positive values")
+        for name in ("length_scale_bounds", "noise_ratio_bounds"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo < hi:
+                raise GPConfigError(f"{name} must satisfy 0 < low < high")
+        if not self.length_scale_bounds[0] <= self.init_length_scale <= self.length_scale_bounds[1]:
+            raise GPConfigError("init_length_scale outside length_scale_bounds")
+        if not self.noise_ratio_bounds[0] <= self.init_noise_ratio <= self.noise_ratio_bounds[1]:
+            raise GPConfigError("init_noise_ratio outside noise_ratio_bounds")
+        if self.n_restarts < 0 or self.max_optimizer_iter < 1 or self.refactor_every < 1:
+            raise GPConfigError("n_restarts >= 0, max_optimizer_iter >= 1, refactor_every >= 1")
+        if self.min_points_for_fit < 2:
+            raise GPConfigError("min_points_for_fit must be >= 2")
+        if self.rkhs_norm_bound is not None and self.rkhs_norm_bound < 0:
+            raise GPConfigError("rkhs_norm_bound must be >= 0")
+        if self.noise_subgaussian_ratio <= 0:
+            raise GPConfigError("noise_subgaussian_ratio must be > 0")
+
+
+def input_dim(rotation: str = "log") -> int:
+    """Dimension of the embedded input: 12 for "log", 18 for "vec"."""
+    if rotation not in ROTATION_EMBEDDINGS:
+        raise GPConfigError(f"rotation must be one of {ROTATION_EMBEDDINGS}")
+    return 12 if rotation == "log" else 18
+
+
+def block_index(rotation: str = "log") -> np.ndarray:
+    """Block (0 pos, 1 rotation, 2 Ω, 3 v) of each embedded column."""
+    n_rot = 3 if rotation == "log" else 9
+    return np.repeat(np.arange(4), [3, n_rot, 3, 3])
+
+
+def embed_state(
+    R_ned_frd: np.ndarray,
+    pos_ned_m: np.ndarray,
+    omega_frd_rad_s: np.ndarray,
+    vel_frd_m_s: np.ndarray,
+    rotation: str = "log",
+) -> np.ndarray:
+    """Embed p = (R, q, Ω, v) as [q | log R or vec R | Ω | v] (see the module docstring).
+
+    ``R_ned_frd`` rotates body FRD to NED; Ω and v are body-frame (ξ = g⁻¹ġ).
+    """
+    R = np.asarray(R_ned_frd, dtype=float)
+    if R.shape != (3, 3):
+        raise GPInputError(f"R_ned_frd must be 3x3, got {R.shape}")
+    if rotation == "log":
+        rot = Rotation.from_matrix(R).as_rotvec()
+    elif rotation == "vec":
+        rot = R.reshape(9)
+    else:
+        raise GPConfigError(f"rotation must be one of {ROTATION_EMBEDDINGS}")
+    parts = [np.asarray(a, dtype=float).reshape(3) for a in (pos_ned_m, omega_frd_rad_s, vel_frd_m_s)]
+    return np.concatenate([parts[0], rot, parts[1], parts[2]])
+
+
+@dataclass(frozen=True)
+class GPHyperparameters:
+    """Standardization and kernel hyperparameters (fixed between fits)."""
+
+    input_center: np.ndarray
+    """(d,) subtracted from embedded inputs [embedded units]."""
+    input_scale: np.ndarray
+    """(d,) per-column scale, equal within a block [embedded units]."""
+    length_scale: np.ndarray
+    """(1,) isotropic or (d,) ARD [standardized units]."""
+    noise_ratio: float
+    """ρ = σ_n,j / a_j, shared by the outputs [dimensionless]."""
+    signal_std: np.ndarray
+    """(6,) amplitudes a_j [rad/s² ×3, m/s² ×3]."""
+
+    @property
+    def noise_std(self) -> np.ndarray:
+        """(6,) observation-noise std σ_n,j = a_j ρ [rad/s² ×3, m/s² ×3]."""
+        return self.signal_std * self.noise_ratio
+
+    def column_inv_scale(self) -> np.ndarray:
+        """(d,) 1/(input_scale · ℓ): multiplies centred inputs into kernel coordinates."""
+        return 1.0 / (self.input_scale * self.length_scale)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Outcome of fit_hyperparameters."""
+
+    log_marginal_likelihood: float
+    """Best LML over the starts [nats], amplitudes at their profile optimum."""
+    hyperparameters: GPHyperparameters
+    n_starts: int
+    n_evaluations: int
+    converged: bool
+    """Whether the best start's L-BFGS-B run reported success."""
+
+
+def log_marginal_likelihood(
+    theta: np.ndarray,
+    x_std: np.ndarray,
+    y: np.ndarray,
+    *,
+    ard: bool,
+    per_output_amplitude: bool,
+    sq_diff: np.ndarray | None = None,
+) -> tuple[float, np.ndarray]:
+    """Profiled LML and its gradient w.r.t. theta = [log ℓ (1 or d), log ρ].
+
+    ``x_std`` (n, d) standardized inputs, ``y`` (n, 6). Amplitudes are at their exact
+    maximizer (a_j² = y_jᵀC⁻¹y_j/n, or the pooled value), so by the envelope theorem the
+    gradient is ½ tr((Σ_j α_jα_jᵀ/a_j² − 6 C⁻¹) ∂C). ``sq_diff`` optionally passes the
+    precomputed squared differences (d, n, n) (ARD) or (n, n) (isotropic).
+    Raises GPNumericalError if C is not positive definite.
+    """
+    n, d = x_std.shape
+    m = y.shape[1]
+    ell = np.exp(theta[:-1])
+    rho2 = math.exp(2.0 * theta[-1])
+    if sq_diff is None:
+        sq_diff = _sq_diff(x_std, ard)
+    scaled = np.tensordot(1.0 / ell**2, sq_diff, axes=1) if ard else sq_diff / ell[0] ** 2
+    kc = np.exp(-0.5 * scaled)
+    c = kc + rho2 * np.eye(n)
+    try:
+        lc = cholesky(c, lower=True)
+    except np.linalg.LinAlgError as exc:
+        raise GPNumericalError("Gram matrix not positive definite") from exc
+    alpha = cho_solve((lc, True), y)
+    q = np.einsum("ij,ij->j", y, alpha)
+    logdet = 2.0 * float(np.sum(np.log(np.diag(lc))))
+    a2 = _profile_amplitude2(q, n, per_output_amplitude)
+    lml = float(np.sum(-0.5 * q / a2 - 0.5 * logdet - 0.5 * n * np.log(a2) - 0.5 * n * _LOG_2PI))
+    w = (alpha / a2) @ alpha.T - m * cho_solve((lc, True), np.eye(n))
+    wk = w * kc
+    if ard:
+        g_ell = 0.5 * np.tensordot(sq_diff, wk, axes=([1, 2], [0, 1])) / ell**2
+    else:
+        g_ell = np.array([0.5 * float(np.sum(wk * scaled))])
+    g_rho = rho2 * float(np.trace(w))
+    return lml, np.concatenate([g_ell, [g_rho]])
+
+
+def _profile_amplitude2(q: np.ndarray, n: int, per_output: bool) -> np.ndarray:
+    """Maximizing a_j² = y_jᵀC⁻¹y_j/n (or pooled), floored so an all-zero output stays finite."""
+    a2 = q / n if per_output else np.full(q.shape[0], q.sum() / (n * q.shape[0]))
+    return np.maximum(a2, _AMPLITUDE2_FLOOR)
+
+
+def _sq_diff(x_std: np.ndarray, ard: bool) -> np.ndarray:
+    if ard:
+        diff = x_std[:, None, :] - x_std[None, :, :]
+        return np.ascontiguousarray(np.moveaxis(diff**2, 2, 0))
+    return cdist(x_std, x_std, "sqeuclidean")
+
+
+class SlidingWindowGP:
+    """The GP of §IV over a forgetting window (see the module docstring for the API)."""
+
+    def __init__(self, config: GPConfig | None = None) -> None:
+        self._cfg = config if config is not None else GPConfig()
+        self._rot = self._cfg.rotation_embedding
+        self._d = input_dim(self._rot)
+        self._blocks = block_index(self._rot)
+        self._hyp = self._initial_hyperparameters()
+        self.clear()
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def config(self) -> GPConfig:
+        return self._cfg
+
+    @property
+    def hyperparameters(self) -> GPHyperparameters:
+        return self._hyp
+
+    @property
+    def n_points(self) -> int:
+        return self._x.shape[0]
+
+    @property
+    def x_embedded(self) -> np.ndarray:
+        """(m, d) copy of the window's embedded inputs, oldest first."""
+        return self._x.copy()
+
+    @property
+    def y(self) -> np.ndarray:
+        """(m, 6) copy of the window's outputs, oldest first."""
+        return self._y.copy()
+
+    # ----------------------------------------------------------------- window
+    def clear(self) -> None:
+        """Empty the window (hyperparameters are kept)."""
+        self._x = np.empty((0, self._d))
+        self._y = np.empty((0, N_OUTPUTS))
+        self._z = np.empty((0, self._d))
+        self._hsq = np.empty(0)
+        self._h = np.empty((N_OUTPUTS, 0))
+        self._beta = np.empty((0, N_OUTPUTS))
+        self._updates = 0
+        self._logdet = 0.0
+        self._cache_hyp()
+
+    def add(self, x: np.ndarray, y6: np.ndarray) -> None:
+        """Append one point (embedded input ``x`` (d,), output ``y6`` (6,)); O(n²).
+
+        A full window first forgets its oldest point.
+        """
+        x = self._check_x(x)
+        y6 = np.asarray(y6, dtype=float)
+        if y6.shape != (N_OUTPUTS,) or not np.all(np.isfinite(y6)):
+            raise GPInputError(f"y6 must be 6 finite values, got shape {y6.shape}")
+        if self.n_points >= self._cfg.window_size:
+            self._drop_oldest()
+        self._append(x, y6)
+        self._updates += 1
+        if self._updates >= self._cfg.refactor_every:
+            self.refactor()
+
+    def _append(self, x: np.ndarray, y6: np.ndarray) -> None:
+        # C_new = [[C, c], [cᵀ, 1 + ρ²]]: with l = Fc and d² = 1 + ρ² − ‖l‖², the factor
+        # F_new = [[F, 0], [−lᵀF/d, 1/d]] satisfies F_newᵀF_new = C_new⁻¹ (block inverse).
+        m = self.n_points
+        z = (x - self._hyp.input_center) * self._inv
+        h_old = self._h
+        f = h_old[N_OUTPUTS:]
+        c = np.exp(-0.5 * np.sum((self._z - z) ** 2, axis=1))
+        l_vec = f @ c
+        d2 = 1.0 + self._rho2 - float(l_vec @ l_vec)
+        if not d2 > 0.0:
+            raise GPNumericalError("new point makes the Gram matrix singular; refit with larger ρ")
+        dd = math.sqrt(d2)
+        beta_row = (y6 - l_vec @ self._beta) / dd
+        h = np.zeros((N_OUTPUTS + m + 1, m + 1))
+        h[N_OUTPUTS:-1, :m] = f
+        last = h[-1]
+        np.multiply(l_vec @ f, -1.0 / dd, out=last[:m])
+        last[m] = 1.0 / dd
+        # αᵀ = β_newᵀ F_new: old columns gain β_row ⊗ last[:m], the new column β_row/d.
+        h[:N_OUTPUTS, :m] = h_old[:N_OUTPUTS]
+        h[:N_OUTPUTS, :m] += np.outer(beta_row, last[:m])
+        h[:N_OUTPUTS, m] = beta_row / dd
+        self._h = h
+        self._beta = np.vstack([self._beta, beta_row])
+        self._x = np.vstack([self._x, x])
+        self._y = np.vstack([self._y, y6])
+        self._z = np.vstack([self._z, z])
+        self._hsq = np.append(self._hsq, 0.5 * float(z @ z))
+        self._logdet += math.log(d2)
+
+    def _drop_oldest(self) -> None:
+        # C⁻¹ = FᵀF with F = [f | G]; C₂₂⁻¹ = Gᵀ(I − ffᵀ/‖f‖²)G. The Householder Q with
+        # Qf = ∓‖f‖e₀ turns the projector into I − e₀e₀ᵀ, so F' = (QG) without its first
+        # row: orthogonal, hence backward stable, and O(n²) (one gemv, one rank-1 update).
+        f_mat = self._h[N_OUTPUTS:]
+        m = f_mat.shape[0]
+        f = f_mat[:, 0]
+        nf2 = float(f @ f)
+        u = f.copy()
+        u[0] += math.copysign(math.sqrt(nf2), f[0])
+        scale = 2.0 / float(u @ u)
+        h = np.empty((N_OUTPUTS + m - 1, m - 1))
+        new_f = h[N_OUTPUTS:]
+        new_f[...] = f_mat[1:, 1:]
+        coef = (u @ f_mat[:, 1:]) * scale
+        _dger(-1.0, coef, f[1:], a=new_f.T, overwrite_a=True)  # new_f −= f[1:] coefᵀ
+        # β' = F'Y₂ = (Q(β − f y₁ᵀ)) without its first row.
+        b = self._beta - np.outer(f, self._y[0])
+        beta = b[1:] - np.outer(f[1:], (u @ b) * scale)
+        h[:N_OUTPUTS] = beta.T @ new_f
+        self._h = h
+        self._beta = beta
+        self._x, self._y, self._z, self._hsq = self._x[1:], self._y[1:], self._z[1:], self._hsq[1:]
+        self._logdet += math.log(nf2)
+
+    def _set_factor(self, f: np.ndarray, beta: np.ndarray) -> None:
+        m = f.shape[0]
+        h = np.empty((N_OUTPUTS + m, m))
+        h[N_OUTPUTS:] = f
+        h[:N_OUTPUTS] = beta.T @ f  # αᵀ = (FY)ᵀF = YᵀC⁻¹
+        self._h = h
+        self._beta = beta
+
+    def refactor(self) -> None:
+        """Recompute the factor from scratch with the current hyperparameters (O(n³))."""
+        self._cache_hyp()
+        self._updates = 0
+        m = self.n_points
+        self._z = (self._x - self._hyp.input_center) * self._inv
+        self._hsq = 0.5 * np.sum(self._z**2, axis=1)
+        self._logdet = 0.0
+        if m == 0:
+            self._set_factor(np.empty((0, 0)), np.empty((0, N_OUTPUTS)))
+            return
+        c = np.exp(-0.5 * cdist(self._z, self._z, "sqeuclidean")) + self._rho2 * np.eye(m)
+        try:
+            lc = cholesky(c, lower=True)
+        except np.linalg.LinAlgError as exc:
+            raise GPNumericalError("Gram matrix not positive definite") from exc
+        linv, info = _dtrtri(lc, lower=1)
+        if info != 0:
+            raise GPNumericalError("triangular inverse failed")
+        self._logdet = 2.0 * float(np.sum(np.log(np.diag(lc))))
+        self._set_factor(linv, linv @ self._y)
+
+    # ----------------------------------------------------------------- prediction
+    def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean (6,) and latent variance (6,) at embedded input ``x`` (hot path).
+
+        Units: rad/s² / (rad/s²)² for 0–2, m/s² / (m/s²)² for 3–5. An empty window
+        returns the prior (0, a_j²).
+        """
+        x = np.asarray(x, dtype=float)
+        if x.shape != self._xshape:
+            raise GPInputError(f"x must have shape {self._xshape}, got {x.shape}")
+        z = x * self._inv
+        z -= self._shift
+        t = self._z @ z
+        t -= self._hsq
+        t -= 0.5 * float(z @ z)
+        np.exp(t, out=t)
+        r = self._h @ t
+        v = r[N_OUTPUTS:]
+        s = 1.0 - float(v @ v)
+        return r[:N_OUTPUTS], self._amp2 * (s if s > 0.0 else 0.0)
+
+    def predict_many(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Means (k, 6) and latent variances (k, 6) at embedded inputs ``x`` (k, d)."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim != 2 or x.shape[1] != self._d or not np.all(np.isfinite(x)):
+            raise GPInputError(f"x must be finite with shape (k, {self._d}), got {x.shape}")
+        z = (x - self._hyp.input_center) * self._inv
+        kc = np.exp(-0.5 * cdist(z, self._z, "sqeuclidean"))
+        r = kc @ self._h.T
+        s = np.clip(1.0 - np.sum(r[:, N_OUTPUTS:] ** 2, axis=1), 0.0, None)
+        return r[:, :N_OUTPUTS], s[:, None] * self._amp2
+
+    # ----------------------------------------------------------------- hyperparameters
+    def set_hyperparameters(self, hyp: GPHyperparameters) -> None:
+        """Install hyperparameters (validated) and refactor the window."""
+        d = self._d
+        arrays = {
+            "input_center": (hyp.input_center, (d,)),
+            "input_scale": (hyp.input_scale, (d,)),
+            "signal_std": (hyp.signal_std, (N_OUTPUTS,)),
+        }
+        for name, (arr, shape) in arrays.items():
+            if np.shape(arr) != shape or not np.all(np.isfinite(arr)):
+                raise GPConfigError(f"{name} must be finite with shape {shape}")
+        if np.shape(hyp.length_scale) not in ((1,), (d,)):
+            raise GPConfigError(f"length_scale must have shape (1,) or ({d},)")
+        if min(np.min(hyp.input_scale), np.min(hyp.length_scale), np.min(hyp.signal_std)) <= 0:
+            raise GPConfigError("scales, length-scales and amplitudes must be > 0")
+        if not hyp.noise_ratio > 0:
+            raise GPConfigError("noise_ratio must be > 0")
+        self._hyp = hyp
+        self.refactor()
+
+    def fit_hyperparameters(self, rng: np.random.Generator | None = None) -> FitResult:
+        """Re-standardize and maximize the LML (multi-start L-BFGS-B); O(n³) per evaluation.
+
+        Starts: the current hyperparameters, the configured initial ones, and
+        ``n_restarts`` points of the search box (uniform from ``rng``, or a fixed Halton
+        sequence when ``rng`` is None, so the fit is deterministic). Installs the best.
+        """
+        cfg = self._cfg
+        m = self.n_points
+        if m < cfg.min_points_for_fit:
+            raise GPNotEnoughDataError(f"{m} points < min_points_for_fit {cfg.min_points_for_fit}")
+        center = self._x.mean(axis=0)
+        var = self._x.var(axis=0)
+        block_std = np.array(
+            [max(math.sqrt(var[self._blocks == b].mean()), cfg.block_std_floor[b]) for b in range(4)]
+        )
+        scale = block_std[self._blocks]
+        x_std = (self._x - center) / scale
+        n_ell = self._d if cfg.ard else 1
+        sq = _sq_diff(x_std, cfg.ard)
+        lo = np.log([cfg.length_scale_bounds[0]] * n_ell + [cfg.noise_ratio_bounds[0]])
+        hi = np.log([cfg.length_scale_bounds[1]] * n_ell + [cfg.noise_ratio_bounds[1]])
+        starts = self._starts(n_ell, lo, hi, rng)
+        counter = [0]
+
+        def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
+            counter[0] += 1
+            try:
+                lml, grad = log_marginal_likelihood(
+                    theta, x_std, self._y, ard=cfg.ard,
+                    per_output_amplitude=cfg.per_output_amplitude, sq_diff=sq,
+                )
+            except GPNumericalError:
+                return 1e300, np.zeros_like(theta)
+            return -lml, -grad
+
+        best = None
+        for th0 in starts:
+            res = minimize(objective, np.clip(th0, lo, hi), jac=True, method="L-BFGS-B",
+                           bounds=list(zip(lo, hi)), options={"maxiter": cfg.max_optimizer_iter})
+            if best is None or res.fun < best.fun:
+                best = res
+        assert best is not None
+        theta = best.x
+        hyp = self._hyp_from_theta(theta, center, scale, x_std)
+        self.set_hyperparameters(hyp)
+        return FitResult(
+            log_marginal_likelihood=-float(best.fun), hyperparameters=hyp,
+            n_starts=len(starts), n_evaluations=counter[0], converged=bool(best.success),
+        )
+
+    def log_marginal_likelihood(self) -> float:
+        """LML of the window under the installed hyperparameters [nats]."""
+        m = self.n_points
+        if m == 0:
+            return 0.0
+        logdet = self._logdet
+        q = np.sum(self._beta**2, axis=0)
+        a2 = self._amp2
+        return float(np.sum(-0.5 * q / a2 - 0.5 * logdet - 0.5 * m * np.log(a2) - 0.5 * m * _LOG_2PI))
+
+    def bound(self, delta: float, x: np.ndarray | None = None) -> BoundReport:
+        """Lemma 1's β in both forms for the window, and Δ̄ at ``x`` if given (gp_bound)."""
+        m = self.n_points
+        if m == 0:
+            raise GPNotEnoughDataError("bound needs at least one point in the window")
+        logdet = self._logdet
+        if self._cfg.rkhs_norm_bound is None:
+            alpha = self._h[:N_OUTPUTS].T
+            norm2 = np.sum(self._beta**2, axis=0) - self._rho2 * np.sum(alpha**2, axis=0)
+            rkhs, estimate = np.sqrt(np.clip(norm2, 0.0, None) / self._amp2), True
+        else:
+            rkhs, estimate = np.full(N_OUTPUTS, self._cfg.rkhs_norm_bound), False
+        std = None if x is None else np.sqrt(self.predict(x)[1])
+        return make_bound_report(
+            n_points=m, delta=delta, logdet_c=logdet, noise_ratio=self._hyp.noise_ratio,
+            rkhs_norm=rkhs, rkhs_norm_is_estimate=estimate,
+            noise_ratio_r=self._cfg.noise_subgaussian_ratio, std_at_x=std,
+        )
+
+    # ----------------------------------------------------------------- internals
+    def _initial_hyperparameters(self) -> GPHyperparameters:
+        cfg = self._cfg
+        n_ell = self._d if cfg.ard else 1
+        return GPHyperparameters(
+            input_center=np.zeros(self._d),
+            input_scale=np.asarray(cfg.init_block_std, dtype=float)[self._blocks],
+            length_scale=np.full(n_ell, cfg.init_length_scale),
+            noise_ratio=cfg.init_noise_ratio,
+            signal_std=np.asarray(cfg.init_signal_std, dtype=float),
+        )
+
+    def _cache_hyp(self) -> None:
+        h = self._hyp
+        self._inv = h.column_inv_scale()
+        self._shift = h.input_center * self._inv
+        self._rho2 = h.noise_ratio**2
+        self._amp2 = h.signal_std**2
+        self._xshape = (self._d,)
+
+    def _check_x(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self._d,) or not np.all(np.isfinite(x)):
+            raise GPInputError(f"x must be {self._d} finite values, got shape {x.shape}")
+        return x
+
+    def _starts(self, n_ell: int, lo: np.ndarray, hi: np.ndarray,
+                rng: np.random.Generator | None) -> list[np.ndarray]:
+        cur = self._hyp.length_scale
+        cur = np.full(n_ell, cur[0]) if cur.shape[0] != n_ell else cur
+        init = np.full(n_ell, self._cfg.init_length_scale)
+        starts = [np.log(np.append(cur, self._hyp.noise_ratio)),
+                  np.log(np.append(init, self._cfg.init_noise_ratio))]
+        k = self._cfg.n_restarts
+        if k:
+            if rng is None:
+                u = qmc.Halton(d=n_ell + 1, scramble=False).random(k + 1)[1:]
+            else:
+                u = rng.uniform(size=(k, n_ell + 1))
+            starts += list(lo + u * (hi - lo))
+        return starts
+
+    def _hyp_from_theta(self, theta: np.ndarray, center: np.ndarray, scale: np.ndarray,
+                        x_std: np.ndarray) -> GPHyperparameters:
+        ell = np.exp(theta[:-1])
+        rho = math.exp(theta[-1])
+        z = x_std / ell
+        c = np.exp(-0.5 * cdist(z, z, "sqeuclidean")) + rho**2 * np.eye(len(z))
+        lc = cholesky(c, lower=True)
+        q = np.einsum("ij,ij->j", self._y, cho_solve((lc, True), self._y))
+        a2 = _profile_amplitude2(q, len(z), self._cfg.per_output_amplitude)
+        return GPHyperparameters(input_center=center, input_scale=scale, length_scale=ell,
+                                 noise_ratio=rho, signal_std=np.sqrt(a2))
