@@ -1,0 +1,401 @@
+"""The mock vehicle's own flight control, PX4-shaped, vectorized over N vehicles.
+
+Cascade (as PX4's mc_pos_control -> mc_att_control -> mc_rate_control -> allocation):
+
+- ``position_control``: position P -> velocity setpoint (+ feed-forward, limits) ->
+  velocity PID -> acceleration setpoint -> thrust vector through the hover throttle
+  (``thrust_norm = MPC_THR_HOVER * |a - g| / g`` along the vertical, PX4's
+  _accelerationControl) with tilt limit -> attitude setpoint (PX4 bodyzToAttitude) and
+  normalized collective thrust.
+- ``attitude_control``: PX4's quaternion attitude P controller (AttitudeControl::update):
+  the thrust axis is corrected first, yaw with weight MC_YAW_P / MC_ROLL_P, rates
+  limited, body-rate and world yaw-rate feed-forward added.
+- ``rate_control``: rate PID (D on the measured rate derivative), output as torque
+  J alpha [N m] (gains in angular-acceleration units, see RateGains).
+- ``mix``: collective thrust + torque -> per-rotor commands in [0, 1], roll/pitch before
+  collective thrust before yaw, the order of PX4's allocation with airmode disabled.
+- ``thrust_norm_to_n``: normalized collective thrust -> newtons (linear thrust curve,
+  see params).
+
+Gains come from config dataclasses whose defaults are PX4's parameters where the units
+carry over (attitude P in 1/s, velocity/position gains in m/s^2 per m/s and 1/s).
+Integrator state lives in frozen ``RateControlState`` / ``PositionControlState``; the
+autopilot resets it (``reset_*``) while landed, as PX4 does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from companion.units import G0_M_S2, RAD_PER_DEG
+from sitl_mock.physics import quat_conj, quat_mul, quat_to_dcm, rotation_to_quat_wxyz
+from sitl_mock.params import Airframe
+
+_P1 = np.array([1, 2, 0])
+_P2 = np.array([2, 0, 1])
+_ONES3 = np.ones(3)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a.take(_P1, axis=1) * b.take(_P2, axis=1) - a.take(_P2, axis=1) * b.take(_P1, axis=1)
+
+
+# ---------------------------------------------------------------- config
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    """Attitude P controller (PX4 mc_att_control parameter defaults)."""
+
+    roll_p_1_s: float = 6.5      # MC_ROLL_P
+    pitch_p_1_s: float = 6.5     # MC_PITCH_P
+    yaw_p_1_s: float = 2.8       # MC_YAW_P
+    rollrate_max_rad_s: float = 220.0 * RAD_PER_DEG   # MC_ROLLRATE_MAX 220 deg/s
+    pitchrate_max_rad_s: float = 220.0 * RAD_PER_DEG  # MC_PITCHRATE_MAX 220 deg/s
+    yawrate_max_rad_s: float = 200.0 * RAD_PER_DEG    # MC_YAWRATE_MAX 200 deg/s
+
+
+@dataclass(frozen=True)
+class RateGains:
+    """Rate PID in angular-acceleration units: alpha = P e + I int(e) - D d(omega)/dt + FF sp.
+
+    PX4's MC_*RATE_* gains are in normalized-actuator units whose meaning depends on the
+    allocation scaling of each airframe, so they do not carry over. These are chosen for
+    the bandwidth PX4's defaults give a 450-class quad: roll/pitch rate loop crossover
+    ~18 rad/s (above the motor lag corner 1/0.025 s = 40 rad/s / 2), integral/P ratio
+    ~1.1 (PX4 MC_ROLLRATE_I/P = 0.2/0.15 = 1.33), D/P ~0.017 s (PX4 0.003/0.15 = 0.02 s);
+    yaw ~8 rad/s (the yaw torque authority of a quad is ~20x smaller)."""
+
+    p_1_s: tuple[float, float, float] = (18.0, 18.0, 8.0)
+    i_1_s2: tuple[float, float, float] = (20.0, 20.0, 4.0)
+    d: tuple[float, float, float] = (0.3, 0.3, 0.0)
+    ff: tuple[float, float, float] = (0.0, 0.0, 0.0)        # MC_*RATE_FF default 0
+    integral_limit_rad_s2: tuple[float, float, float] = (30.0, 30.0, 2.0)
+    """|I term| limit [rad/s^2]: PX4 MC_RR_INT_LIM = 0.3 of full normalized torque,
+    here 0.3 x (roll authority ~100 rad/s^2); yaw 0.3 x ~6 rad/s^2."""
+
+
+@dataclass(frozen=True)
+class PositionGains:
+    """Position/velocity controller (PX4 mc_pos_control parameter defaults)."""
+
+    xy_p_1_s: float = 0.95              # MPC_XY_P
+    z_p_1_s: float = 1.0                # MPC_Z_P
+    xy_vel_p_1_s: float = 1.8           # MPC_XY_VEL_P_ACC
+    xy_vel_i_1_s2: float = 0.4          # MPC_XY_VEL_I_ACC
+    xy_vel_d: float = 0.2               # MPC_XY_VEL_D_ACC
+    z_vel_p_1_s: float = 4.0            # MPC_Z_VEL_P_ACC
+    z_vel_i_1_s2: float = 2.0           # MPC_Z_VEL_I_ACC
+    z_vel_d: float = 0.0                # MPC_Z_VEL_D_ACC
+    xy_vel_max_m_s: float = 12.0        # MPC_XY_VEL_MAX
+    z_vel_max_up_m_s: float = 3.0       # MPC_Z_VEL_MAX_UP
+    z_vel_max_dn_m_s: float = 1.5       # MPC_Z_VEL_MAX_DN
+    tilt_max_rad: float = 45.0 * RAD_PER_DEG   # MPC_TILTMAX_AIR 45 deg
+    thr_min: float = 0.12               # MPC_THR_MIN
+    thr_max: float = 1.0                # MPC_THR_MAX
+    xy_acc_max_m_s2: float = 5.0        # bound of the horizontal acceleration setpoint (MPC_ACC_HOR_MAX 5 m/s^2)
+    xy_int_limit_m_s2: float = 3.0      # |velocity integral| limit, horizontal [m/s^2] (assumed)
+    z_int_limit_m_s2: float = 6.0       # |velocity integral| limit, vertical [m/s^2] (assumed)
+
+
+@dataclass(frozen=True)
+class FlightControlConfig:
+    """All inner-loop gains of the mock vehicle."""
+
+    attitude: AttitudeGains = field(default_factory=AttitudeGains)
+    rate: RateGains = field(default_factory=RateGains)
+    position: PositionGains = field(default_factory=PositionGains)
+
+
+# ---------------------------------------------------------------- attitude
+
+
+def attitude_control(
+    quat_wxyz: np.ndarray,
+    quat_sp_wxyz: np.ndarray,
+    gains: AttitudeGains,
+    rate_ff_frd_rad_s: np.ndarray | None = None,
+    yawrate_ff_rad_s: np.ndarray | None = None,
+) -> np.ndarray:
+    """(N, 3) body-rate setpoint [rad/s] from current and desired attitude (body -> NED).
+
+    PX4's AttitudeControl::update: q_red rotates the current thrust axis onto the
+    desired one (shortest arc); the remaining yaw is blended in with weight
+    yaw_p / roll_p; rate = 2 P sign(qe_w) qe_xyz with qe = q^-1 (x) q_d; then the body-rate
+    feed-forward ``rate_ff_frd_rad_s`` (SET_ATTITUDE_TARGET body rates) and a world yaw-rate
+    feed-forward are added, and each axis is limited to its MC_*RATE_MAX.
+    """
+    roll_p = gains.roll_p_1_s
+    yaw_w = min(max(gains.yaw_p_1_s / roll_p, 0.0), 1.0)
+    dcm = quat_to_dcm(quat_wxyz)
+    dcm_sp = quat_to_dcm(quat_sp_wxyz)
+    e_z = dcm[:, :, 2]
+    e_z_d = dcm_sp[:, :, 2]
+    # shortest-arc quaternion e_z -> e_z_d, in NED
+    q_red = np.empty_like(quat_wxyz)
+    q_red[:, 0] = 1.0 + (e_z * e_z_d) @ _ONES3
+    q_red[:, 1:] = _cross(e_z, e_z_d)
+    norm = np.sqrt((q_red * q_red) @ np.ones(4))
+    degenerate = norm < 1e-6
+    q_red = q_red / np.where(degenerate, 1.0, norm)[:, None]
+    q_red = quat_mul(q_red, quat_wxyz)
+    flip = degenerate | (np.abs(q_red[:, 1]) > 1.0 - 1e-5) | (np.abs(q_red[:, 2]) > 1.0 - 1e-5)
+    if flip.any():
+        q_red[flip] = quat_sp_wxyz[flip]
+    q_mix = quat_mul(quat_conj(q_red), quat_sp_wxyz)
+    q_mix *= np.where(q_mix[:, 0] < 0.0, -1.0, 1.0)[:, None]
+    mix_w = np.clip(q_mix[:, 0], -1.0, 1.0)
+    mix_z = np.clip(q_mix[:, 3], -1.0, 1.0)
+    q_yaw = np.zeros_like(quat_wxyz)
+    q_yaw[:, 0] = np.cos(yaw_w * np.arccos(mix_w))
+    q_yaw[:, 3] = np.sin(yaw_w * np.arcsin(mix_z))
+    q_d = quat_mul(q_red, q_yaw)
+    q_e = quat_mul(quat_conj(quat_wxyz), q_d)
+    rate_sp = (2.0 * roll_p) * q_e[:, 1:] * np.where(q_e[:, 0] < 0.0, -1.0, 1.0)[:, None]
+    if yawrate_ff_rad_s is not None:
+        rate_sp += dcm[:, 2, :] * np.asarray(yawrate_ff_rad_s)[:, None]  # (R^T e_z) * yawrate
+    if rate_ff_frd_rad_s is not None:
+        rate_sp += rate_ff_frd_rad_s
+    lim = np.array([gains.rollrate_max_rad_s, gains.pitchrate_max_rad_s, gains.yawrate_max_rad_s])
+    return np.clip(rate_sp, -lim, lim)
+
+
+# ---------------------------------------------------------------- rate
+
+
+@dataclass(frozen=True)
+class RateControlState:
+    """Rate-loop memory: integral (N, 3) [rad/s^2] and previous rate (N, 3) [rad/s]."""
+
+    integral_rad_s2: np.ndarray
+    omega_prev_frd_rad_s: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int) -> "RateControlState":
+        """Fresh state for n vehicles."""
+        return cls(np.zeros((n, 3)), np.zeros((n, 3)))
+
+
+def reset_rate_integral(state: RateControlState, mask: np.ndarray) -> RateControlState:
+    """Integral zeroed where ``mask`` (N,) is true (landed / disarmed vehicles)."""
+    integral = np.where(np.asarray(mask)[:, None], 0.0, state.integral_rad_s2)
+    return RateControlState(integral, state.omega_prev_frd_rad_s)
+
+
+@dataclass(frozen=True)
+class _RateConst:
+    p: np.ndarray
+    i_dt: np.ndarray
+    d_dt: np.ndarray
+    ff: np.ndarray
+    lim: np.ndarray
+    inertia: np.ndarray
+
+
+_RATE_CACHE: dict[tuple[int, int, float], tuple[RateGains, Airframe, _RateConst]] = {}
+
+
+def _rate_const(gains: RateGains, airframe: Airframe, dt_s: float) -> _RateConst:
+    key = (id(gains), id(airframe), dt_s)
+    hit = _RATE_CACHE.get(key)
+    if hit is not None and hit[0] is gains and hit[1] is airframe:
+        return hit[2]
+    const = _RateConst(
+        p=np.asarray(gains.p_1_s, float), i_dt=np.asarray(gains.i_1_s2, float) * dt_s,
+        d_dt=np.asarray(gains.d, float) / dt_s, ff=np.asarray(gains.ff, float),
+        lim=np.asarray(gains.integral_limit_rad_s2, float),
+        inertia=np.asarray(airframe.inertia_diag_kg_m2, float),
+    )
+    if len(_RATE_CACHE) > 64:
+        _RATE_CACHE.clear()
+    _RATE_CACHE[key] = (gains, airframe, const)
+    return const
+
+
+def rate_control(
+    state: RateControlState,
+    omega_frd_rad_s: np.ndarray,
+    rate_sp_frd_rad_s: np.ndarray,
+    gains: RateGains,
+    airframe: Airframe,
+    dt_s: float,
+) -> tuple[np.ndarray, RateControlState]:
+    """(torque (N, 3) FRD [N m], new state) of the rate PID for one step of ``dt_s``.
+
+    The integral is clamped to +/- integral_limit (PX4's MC_*R_INT_LIM shape); the D term
+    acts on the measured rate difference (PX4 differentiates the gyro, not the error)."""
+    c = _rate_const(gains, airframe, dt_s)
+    err = rate_sp_frd_rad_s - omega_frd_rad_s
+    integral = np.minimum(np.maximum(state.integral_rad_s2 + err * c.i_dt, -c.lim), c.lim)
+    alpha = err * c.p + integral - (omega_frd_rad_s - state.omega_prev_frd_rad_s) * c.d_dt
+    alpha += rate_sp_frd_rad_s * c.ff
+    return alpha * c.inertia, RateControlState(integral, omega_frd_rad_s)
+
+
+# ---------------------------------------------------------------- allocation
+
+
+_MIX_CACHE: dict[int, tuple[Airframe, np.ndarray, float]] = {}
+
+
+def _mix_const(airframe: Airframe) -> tuple[np.ndarray, float]:
+    hit = _MIX_CACHE.get(id(airframe))
+    if hit is not None and hit[0] is airframe:
+        return hit[1], hit[2]
+    b_inv = np.linalg.inv(airframe.allocation_matrix)
+    if len(_MIX_CACHE) > 64:
+        _MIX_CACHE.clear()
+    _MIX_CACHE[id(airframe)] = (airframe, b_inv, airframe.rotor_max_thrust_n)
+    return b_inv, airframe.rotor_max_thrust_n
+
+
+def thrust_norm_to_n(thrust_norm: np.ndarray, airframe: Airframe) -> np.ndarray:
+    """Collective thrust [N] of a normalized collective thrust in [0, 1] (clipped):
+    thrust_norm * 4 * rotor_max_thrust_n (linear thrust curve, see params)."""
+    return np.clip(thrust_norm, 0.0, 1.0) * (4.0 * airframe.rotor_max_thrust_n)
+
+
+def mix(thrust_n: np.ndarray, torque_frd_nm: np.ndarray, airframe: Airframe) -> np.ndarray:
+    """(N, 4) rotor commands in [0, 1] from collective thrust (N,) [N] and torque (N, 3).
+
+    Priorities (PX4 sequential desaturation, airmode disabled): the roll/pitch part is
+    scaled down only if it cannot fit in the rotor range at the requested thrust; the
+    collective is lowered to make room at the top; yaw gets whatever room is left.
+    """
+    b_inv, t_max = _mix_const(airframe)
+    base = thrust_n[:, None] * b_inv[:, 0]
+    rp = torque_frd_nm[:, :2] @ b_inv[:, 1:3].T
+    yaw = torque_frd_nm[:, 2:3] * b_inv[:, 3]
+    rp_max = rp.max(axis=1)
+    rp_min = rp.min(axis=1)
+    # room below: base + k rp_min >= 0; room in total: k (rp_max - rp_min) <= t_max
+    c = base[:, 0]
+    k = np.minimum(1.0, np.minimum(c / np.maximum(-rp_min, 1e-12),
+                                   t_max / np.maximum(rp_max - rp_min, 1e-12)))
+    k = np.maximum(k, 0.0)
+    c_top = t_max - k * rp_max
+    shift = np.minimum(c_top - c, 0.0)  # lower the collective if the top rotor would saturate
+    out = base + shift[:, None] + k[:, None] * rp
+    head = np.where(yaw > 0.0, t_max - out, out)
+    k_yaw = np.minimum(1.0, (np.maximum(head, 0.0) / np.maximum(np.abs(yaw), 1e-12)).min(axis=1))
+    out += k_yaw[:, None] * yaw
+    return np.minimum(np.maximum(out * (1.0 / t_max), 0.0), 1.0)
+
+
+# ---------------------------------------------------------------- position
+
+
+@dataclass(frozen=True)
+class PositionControlState:
+    """Velocity-loop memory: integral (N, 3) [m/s^2], previous velocity (N, 3) [m/s]."""
+
+    integral_m_s2: np.ndarray
+    vel_prev_ned_m_s: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int) -> "PositionControlState":
+        """Fresh state for n vehicles."""
+        return cls(np.zeros((n, 3)), np.zeros((n, 3)))
+
+
+def reset_position_integral(state: PositionControlState, mask: np.ndarray) -> PositionControlState:
+    """Integral zeroed where ``mask`` (N,) is true."""
+    integral = np.where(np.asarray(mask)[:, None], 0.0, state.integral_m_s2)
+    return PositionControlState(integral, state.vel_prev_ned_m_s)
+
+
+@dataclass(frozen=True)
+class PositionSetpoint:
+    """What the position controller tracks, per vehicle.
+
+    pos_ned_m (N, 3); vel_ff_ned_m_s (N, 3) velocity feed-forward; yaw_rad (N,);
+    pos_weight (N, 3) 1 to track the position on an axis, 0 to fly the feed-forward
+    velocity only (e.g. AUTO.LAND: (1, 1, 0) with vel_ff z = MPC_LAND_SPEED).
+    """
+
+    pos_ned_m: np.ndarray
+    vel_ff_ned_m_s: np.ndarray
+    yaw_rad: np.ndarray
+    pos_weight: np.ndarray
+
+    @classmethod
+    def hold(cls, pos_ned_m: np.ndarray, yaw_rad: np.ndarray) -> "PositionSetpoint":
+        """Hold positions and headings."""
+        pos = np.asarray(pos_ned_m, float).reshape(-1, 3)
+        n = pos.shape[0]
+        return cls(pos, np.zeros((n, 3)), np.asarray(yaw_rad, float).reshape(n), np.ones((n, 3)))
+
+
+def body_z_to_quat(body_z_ned: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
+    """(N, 4) attitude whose FRD z axis is ``body_z_ned`` (unit, (N, 3)) with heading yaw.
+
+    PX4 bodyzToAttitude: x = y_C x z with y_C = (-sin yaw, cos yaw, 0), negated when
+    upside down, y = z x x."""
+    y_c = np.zeros_like(body_z_ned)
+    y_c[:, 0] = -np.sin(yaw_rad)
+    y_c[:, 1] = np.cos(yaw_rad)
+    body_x = _cross(y_c, body_z_ned)
+    body_x *= np.where(body_z_ned[:, 2] < 0.0, -1.0, 1.0)[:, None]
+    flat = np.abs(body_z_ned[:, 2]) < 1e-6
+    body_x[flat] = (0.0, 0.0, 1.0)
+    body_x /= np.sqrt((body_x * body_x) @ _ONES3)[:, None]
+    body_y = _cross(body_z_ned, body_x)
+    dcm = np.stack([body_x, body_y, body_z_ned], axis=2)
+    return rotation_to_quat_wxyz(Rotation.from_matrix(dcm))
+
+
+def position_control(
+    state: PositionControlState,
+    pos_ned_m: np.ndarray,
+    vel_ned_m_s: np.ndarray,
+    setpoint: PositionSetpoint,
+    hover_throttle: np.ndarray | float,
+    gains: PositionGains,
+    dt_s: float,
+) -> tuple[np.ndarray, np.ndarray, PositionControlState]:
+    """(attitude setpoint (N, 4), normalized collective thrust (N,), new state).
+
+    ``hover_throttle`` is the vehicle's MPC_THR_HOVER (its belief, not the airframe's
+    truth): thrust along the vertical is hover_throttle * (g - a_z) / g, so a wrong
+    parameter gives a wrong hover thrust until the velocity integral absorbs it.
+    """
+    g = G0_M_S2
+    err_pos = (setpoint.pos_ned_m - pos_ned_m) * setpoint.pos_weight
+    vel_sp = err_pos * np.array([gains.xy_p_1_s, gains.xy_p_1_s, gains.z_p_1_s])
+    vel_sp = vel_sp + setpoint.vel_ff_ned_m_s
+    # horizontal speed limit keeps the direction; vertical limits are asymmetric (up = -z)
+    vxy = np.sqrt(vel_sp[:, 0] ** 2 + vel_sp[:, 1] ** 2)
+    vel_sp[:, :2] *= np.minimum(1.0, gains.xy_vel_max_m_s / np.maximum(vxy, 1e-9))[:, None]
+    vel_sp[:, 2] = np.clip(vel_sp[:, 2], -gains.z_vel_max_up_m_s, gains.z_vel_max_dn_m_s)
+
+    err_vel = vel_sp - vel_ned_m_s
+    kp = np.array([gains.xy_vel_p_1_s, gains.xy_vel_p_1_s, gains.z_vel_p_1_s])
+    ki = np.array([gains.xy_vel_i_1_s2, gains.xy_vel_i_1_s2, gains.z_vel_i_1_s2])
+    kd = np.array([gains.xy_vel_d, gains.xy_vel_d, gains.z_vel_d])
+    lim = np.array([gains.xy_int_limit_m_s2, gains.xy_int_limit_m_s2, gains.z_int_limit_m_s2])
+    integral = np.clip(state.integral_m_s2 + err_vel * ki * dt_s, -lim, lim)
+    vel_dot = (vel_ned_m_s - state.vel_prev_ned_m_s) / dt_s
+    acc_sp = err_vel * kp + integral - vel_dot * kd
+    axy = np.sqrt(acc_sp[:, 0] ** 2 + acc_sp[:, 1] ** 2)
+    acc_sp[:, :2] *= np.minimum(1.0, gains.xy_acc_max_m_s2 / np.maximum(axy, 1e-9))[:, None]
+
+    # thrust direction: body z along (-ax, -ay, g), tilt-limited
+    body_z = np.stack([-acc_sp[:, 0], -acc_sp[:, 1], np.full(len(acc_sp), g)], axis=1)
+    body_z /= np.sqrt((body_z * body_z) @ _ONES3)[:, None]
+    cos_tilt = body_z[:, 2]
+    cos_max = math.cos(gains.tilt_max_rad)
+    over = cos_tilt < cos_max
+    if over.any():
+        horiz = body_z[over, :2]
+        horiz /= np.sqrt((horiz * horiz).sum(axis=1))[:, None]
+        body_z[over, :2] = horiz * math.sin(gains.tilt_max_rad)
+        body_z[over, 2] = cos_max
+    hover = np.broadcast_to(np.asarray(hover_throttle, float), (len(acc_sp),))
+    thrust_ned_z = acc_sp[:, 2] * (hover / g) - hover  # negative = up
+    thrust_norm = np.clip(-thrust_ned_z / body_z[:, 2], gains.thr_min, gains.thr_max)
+    quat_sp = body_z_to_quat(body_z, setpoint.yaw_rad)
+    return quat_sp, thrust_norm, PositionControlState(integral, vel_ned_m_s.copy())
