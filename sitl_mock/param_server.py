@@ -202,7 +202,7 @@ class ParamServer:
         self._table = dict(table)
         self._names = sorted_names(self._table)
         self._index = {name: i for i, name in enumerate(self._names)}
-        self._values: dict[str, ParamValue] = {n: d.default for n, d in self._table.items()}
+        self._values: dict[str, ParamValue] = {n: _coerce(d, d.default) for n, d in self._table.items()}
         if "MAV_SYS_ID" in self._values:
             self._values["MAV_SYS_ID"] = int(sysid)
         if "MAV_COMP_ID" in self._values:
