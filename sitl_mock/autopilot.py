@@ -1,0 +1,474 @@
+"""PX4-like commander for one vehicle: arming, modes, commands, offboard, failsafe.
+
+A pure state machine (h11 style): decoded pymavlink messages and the sim time go in,
+reply messages and a :class:`ControlCommand` for the flight controller come out. No
+I/O, no wall clock: tests drive it with a fake clock.
+
+Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
+- COMMAND_LONG / COMMAND_INT answered with COMMAND_ACK from compid 1 to the sender;
+  every handler is idempotent (MAVSDK resends each command up to 4 times); NaN
+  params mean "unset" and are never int()-cast blindly.
+- Arming: refused with TEMPORARILY_REJECTED (PX4's result for a denied arming
+  transition) unless landed, upright, not terminated, and the mode is armable
+  (OFFBOARD needs a live setpoint stream, AUTO.MISSION a mission). param2 = 21196
+  forces arming and disarming, as PX4.
+- Offboard: accepted only after setpoints streamed for > 1 s at >= 2 Hz; attitude
+  setpoints without thrust are not proof of life (PX4 PR 27627). In OFFBOARD, no
+  setpoint for COM_OF_LOSS_T s triggers COM_OBL_RC_ACT.
+- Landed detection with hysteresis; auto-disarm COM_DISARM_LAND s after landing and
+  COM_DISARM_PRFLT s after arming without takeoff.
+- AUTO modes are flown by :class:`sitl_mock.navigator.Navigator`.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from companion.link.wire import (
+    MODE_ALTCTL,
+    MODE_LAND,
+    MODE_LOITER,
+    MODE_MISSION,
+    MODE_OFFBOARD,
+    MODE_POSCTL,
+    MODE_RTL,
+    MODE_STABILIZED,
+    MODE_TAKEOFF,
+    AttitudeTargetTypeMask,
+    OffboardLossAction,
+    Px4MainMode,
+    Px4Mode,
+)
+from sitl_mock.link import MAV
+from sitl_mock.navigator import Navigator, NavSetpoint
+
+ParamGetter = Callable[[str, float], float]
+"""``get(name, default)`` -> current parameter value (the param server's view)."""
+
+FORCE_MAGIC = 21196
+"""COMPONENT_ARM_DISARM param2 that skips the checks (PX4 Commander)."""
+
+STREAM_MAX_GAP_S = 0.5
+"""A setpoint stream slower than 2 Hz (gap > 0.5 s) restarts (PX4_NOTES: >= 2 Hz)."""
+STREAM_MIN_AGE_S = 1.0
+"""Offboard accepted only after setpoints streamed for more than this (PX4_NOTES)."""
+LANDED_CONFIRM_S = 0.5
+"""Ground contact must persist this long before landed is reported (PX4 land detector ~ s)."""
+IN_AIR_HEIGHT_M = 0.3
+"""Height above ground that counts as airborne at once."""
+GROUND_HEIGHT_M = 0.08
+"""Height above ground that counts as contact (vehicle CG sits near z = 0 when landed)."""
+GROUND_SPEED_M_S = 0.3
+"""Speed below which a vehicle in ground contact may be landed."""
+MAX_ARM_TILT_DEG = 60.0
+"""Arming refused beyond this tilt (PX4 COM_ARM_IMU / attitude check, rounded)."""
+
+
+class LandedState(enum.IntEnum):
+    """MAV_LANDED_STATE."""
+
+    UNDEFINED = 0
+    ON_GROUND = 1
+    IN_AIR = 2
+    TAKEOFF = 3
+    LANDING = 4
+
+
+class ControlKind(enum.IntEnum):
+    """What the flight controller tracks this tick."""
+
+    OFF = 0        # disarmed: motors stopped
+    IDLE = 1       # armed on the ground: motors at idle
+    ATTITUDE = 2   # attitude quaternion + collective thrust
+    RATES = 3      # body rates + collective thrust
+    POSITION = 4   # position (+ velocity feed-forward) + yaw, from the navigator
+
+
+@dataclass(frozen=True)
+class ControlCommand:
+    """Setpoint for the vectorized flight controller (NED / FRD, SI)."""
+
+    kind: ControlKind
+    q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    rates_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    thrust_norm: float = 0.0
+    pos_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class VehicleView:
+    """What the commander knows of its vehicle at a tick (truth-level estimate)."""
+
+    pos_ned: np.ndarray
+    vel_ned: np.ndarray
+    q_wxyz: np.ndarray
+    ground_z_m: float = 0.0
+
+
+def _finite(x: float) -> bool:
+    return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _yaw_of(q: np.ndarray) -> float:
+    w, x, y, z = (float(v) for v in q)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _tilt_deg(q: np.ndarray) -> float:
+    w, x, y, z = (float(v) for v in q)
+    cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # R[2,2]: body z vs NED down
+    return math.degrees(math.acos(max(-1.0, min(1.0, cos_tilt))))
+
+
+class Autopilot:
+    """Commander + offboard handling of one vehicle (sysid, compid 1)."""
+
+    def __init__(self, sysid: int, params: ParamGetter, navigator: Navigator,
+                 compid: int = 1) -> None:
+        self.sysid = sysid
+        self.compid = compid
+        self._param = params
+        self.nav = navigator
+        self.armed = False
+        self.terminated = False
+        self.mode: Px4Mode = MODE_POSCTL
+        self.landed = True
+        self.landed_state = LandedState.ON_GROUND
+        self._contact_since: float | None = 0.0
+        self._armed_at = 0.0
+        self._took_off = False
+        self._landed_at: float | None = None
+        # offboard setpoint stream
+        self._sp_first: float | None = None
+        self._sp_last: float | None = None
+        self._sp_kind = ControlKind.ATTITUDE
+        self._sp_q = (1.0, 0.0, 0.0, 0.0)
+        self._sp_rates = (0.0, 0.0, 0.0)
+        self._sp_thrust = 0.0
+        self.failsafe_events: list[tuple[float, str]] = []
+        self.requests: list[tuple[int, Any]] = []
+        """(message id, requesting message) pairs from REQUEST_MESSAGE, drained by the shell."""
+        self.intervals: list[tuple[int, float]] = []
+        """(message id, interval_us) pairs from SET_MESSAGE_INTERVAL, drained by the shell."""
+        self._view: VehicleView | None = None
+
+    # ------------------------------------------------------------------ queries
+    def offboard_signal(self, t_s: float) -> bool:
+        """True when the setpoint stream would let PX4 enter (or stay in) offboard."""
+        if self._sp_last is None or self._sp_first is None:
+            return False
+        return (t_s - self._sp_last) <= STREAM_MAX_GAP_S and (t_s - self._sp_first) > STREAM_MIN_AGE_S
+
+    @property
+    def base_mode(self) -> int:
+        """HEARTBEAT.base_mode: custom mode enabled, + armed flag (PX4 also sets stabilize/guided)."""
+        flags = MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.mode.main is not Px4MainMode.MANUAL:
+            flags |= MAV.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if self.mode.main in (Px4MainMode.AUTO, Px4MainMode.OFFBOARD, Px4MainMode.POSCTL):
+            flags |= MAV.MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.mode.main is Px4MainMode.AUTO:
+            flags |= MAV.MAV_MODE_FLAG_AUTO_ENABLED
+        if self.armed:
+            flags |= MAV.MAV_MODE_FLAG_SAFETY_ARMED
+        return flags
+
+    @property
+    def system_status(self) -> int:
+        """HEARTBEAT.system_status (MAV_STATE)."""
+        if self.terminated:
+            return MAV.MAV_STATE_FLIGHT_TERMINATION
+        return MAV.MAV_STATE_ACTIVE if self.armed else MAV.MAV_STATE_STANDBY
+
+    def arming_check(self, t_s: float, mode: Px4Mode | None = None) -> str | None:
+        """Reason arming is refused now, or None when the vehicle may arm."""
+        mode = mode or self.mode
+        if self.terminated:
+            return "flight terminated"
+        if not self.landed:
+            return "not landed"
+        if self._view is not None and _tilt_deg(self._view.q_wxyz) > MAX_ARM_TILT_DEG:
+            return "attitude not level"
+        if mode == MODE_OFFBOARD and not self.offboard_signal(t_s):
+            return "no offboard signal"
+        if mode == MODE_MISSION and not self.nav.has_mission():
+            return "no valid mission"
+        if mode in (MODE_LAND, MODE_RTL):
+            return "mode not armable"
+        return None
+
+    # ------------------------------------------------------------------ input
+    def handle(self, msg: Any, t_s: float) -> list[Any]:
+        """Process one decoded message addressed to this vehicle; return replies."""
+        mtype = msg.get_type()
+        if mtype == "SET_ATTITUDE_TARGET":
+            self._on_attitude_target(msg, t_s)
+            return []
+        if mtype == "COMMAND_LONG":
+            if msg.target_component not in (0, self.compid):
+                return []
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            return self._on_command(msg, msg.command, params, t_s)
+        if mtype == "COMMAND_INT":
+            if msg.target_component not in (0, self.compid):
+                return []
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+            return self._on_command(msg, msg.command, params, t_s)
+        if mtype == "SET_MODE":
+            if msg.base_mode & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                try:
+                    self._request_mode(Px4Mode.from_custom_mode(msg.custom_mode), t_s)
+                except ValueError:
+                    pass
+            return []
+        return []
+
+    def _on_attitude_target(self, msg: Any, t_s: float) -> None:
+        if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, self.compid):
+            return
+        mask = AttitudeTargetTypeMask(msg.type_mask & 0xFF)
+        if mask & AttitudeTargetTypeMask.THROTTLE_IGNORE or mask & AttitudeTargetTypeMask.THRUST_BODY_SET:
+            return  # no collective thrust: not proof of life (PX4 PR 27627)
+        rates_ignored = (mask & 7) == 7
+        if mask & AttitudeTargetTypeMask.ATTITUDE_IGNORE:
+            if rates_ignored:
+                return
+            kind = ControlKind.RATES
+        else:
+            q = tuple(float(v) for v in msg.q)
+            norm = math.sqrt(sum(v * v for v in q))
+            if not all(math.isfinite(v) for v in q) or not 0.5 < norm < 1.5:
+                return
+            self._sp_q = tuple(v / norm for v in q)  # type: ignore[assignment]
+            kind = ControlKind.ATTITUDE
+        rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+        if not (math.isfinite(msg.thrust) and all(math.isfinite(r) for r in rates)):
+            return
+        self._sp_rates = (0.0, 0.0, 0.0) if rates_ignored else tuple(float(r) for r in rates)  # type: ignore[assignment]
+        self._sp_thrust = min(1.0, max(0.0, float(msg.thrust)))
+        self._sp_kind = kind
+        if self._sp_last is None or t_s - self._sp_last > STREAM_MAX_GAP_S:
+            self._sp_first = t_s
+        self._sp_last = t_s
+
+    def _ack(self, msg: Any, command: int, result: int) -> Any:
+        src = msg.get_srcSystem(), msg.get_srcComponent()
+        return MAV.MAVLink_command_ack_message(command, result, 0, 0, src[0], src[1])
+
+    def _on_command(self, msg: Any, command: int, p: tuple, t_s: float) -> list[Any]:
+        ok, rej = MAV.MAV_RESULT_ACCEPTED, MAV.MAV_RESULT_TEMPORARILY_REJECTED
+        if command == MAV.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not _finite(p[0]):
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            forced = _finite(p[1]) and round(p[1]) == FORCE_MAGIC
+            if round(p[0]) == 1:
+                result = ok if self.arm(t_s, forced) else rej
+            elif round(p[0]) == 0:
+                result = ok if self.disarm(t_s, forced) else rej
+            else:
+                result = MAV.MAV_RESULT_DENIED
+            return [self._ack(msg, command, result)]
+        if command == MAV.MAV_CMD_DO_SET_MODE:
+            if not (_finite(p[0]) and _finite(p[1])) or not int(p[0]) & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            sub = int(p[2]) if _finite(p[2]) else 0
+            try:
+                mode = Px4Mode.from_custom_mode((int(p[1]) << 16) | (sub << 24))
+            except ValueError:
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            return [self._ack(msg, command, ok if self._request_mode(mode, t_s) else rej)]
+        if command == MAV.MAV_CMD_NAV_TAKEOFF:
+            alt_amsl = p[6] if _finite(p[6]) else None
+            if self.mode == MODE_TAKEOFF:
+                return [self._ack(msg, command, ok)]
+            if not self.landed and not self.armed:
+                return [self._ack(msg, command, rej)]
+            self.nav.set_takeoff_altitude_amsl(alt_amsl)
+            return [self._ack(msg, command, ok if self._request_mode(MODE_TAKEOFF, t_s) else rej)]
+        if command == MAV.MAV_CMD_NAV_LAND:
+            return [self._ack(msg, command, ok if self._request_mode(MODE_LAND, t_s) else rej)]
+        if command == MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return [self._ack(msg, command, ok if self._request_mode(MODE_RTL, t_s) else rej)]
+        if command == MAV.MAV_CMD_MISSION_START:
+            if not self.nav.has_mission():
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            if _finite(p[0]) and p[0] >= 0 and self.mode != MODE_MISSION:
+                self.nav.set_current(int(p[0]))
+            return [self._ack(msg, command, ok if self._request_mode(MODE_MISSION, t_s) else rej)]
+        if command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT:
+            if not _finite(p[0]) or not self.nav.set_current(int(p[0])):
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            return [self._ack(msg, command, ok)]
+        if command == MAV.MAV_CMD_REQUEST_MESSAGE:
+            if not _finite(p[0]):
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            self.requests.append((int(p[0]), msg))
+            return []  # the shell acks once it knows whether it can send the message
+        if command == MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self.requests.append((MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION, msg))
+            return []
+        if command == MAV.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not (_finite(p[0]) and _finite(p[1])):
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            self.intervals.append((int(p[0]), float(p[1])))
+            return [self._ack(msg, command, ok)]
+        if command == MAV.MAV_CMD_DO_FLIGHTTERMINATION:
+            if _finite(p[0]) and p[0] > 0.5:
+                if not self.armed:
+                    return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+                self._terminate(t_s, "flight termination command")
+            return [self._ack(msg, command, ok)]
+        return [self._ack(msg, command, MAV.MAV_RESULT_UNSUPPORTED)]
+
+    # ------------------------------------------------------------------ transitions
+    def arm(self, t_s: float, forced: bool = False) -> bool:
+        """Arm if the checks pass (or ``forced``); True when armed afterwards."""
+        if self.armed:
+            return True
+        if not forced and self.arming_check(t_s) is not None:
+            return False
+        self.armed = True
+        self._armed_at = t_s
+        self._took_off = False
+        self._landed_at = None
+        if self._view is not None:
+            self.nav.set_home(self._view.pos_ned, _yaw_of(self._view.q_wxyz))
+        return True
+
+    def disarm(self, t_s: float, forced: bool = False) -> bool:
+        """Disarm; refused in air unless ``forced`` (PX4). True when disarmed afterwards."""
+        if not self.armed:
+            return True
+        if not self.landed and not forced:
+            return False
+        self.armed = False
+        return True
+
+    def _terminate(self, t_s: float, why: str) -> None:
+        self.terminated = True
+        self.armed = False
+        self.failsafe_events.append((t_s, why))
+
+    def _request_mode(self, mode: Px4Mode, t_s: float) -> bool:
+        if mode == self.mode:
+            return True
+        if mode == MODE_OFFBOARD and not self.offboard_signal(t_s):
+            return False
+        if mode == MODE_MISSION and not self.nav.has_mission():
+            return False
+        if mode.main in (Px4MainMode.ACRO, Px4MainMode.MANUAL):
+            return False  # need RC sticks, which the mock has not
+        self._enter(mode, t_s)
+        return True
+
+    def _enter(self, mode: Px4Mode, t_s: float) -> None:
+        self.mode = mode
+        if self._view is not None:
+            self.nav.enter(mode, self._view.pos_ned, _yaw_of(self._view.q_wxyz), t_s)
+
+    # ------------------------------------------------------------------ tick
+    def update(self, t_s: float, view: VehicleView) -> ControlCommand:
+        """Advance timers, landed detection, failsafes, auto-disarm; return the setpoint."""
+        first = self._view is None
+        self._view = view
+        if first:
+            self.nav.set_home(view.pos_ned, _yaw_of(view.q_wxyz))
+            self.nav.enter(self.mode, view.pos_ned, _yaw_of(view.q_wxyz), t_s)
+        self._detect_landed(t_s, view)
+        if self.mode == MODE_OFFBOARD and self._sp_last is not None:
+            loss_s = self._param("COM_OF_LOSS_T", 1.0)
+            if t_s - self._sp_last > loss_s:
+                self._offboard_lost(t_s)
+        self._auto_disarm(t_s)
+        return self._setpoint(t_s, view)
+
+    def _detect_landed(self, t_s: float, view: VehicleView) -> None:
+        height = view.ground_z_m - float(view.pos_ned[2])
+        speed = float(np.linalg.norm(view.vel_ned))
+        if height > IN_AIR_HEIGHT_M:
+            self._contact_since = None
+            if self.landed:
+                self.landed = False
+                if self.armed:
+                    self._took_off = True
+        elif height < GROUND_HEIGHT_M and speed < GROUND_SPEED_M_S:
+            if self._contact_since is None:
+                self._contact_since = t_s
+            if not self.landed and (t_s - self._contact_since >= LANDED_CONFIRM_S or not self.armed):
+                self.landed = True
+                self._landed_at = t_s
+        else:
+            self._contact_since = None
+        if self.landed:
+            self.landed_state = LandedState.ON_GROUND
+        elif self.mode == MODE_LAND or (self.mode == MODE_RTL and self.nav.descending()):
+            self.landed_state = LandedState.LANDING
+        elif self.mode == MODE_TAKEOFF and height < self.nav.takeoff_height_m() - 0.5:
+            self.landed_state = LandedState.TAKEOFF
+        else:
+            self.landed_state = LandedState.IN_AIR
+
+    def _offboard_lost(self, t_s: float) -> None:
+        action = int(self._param("COM_OBL_RC_ACT", 0.0))
+        self.failsafe_events.append((t_s, f"offboard lost, action {action}"))
+        if action == OffboardLossAction.DISARM:
+            self.armed = False
+            self._enter(MODE_POSCTL, t_s)
+            return
+        if action == OffboardLossAction.TERMINATE:
+            self._terminate(t_s, "offboard lost: terminate")
+            self._enter(MODE_POSCTL, t_s)
+            return
+        target = {
+            OffboardLossAction.POSITION: MODE_POSCTL,
+            OffboardLossAction.ALTITUDE: MODE_ALTCTL,
+            OffboardLossAction.MANUAL: MODE_STABILIZED,
+            OffboardLossAction.RETURN: MODE_RTL,
+            OffboardLossAction.LAND: MODE_LAND,
+            OffboardLossAction.HOLD: MODE_LOITER,
+        }.get(action, MODE_POSCTL)
+        if self.landed and target in (MODE_LAND, MODE_RTL):
+            target = MODE_LOITER
+        self._enter(target, t_s)
+
+    def _auto_disarm(self, t_s: float) -> None:
+        if not self.armed:
+            return
+        if self.landed and self._took_off and self._landed_at is not None:
+            delay = self._param("COM_DISARM_LAND", 2.0)
+            if delay > 0 and t_s - self._landed_at >= delay:
+                self.armed = False
+                self.failsafe_events.append((t_s, "auto-disarm after landing"))
+        elif self.landed and not self._took_off:
+            delay = self._param("COM_DISARM_PRFLT", 10.0)
+            if delay > 0 and t_s - self._armed_at >= delay:
+                self.armed = False
+                self.failsafe_events.append((t_s, "auto-disarm: no takeoff"))
+        if not self.armed and self.mode in (MODE_LAND, MODE_RTL, MODE_TAKEOFF, MODE_MISSION):
+            self._enter(MODE_LOITER, t_s)
+
+    def _setpoint(self, t_s: float, view: VehicleView) -> ControlCommand:
+        if not self.armed:
+            return ControlCommand(ControlKind.OFF)
+        if self.mode == MODE_OFFBOARD:
+            return ControlCommand(self._sp_kind, q_wxyz=self._sp_q, rates_frd=self._sp_rates,
+                                  thrust_norm=self._sp_thrust)
+        sp: NavSetpoint | None = self.nav.setpoint(self.mode, t_s, view.pos_ned, view.vel_ned,
+                                                   self.landed)
+        if sp is None:
+            return ControlCommand(ControlKind.IDLE)
+        if self.mode == MODE_STABILIZED:
+            # No RC: level attitude at the hover throttle; altitude is not held.
+            yaw = sp.yaw_rad
+            q = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+            return ControlCommand(ControlKind.ATTITUDE, q_wxyz=q,
+                                  thrust_norm=self._param("MPC_THR_HOVER", 0.5))
+        return ControlCommand(ControlKind.POSITION, pos_ned=sp.pos_ned, vel_ned=sp.vel_ned,
+                              yaw_rad=sp.yaw_rad)

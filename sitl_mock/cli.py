@@ -1,0 +1,209 @@
+"""``sitl-mock``: a world of N PX4-like vehicles speaking MAVLink over UDP.
+
+The command line is the cross-team contract of COMMON.md. Bad arguments give one
+``sitl-mock: error: ...`` line and exit 2; a port that cannot be bound exits 3;
+SIGINT/SIGTERM or --duration-s of sim time end the run with exit 0 after the truth
+log is flushed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+from companion.link.wire import API_LOCAL_PORT_BASE, API_PORT_BASE, GCS_LOCAL_PORT_BASE, GCS_PORT
+from sitl_mock.clock import ClockError
+from sitl_mock.param_server import ParamError, parse_param_overrides
+from sitl_mock.world import NoiseConfig, WorldConfig, WorldError
+
+EXIT_BAD_ARGS = 2
+EXIT_IO = 3
+MAX_VEHICLES = 250
+
+
+class CliError(Exception):
+    """A user error in the arguments: one line for the user."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise CliError(message)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a run needs, validated."""
+
+    world: WorldConfig
+    clock: str = "realtime"
+    speed: float = 1.0
+    duration_s: float | None = None
+    api_port_base: int = API_PORT_BASE
+    api_local_port_base: int = API_LOCAL_PORT_BASE
+    gcs_port: int = GCS_PORT
+    gcs_local_port_base: int = GCS_LOCAL_PORT_BASE
+    truth_log: Path | None = None
+    lockstep_timeout_s: float = 0.5
+    lockstep_wait_clients: int = 0
+    params: dict[str, float | int] = field(default_factory=dict)
+    mission_path: Path | None = None
+    mission: object | None = None
+
+
+def _parser() -> _Parser:
+    p = _Parser(prog="sitl-mock", description="PX4-like MAVLink mock of N quadrotors.")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--vehicles", type=int, default=None, help="number of vehicles (default 1)")
+    src.add_argument("--mission", type=Path, default=None, help="mission YAML: vehicles, starts, wind")
+    p.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime")
+    p.add_argument("--speed", type=float, default=1.0, help="sim speed x wall time without lockstep clients")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--noise", choices=("on", "off"), default="on")
+    p.add_argument("--physics-hz", type=int, default=500)
+    p.add_argument("--duration-s", type=float, default=None, help="stop after this much sim time")
+    p.add_argument("--api-port-base", type=int, default=API_PORT_BASE)
+    p.add_argument("--api-local-port-base", type=int, default=API_LOCAL_PORT_BASE, help="0 = ephemeral")
+    p.add_argument("--gcs-port", type=int, default=GCS_PORT)
+    p.add_argument("--gcs-local-port-base", type=int, default=GCS_LOCAL_PORT_BASE, help="0 = ephemeral")
+    p.add_argument("--truth-log", type=Path, default=None)
+    p.add_argument("--lockstep-timeout-s", type=float, default=0.5)
+    p.add_argument("--lockstep-wait-clients", type=int, default=0)
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--start-ned", action="append", default=[], metavar="X,Y,Z[,YAW_DEG]")
+    return p
+
+
+def _port(name: str, value: int, n: int, allow_zero: bool) -> None:
+    if allow_zero and value == 0:
+        return
+    if not 1 <= value or value + max(0, n - 1) > 65535:
+        raise CliError(f"{name} {value} out of range for {n} vehicle(s)")
+
+
+def _start_pose(text: str) -> tuple[tuple[float, float, float], float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise CliError(f"--start-ned {text!r}: expected X,Y,Z[,YAW_DEG] numbers") from None
+    if len(vals) not in (3, 4) or not all(math.isfinite(v) for v in vals):
+        raise CliError(f"--start-ned {text!r}: expected X,Y,Z[,YAW_DEG] finite numbers")
+    if vals[2] > 0.0:
+        raise CliError(f"--start-ned {text!r}: Z = {vals[2]} is below ground (NED z down, ground z = 0)")
+    return (vals[0], vals[1], vals[2]), (vals[3] if len(vals) == 4 else 0.0)
+
+
+def parse_args(argv: Sequence[str] | None) -> RunConfig:
+    """Parse and validate the command line; CliError with one line on bad input."""
+    a = _parser().parse_args(argv)
+    mission = None
+    if a.mission is not None:
+        mission = _load_mission(a.mission)
+    n = a.vehicles if a.vehicles is not None else (len(mission.vehicles) if mission else 1)  # type: ignore[attr-defined]
+    if not 1 <= n <= MAX_VEHICLES:
+        raise CliError(f"--vehicles must be 1..{MAX_VEHICLES}, got {n}")
+    if not (math.isfinite(a.speed) and a.speed > 0):
+        raise CliError(f"--speed must be > 0, got {a.speed}")
+    if a.duration_s is not None and not (math.isfinite(a.duration_s) and a.duration_s > 0):
+        raise CliError(f"--duration-s must be > 0, got {a.duration_s}")
+    if not (math.isfinite(a.lockstep_timeout_s) and a.lockstep_timeout_s > 0):
+        raise CliError(f"--lockstep-timeout-s must be > 0, got {a.lockstep_timeout_s}")
+    if not 0 <= a.lockstep_wait_clients <= n:
+        raise CliError(f"--lockstep-wait-clients must be 0..{n}, got {a.lockstep_wait_clients}")
+    if a.lockstep_wait_clients and a.clock != "lockstep":
+        raise CliError("--lockstep-wait-clients needs --clock lockstep")
+    _port("--api-port-base", a.api_port_base, n, False)
+    _port("--api-local-port-base", a.api_local_port_base, n, True)
+    _port("--gcs-port", a.gcs_port, 1, False)
+    _port("--gcs-local-port-base", a.gcs_local_port_base, n, True)
+    starts, yaws = [], []
+    for text in a.start_ned:
+        pos, yaw = _start_pose(text)
+        starts.append(pos)
+        yaws.append(yaw)
+    if starts and len(starts) != n:
+        raise CliError(f"{len(starts)} --start-ned for {n} vehicle(s): give one per vehicle")
+    try:
+        params = parse_param_overrides(a.param)
+    except ParamError as exc:
+        raise CliError(str(exc)) from None
+    world_kwargs: dict = {}
+    if mission is not None and not starts:
+        starts, yaws, world_kwargs = _mission_world(mission)
+    try:
+        world = WorldConfig(
+            n_vehicles=n, start_ned=tuple(starts), start_yaw_deg=tuple(yaws),
+            physics_hz=a.physics_hz, seed=a.seed, noise=NoiseConfig(enabled=a.noise == "on"),
+            **world_kwargs)
+    except (WorldError, ClockError) as exc:
+        raise CliError(str(exc)) from None
+    return RunConfig(
+        world=world, clock=a.clock, speed=a.speed, duration_s=a.duration_s,
+        api_port_base=a.api_port_base, api_local_port_base=a.api_local_port_base,
+        gcs_port=a.gcs_port, gcs_local_port_base=a.gcs_local_port_base,
+        truth_log=a.truth_log, lockstep_timeout_s=a.lockstep_timeout_s,
+        lockstep_wait_clients=a.lockstep_wait_clients, params=params,
+        mission_path=a.mission, mission=mission)
+
+
+def _load_mission(path: Path) -> object:
+    try:
+        from mission.model import load_mission  # type: ignore[import-not-found]
+    except ImportError:
+        raise CliError("--mission needs mission.model.load_mission, which is not available") from None
+    try:
+        return load_mission(path)
+    except Exception as exc:  # noqa: BLE001 - the mission loader's errors name file/line/field
+        raise CliError(f"--mission {path}: {exc}") from None
+
+
+def _mission_world(mission: object) -> tuple[list, list, dict]:
+    """Start poses and origin from a loaded mission (mission.model.Mission)."""
+    starts, yaws = [], []
+    for v in getattr(mission, "vehicles"):
+        pos = tuple(float(x) for x in getattr(v, "start_ned"))
+        starts.append(pos)
+        yaws.append(float(getattr(v, "start_yaw_deg", 0.0)))
+    kwargs = {}
+    origin = getattr(mission, "origin", None)
+    if origin is not None:
+        kwargs["origin_lla"] = (float(origin.lat_deg), float(origin.lon_deg), float(origin.alt_m))
+    return starts, yaws, kwargs
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console entry point."""
+    try:
+        cfg = parse_args(argv)
+    except CliError as exc:
+        print(f"sitl-mock: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_ARGS
+    from sitl_mock.runner import Sim, SimIOError
+
+    stop = {"flag": False}
+
+    def _on_signal(signum: int, frame: object) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    try:
+        sim = Sim(cfg)
+    except SimIOError as exc:
+        print(f"sitl-mock: error: {exc}", file=sys.stderr)
+        return EXIT_IO
+    print(sim.describe(), flush=True)
+    try:
+        sim.run(lambda: stop["flag"])
+    finally:
+        sim.close()
+    print(sim.summary(), flush=True)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""MAVLink over UDP for one vehicle link (API or GCS), as PX4 SITL does it.
+
+One UDP socket bound to 127.0.0.1:local_port (0 = ephemeral) that sends to
+127.0.0.1:target_port and receives replies on the same socket (MAVSDK and pymavlink
+``udpin:`` answer to the source address). The peer address is remembered from the
+last valid packet, as PX4's mavlink module does, so a client on another port that
+talks first is answered.
+
+Parsing is per datagram and never raises: garbage bytes, truncated frames, bad CRCs,
+bad signatures, unknown message ids and messages addressed to another system are
+counted per reason in :class:`LinkStats` and dropped.
+
+Signing seam: :class:`Codec` accepts ``signing_key``; when given, outgoing frames
+are signed and incoming frames must carry a valid signature (pymavlink's MAVLink 2
+signing). Not enabled by the CLI yet.
+"""
+
+from __future__ import annotations
+
+import socket
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+MAV = mavlink2
+"""The generated MAVLink 2 common dialect every sitl_mock module encodes with."""
+
+_MAGIC_V1 = 0xFE
+_MAGIC_V2 = 0xFD
+_HEADER_LEN_V1 = 6
+_HEADER_LEN_V2 = 10
+_CRC_LEN = 2
+_SIGNATURE_LEN = 13
+_IFLAG_SIGNED = 0x01
+_RECV_BYTES = 65535
+
+
+@dataclass
+class LinkStats:
+    """Counters of one link: messages accepted and drops per reason."""
+
+    received: int = 0
+    sent: int = 0
+    dropped: dict[str, int] = field(default_factory=dict)
+
+    def drop(self, reason: str, count: int = 1) -> None:
+        """Count ``count`` drops for ``reason``."""
+        self.dropped[reason] = self.dropped.get(reason, 0) + count
+
+    def total_dropped(self) -> int:
+        """All drops, every reason."""
+        return sum(self.dropped.values())
+
+
+class Codec:
+    """Encoder and per-datagram parser for one vehicle's end of a link (no I/O).
+
+    ``sysid``/``compid`` are the vehicle's; messages with a ``target_system`` other
+    than 0 or ``sysid`` are dropped as ``other_system``.
+    """
+
+    def __init__(self, sysid: int, compid: int = 1, signing_key: bytes | None = None) -> None:
+        self.sysid = sysid
+        self.mav = MAV.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.stats = LinkStats()
+        if signing_key is not None:
+            self.mav.signing.secret_key = signing_key
+            self.mav.signing.sign_outgoing = True
+
+    def encode(self, msg: Any) -> bytes:
+        """Pack ``msg`` as a MAVLink 2 frame from this vehicle (advances the sequence)."""
+        buf = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) & 0xFF
+        self.stats.sent += 1
+        return buf
+
+    def parse_datagram(self, data: bytes) -> list[Any]:
+        """Decode every valid frame in one datagram; count and drop the rest."""
+        out: list[Any] = []
+        n = len(data)
+        i = 0
+        stats = self.stats
+        while i < n:
+            magic = data[i]
+            if magic != _MAGIC_V2 and magic != _MAGIC_V1:
+                j = i + 1
+                while j < n and data[j] != _MAGIC_V2 and data[j] != _MAGIC_V1:
+                    j += 1
+                stats.drop("garbage")
+                i = j
+                continue
+            if magic == _MAGIC_V2:
+                if n - i < 3:
+                    stats.drop("truncated")
+                    break
+                length = _HEADER_LEN_V2 + data[i + 1] + _CRC_LEN
+                if data[i + 2] & _IFLAG_SIGNED:
+                    length += _SIGNATURE_LEN
+                if data[i + 2] & ~_IFLAG_SIGNED:
+                    stats.drop("bad_flags")
+                    i += 1
+                    continue
+            else:
+                if n - i < 2:
+                    stats.drop("truncated")
+                    break
+                length = _HEADER_LEN_V1 + data[i + 1] + _CRC_LEN
+            if n - i < length:
+                stats.drop("truncated")
+                break
+            frame = bytearray(data[i : i + length])
+            try:
+                msg = self.mav.decode(frame)
+            except MAV.MAVError as exc:
+                reason = str(exc.message if hasattr(exc, "message") else exc)
+                if "CRC" in reason:
+                    stats.drop("bad_crc")
+                elif "signature" in reason.lower():
+                    stats.drop("bad_signature")
+                else:
+                    stats.drop("bad_frame")
+                i += 1  # resynchronise on the next magic byte
+                continue
+            except Exception:  # noqa: BLE001 - hostile input must never kill the link
+                stats.drop("bad_frame")
+                i += 1
+                continue
+            i += length
+            if isinstance(msg, MAV.MAVLink_unknown):
+                stats.drop("unknown_id")
+                continue
+            target = getattr(msg, "target_system", 0)
+            if target not in (0, self.sysid):
+                stats.drop("other_system")
+                continue
+            stats.received += 1
+            out.append(msg)
+        return out
+
+
+class UdpLink:
+    """A vehicle's UDP endpoint: bound locally, sending to a target, replying to peers."""
+
+    def __init__(self, codec: Codec, target_port: int, local_port: int = 0,
+                 host: str = "127.0.0.1") -> None:
+        self.codec = codec
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.bind((host, local_port))
+        self.sock.setblocking(False)
+        self.peer: tuple[str, int] = (host, target_port)
+
+    @property
+    def local_port(self) -> int:
+        """The bound local port (resolved when bound ephemeral)."""
+        return int(self.sock.getsockname()[1])
+
+    def fileno(self) -> int:
+        """Socket descriptor, for select/poll."""
+        return self.sock.fileno()
+
+    def send_bytes(self, buf: bytes) -> None:
+        """Send an encoded frame (or several concatenated) to the peer; drop on a full buffer."""
+        try:
+            self.sock.sendto(buf, self.peer)
+        except (BlockingIOError, ConnectionRefusedError, OSError):
+            self.codec.stats.drop("send_failed")
+
+    def send(self, msgs: Iterable[Any]) -> None:
+        """Encode and send messages, one datagram each (as PX4 does over UDP)."""
+        for msg in msgs:
+            self.send_bytes(self.codec.encode(msg))
+
+    def receive(self, max_datagrams: int = 256) -> list[Any]:
+        """Read every pending datagram (bounded) and return the valid messages."""
+        out: list[Any] = []
+        for _ in range(max_datagrams):
+            try:
+                data, addr = self.sock.recvfrom(_RECV_BYTES)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                # ICMP port unreachable from a previous send surfaces here on Linux.
+                continue
+            msgs = self.codec.parse_datagram(data)
+            if msgs:
+                self.peer = (addr[0], addr[1])
+                out.extend(msgs)
+        return out
+
+    def close(self) -> None:
+        """Close the socket."""
+        self.sock.close()

@@ -1,0 +1,309 @@
+"""PX4-like navigator for the AUTO and position-hold modes (pure, fake-clock testable).
+
+Turns a mode and the vehicle state into a moving position setpoint (position +
+velocity feed-forward + yaw) for the position controller:
+- AUTO.TAKEOFF: climb at MPC_TKO_SPEED to MIS_TAKEOFF_ALT above home (or the
+  command's AMSL altitude), then hold there (the commander switches to AUTO.LOITER).
+- AUTO.LAND: descend at MPC_LAND_SPEED at the entry position until landed.
+- AUTO.LOITER / POSCTL / ALTCTL: hold the position at mode entry (idle when landed).
+- AUTO.RTL: climb to RTL_RETURN_ALT above home, fly home at MPC_XY_CRUISE, land.
+- AUTO.MISSION: fly the mission items (global frames, converted to local NED with
+  pymap3d from the world's geodetic origin); MISSION_ITEM_REACHED events and the
+  current item are exposed for the shell to publish.
+Parameter defaults in ``get(name, default)`` calls are PX4's defaults (PX4 parameter
+reference) used only when the param server lacks the parameter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import pymap3d
+
+from companion.link.wire import (
+    MODE_ALTCTL,
+    MODE_LAND,
+    MODE_LOITER,
+    MODE_MISSION,
+    MODE_POSCTL,
+    MODE_RTL,
+    MODE_STABILIZED,
+    MODE_TAKEOFF,
+    Px4Mode,
+)
+from companion.units import DEGE7_PER_DEG
+
+ParamGetter = Callable[[str, float], float]
+MissionSource = Callable[[], Sequence[Any]]
+"""Returns the current mission items (MISSION_ITEM_INT-like: seq, frame, command, param1-4, x, y, z)."""
+
+LAND_OVERSHOOT_M = 1.0
+"""The landing setpoint keeps descending this far below ground so touchdown is firm."""
+REACHED_ALT_M = 0.3
+"""Vertical acceptance for takeoff and waypoint altitudes (PX4 NAV_MC_ALT_RAD is 0.8 m; tighter here)."""
+
+# MAV_CMD / MAV_FRAME numbers used in missions (MAVLink common.xml).
+CMD_WAYPOINT, CMD_LOITER_UNLIM, CMD_LOITER_TIME, CMD_RTL, CMD_LAND, CMD_TAKEOFF = 16, 17, 19, 20, 21, 22
+FRAME_GLOBAL, FRAME_GLOBAL_REL, FRAME_GLOBAL_INT, FRAME_GLOBAL_REL_INT = 0, 3, 5, 6
+NAV_COMMANDS = {CMD_WAYPOINT, CMD_LOITER_UNLIM, CMD_LOITER_TIME, CMD_RTL, CMD_LAND, CMD_TAKEOFF}
+
+
+@dataclass(frozen=True)
+class NavSetpoint:
+    """Position setpoint in local NED [m], velocity feed-forward [m/s], yaw [rad]."""
+
+    pos_ned: tuple[float, float, float]
+    vel_ned: tuple[float, float, float]
+    yaw_rad: float
+
+
+@dataclass
+class _Segment:
+    """Uniform straight-line motion from p0 to p1 starting at t0 taking duration_s."""
+
+    p0: np.ndarray
+    p1: np.ndarray
+    t0: float
+    duration_s: float
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        if self.duration_s <= 0.0 or t >= self.t0 + self.duration_s:
+            return self.p1, np.zeros(3)
+        u = max(0.0, (t - self.t0) / self.duration_s)
+        vel = (self.p1 - self.p0) / self.duration_s
+        return self.p0 + u * (self.p1 - self.p0), vel
+
+    def done(self, t: float) -> bool:
+        return t >= self.t0 + self.duration_s
+
+
+class Navigator:
+    """Setpoint generation for the non-offboard modes of one vehicle."""
+
+    def __init__(self, params: ParamGetter, mission: MissionSource,
+                 origin_lla: tuple[float, float, float]) -> None:
+        self._param = params
+        self._mission = mission
+        self.origin_lla = origin_lla
+        self.home_ned = np.zeros(3)
+        self.home_yaw_rad = 0.0
+        self._takeoff_amsl: float | None = None
+        self._seg: _Segment | None = None
+        self._yaw = 0.0
+        self._hold_idle = False
+        self._phase = ""
+        self.current_seq = 0
+        self.reached: list[int] = []
+        """Mission items reached since the shell last drained this list."""
+        self._item_done_at: float | None = None
+        self._item_seq_started = -1
+        self.mission_finished = False
+
+    # ------------------------------------------------------------------ config
+    def set_home(self, pos_ned: np.ndarray, yaw_rad: float) -> None:
+        """Home = this position (PX4 sets home at arming)."""
+        self.home_ned = np.array(pos_ned, dtype=float)
+        self.home_yaw_rad = yaw_rad
+
+    def home_lla(self) -> tuple[float, float, float]:
+        """Home as (lat_deg, lon_deg, alt_m AMSL)."""
+        return self.ned_to_lla(self.home_ned)
+
+    def ned_to_lla(self, pos_ned: np.ndarray) -> tuple[float, float, float]:
+        """Local NED -> geodetic through pymap3d (WGS-84)."""
+        lat0, lon0, h0 = self.origin_lla
+        lat, lon, h = pymap3d.ned2geodetic(float(pos_ned[0]), float(pos_ned[1]), float(pos_ned[2]),
+                                           lat0, lon0, h0)
+        return float(lat), float(lon), float(h)
+
+    def set_takeoff_altitude_amsl(self, alt_amsl_m: float | None) -> None:
+        """NAV_TAKEOFF param7 (AMSL); None = MIS_TAKEOFF_ALT above home."""
+        self._takeoff_amsl = alt_amsl_m
+
+    def takeoff_height_m(self) -> float:
+        """Takeoff height above home [m]."""
+        if self._takeoff_amsl is not None:
+            return self._takeoff_amsl - self.home_lla()[2]
+        return self._param("MIS_TAKEOFF_ALT", 2.5)
+
+    # ------------------------------------------------------------------ mission
+    def has_mission(self) -> bool:
+        """True when a non-empty mission is loaded."""
+        return len(self._mission()) > 0
+
+    def set_current(self, seq: int) -> bool:
+        """Make ``seq`` the current mission item (DO_SET_MISSION_CURRENT)."""
+        if not 0 <= seq < len(self._mission()):
+            return False
+        self.current_seq = seq
+        self._item_seq_started = -1
+        self.mission_finished = False
+        return True
+
+    def _item_ned(self, item: Any, pos_ned: np.ndarray) -> np.ndarray:
+        frame = int(item.frame)
+        if frame in (FRAME_GLOBAL_INT, FRAME_GLOBAL_REL_INT):
+            lat, lon = item.x / DEGE7_PER_DEG, item.y / DEGE7_PER_DEG
+        else:
+            lat, lon = float(item.x), float(item.y)
+        if frame in (FRAME_GLOBAL_REL, FRAME_GLOBAL_REL_INT):
+            alt = self.home_lla()[2] + float(item.z)
+        else:
+            alt = float(item.z)
+        if lat == 0.0 and lon == 0.0:  # "current position" in PX4 missions
+            n, e = float(pos_ned[0]), float(pos_ned[1])
+            _, _, d = pymap3d.geodetic2ned(*self.origin_lla[:2], alt, *self.origin_lla)
+            return np.array([n, e, float(d)])
+        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, *self.origin_lla)
+        return np.array([float(n), float(e), float(d)])
+
+    # ------------------------------------------------------------------ modes
+    def enter(self, mode: Px4Mode, pos_ned: np.ndarray, yaw_rad: float, t_s: float) -> None:
+        """Start ``mode`` from the current position and heading."""
+        p = np.array(pos_ned, dtype=float)
+        self._yaw = yaw_rad
+        self._hold_idle = False
+        self._phase = ""
+        if mode == MODE_TAKEOFF:
+            target = p.copy()
+            target[2] = self.home_ned[2] - self.takeoff_height_m()
+            self._seg = self._segment(p, target, t_s, self._param("MPC_TKO_SPEED", 1.5))
+        elif mode == MODE_LAND:
+            self._start_land(p, t_s)
+        elif mode == MODE_RTL:
+            self._phase = "climb"
+            target = p.copy()
+            rtl_alt = self._param("RTL_RETURN_ALT", 60.0)
+            target[2] = min(p[2], self.home_ned[2] - rtl_alt)
+            self._seg = self._segment(p, target, t_s, self._param("MPC_Z_V_AUTO_UP", 3.0))
+        elif mode == MODE_MISSION:
+            self._item_seq_started = -1
+            self._seg = _Segment(p, p, t_s, 0.0)
+        else:
+            self._seg = _Segment(p, p, t_s, 0.0)
+            self._hold_idle = mode in (MODE_LOITER, MODE_POSCTL, MODE_ALTCTL, MODE_STABILIZED)
+
+    def _segment(self, p0: np.ndarray, p1: np.ndarray, t0: float, speed_m_s: float) -> _Segment:
+        dist = float(np.linalg.norm(p1 - p0))
+        return _Segment(p0, p1, t0, dist / max(speed_m_s, 1e-3))
+
+    def _start_land(self, p: np.ndarray, t_s: float) -> None:
+        self._phase = "land"
+        target = p.copy()
+        target[2] = self.home_ned[2] + LAND_OVERSHOOT_M
+        target[2] = max(target[2], LAND_OVERSHOOT_M)
+        self._seg = self._segment(p, target, t_s, self._param("MPC_LAND_SPEED", 0.7))
+
+    def descending(self) -> bool:
+        """True while an RTL or landing descent is under way."""
+        return self._phase == "land"
+
+    def setpoint(self, mode: Px4Mode, t_s: float, pos_ned: np.ndarray, vel_ned: np.ndarray,
+                 landed: bool) -> NavSetpoint | None:
+        """Setpoint for this tick, or None for motors at idle (on the ground)."""
+        if self._seg is None:
+            self.enter(mode, pos_ned, self._yaw, t_s)
+        if mode == MODE_MISSION:
+            self._mission_step(t_s, np.asarray(pos_ned), landed)
+        elif mode == MODE_RTL:
+            self._rtl_step(t_s)
+        if landed and (self._hold_idle or self._phase == "land" or self.mission_finished):
+            return None
+        assert self._seg is not None
+        p, v = self._seg.at(t_s)
+        return NavSetpoint((float(p[0]), float(p[1]), float(p[2])),
+                           (float(v[0]), float(v[1]), float(v[2])), self._yaw)
+
+    def takeoff_done(self, t_s: float, pos_ned: np.ndarray) -> bool:
+        """True when the takeoff climb finished and the altitude is within REACHED_ALT_M."""
+        if self._seg is None:
+            return False
+        return self._seg.done(t_s) and abs(float(pos_ned[2]) - float(self._seg.p1[2])) < REACHED_ALT_M
+
+    def _rtl_step(self, t_s: float) -> None:
+        assert self._seg is not None
+        if not self._seg.done(t_s):
+            return
+        p = self._seg.p1
+        if self._phase == "climb":
+            self._phase = "return"
+            target = np.array([self.home_ned[0], self.home_ned[1], p[2]])
+            self._seg = self._segment(p, target, t_s, self._param("MPC_XY_CRUISE", 5.0))
+        elif self._phase == "return":
+            self._start_land(p, t_s)
+
+    def _mission_step(self, t_s: float, pos_ned: np.ndarray, landed: bool) -> None:
+        items = self._mission()
+        if self.mission_finished or not items:
+            return
+        if self.current_seq >= len(items):
+            self.mission_finished = True
+            return
+        item = items[self.current_seq]
+        cmd = int(item.command)
+        assert self._seg is not None
+        if self._item_seq_started != self.current_seq:
+            self._item_seq_started = self.current_seq
+            self._item_done_at = None
+            start = self._seg.at(t_s)[0]
+            if cmd not in NAV_COMMANDS:
+                self._advance(t_s, reached=False)
+                return
+            if cmd == CMD_RTL:
+                target = np.array([self.home_ned[0], self.home_ned[1], start[2]])
+            else:
+                target = self._item_ned(item, pos_ned)
+            if cmd == CMD_TAKEOFF:
+                target[:2] = start[:2]
+                speed = self._param("MPC_TKO_SPEED", 1.5)
+            else:
+                speed = self._param("MPC_XY_CRUISE", 5.0)
+            if cmd == CMD_LAND or cmd == CMD_RTL:
+                target_hover = target.copy()
+                target_hover[2] = start[2]
+                self._seg = self._segment(start, target_hover, t_s, speed)
+                self._phase = "to_land"
+            else:
+                self._seg = self._segment(start, target, t_s, speed)
+                self._phase = ""
+            if math.isfinite(float(item.param4)) and cmd == CMD_WAYPOINT:
+                self._yaw = math.radians(float(item.param4))
+            return
+        if self._phase == "to_land":
+            if self._seg.done(t_s):
+                self._start_land(self._seg.p1, t_s)
+            return
+        if self._phase == "land":
+            if landed:
+                self._advance(t_s, reached=True)
+                self.mission_finished = True
+            return
+        if not self._seg.done(t_s):
+            return
+        err = pos_ned - self._seg.p1
+        radius = float(item.param2) if cmd == CMD_WAYPOINT and float(item.param2) > 0 else \
+            self._param("NAV_ACC_RAD", 2.0)
+        if self._item_done_at is None:
+            if float(np.linalg.norm(err[:2])) <= radius and abs(float(err[2])) <= max(REACHED_ALT_M, radius):
+                self._item_done_at = t_s
+                self.reached.append(self.current_seq)
+            else:
+                return
+        if cmd == CMD_LOITER_UNLIM:
+            return
+        hold = float(item.param1) if cmd in (CMD_WAYPOINT, CMD_LOITER_TIME) else 0.0
+        if not math.isfinite(hold):
+            hold = 0.0
+        if t_s - self._item_done_at >= hold:
+            self._advance(t_s, reached=False)
+
+    def _advance(self, t_s: float, reached: bool) -> None:
+        if reached:
+            self.reached.append(self.current_seq)
+        if self.current_seq + 1 < len(self._mission()):
+            self.current_seq += 1
+        else:
+            self.mission_finished = True

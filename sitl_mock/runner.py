@@ -1,0 +1,269 @@
+"""The sitl-mock main loop: sockets, clocks and the world, wired together (thin shell).
+
+Per control tick (20 ms of sim time):
+1. wait: with lockstep clients, until each has answered the last tick (wall timeout
+   --lockstep-timeout-s, late clients are dropped); otherwise until the tick's wall
+   deadline at --speed. Incoming datagrams are handled meanwhile (select over every
+   vehicle socket), stamped with the current sim time;
+2. every commander updates (failsafes, landed state) and returns its setpoint;
+3. the world advances one tick (physics substeps);
+4. truth rows are logged; each vehicle sends its due streams (ATTITUDE_QUATERNION last).
+"""
+
+from __future__ import annotations
+
+import select
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from companion.link.wire import Px4Mode
+from sitl_mock.autopilot import Autopilot, VehicleView
+from sitl_mock.clock import TICK_US, Pacer
+from sitl_mock.link import MAV, Codec, UdpLink
+from sitl_mock.lockstep import LockstepTracker
+from sitl_mock.navigator import Navigator
+from sitl_mock.param_server import ParamServer
+from sitl_mock.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, VehicleStatus
+from sitl_mock.truthlog import TruthLog
+from sitl_mock.vehicle import MissionSink, VehicleNode, param_getter
+from sitl_mock.world import World
+
+HOLD_MAX_WALL_S = 30.0
+"""--lockstep-wait-clients gives up waiting after this much wall time (COMMON.md)."""
+
+try:  # the mission protocol server, when present
+    from sitl_mock.mission_server import MissionServer  # type: ignore[attr-defined]
+except ImportError:  # pragma: no cover - until it lands
+    MissionServer = None  # type: ignore[assignment,misc]
+
+
+class SimIOError(OSError):
+    """A socket or file the run needs could not be opened."""
+
+
+def _make_mission(sysid: int) -> Any:
+    if MissionServer is None:
+        return MissionSink()
+    return MissionServer(sysid=sysid, compid=1)
+
+
+def _mission_items(mission: Any) -> Callable[[], list]:
+    items = getattr(mission, "items", None)
+    if callable(items):
+        return items  # type: ignore[return-value]
+    return lambda: []
+
+
+class Sim:
+    """A running world of N vehicles with their MAVLink links."""
+
+    def __init__(self, cfg: Any) -> None:
+        self.cfg = cfg
+        w = cfg.world
+        self.n = w.n_vehicles
+        self.lockstep = LockstepTracker(self.n)
+        self.nodes: list[VehicleNode] = []
+        self._links: list[UdpLink] = []
+        self.params: list[ParamServer] = []
+        self.autopilots: list[Autopilot] = []
+        try:
+            for i in range(self.n):
+                sysid = i + 1
+                ps = ParamServer(sysid=sysid, compid=1, overrides=cfg.params)
+                mission = _make_mission(sysid)
+                get = param_getter(ps)
+                nav = Navigator(get, _mission_items(mission), w.origin_lla)
+                ap = Autopilot(sysid, get, nav)
+                api = self._open(sysid, cfg.api_port_base + i,
+                                 cfg.api_local_port_base + i if cfg.api_local_port_base else 0)
+                gcs = self._open(sysid, cfg.gcs_port,
+                                 cfg.gcs_local_port_base + i if cfg.gcs_local_port_base else 0)
+                node = VehicleNode(i, ap, ps, mission, api, gcs, Telemetry(ONBOARD_RATES_HZ),
+                                   Telemetry(GCS_RATES_HZ), self.lockstep)
+                self.nodes.append(node)
+                self.params.append(ps)
+                self.autopilots.append(ap)
+            self.truth = TruthLog(cfg.truth_log) if cfg.truth_log else None
+        except OSError as exc:
+            self.close()
+            raise SimIOError(str(exc)) from exc
+        self.world = World(w, self._hover())
+        self._fd_map = {}
+        for node in self.nodes:
+            for link_id, link in node.links.items():
+                self._fd_map[link.fileno()] = (node, link_id)
+        self._fds = list(self._fd_map)
+        self.wall_start = time.monotonic()
+        self.wall_end: float | None = None
+        self.ticks = 0
+
+    def _open(self, sysid: int, target: int, local: int) -> UdpLink:
+        try:
+            link = UdpLink(Codec(sysid), target, local)
+        except OSError as exc:
+            raise SimIOError(f"cannot bind UDP 127.0.0.1:{local} for vehicle {sysid}: {exc.strerror}") from exc
+        self._links.append(link)
+        return link
+
+    def _hover(self) -> np.ndarray:
+        return np.array([p.get_float("MPC_THR_HOVER") for p in self.params])
+
+    # ------------------------------------------------------------------ text
+    def describe(self) -> str:
+        """One human status line: vehicles, ports, clock."""
+        c = self.cfg
+        clock = f"lockstep (timeout {c.lockstep_timeout_s:g} s" + (
+            f", waiting for {c.lockstep_wait_clients} client(s))" if c.lockstep_wait_clients else ")") \
+            if c.clock == "lockstep" else f"realtime x{c.speed:g}"
+        first, last = self.nodes[0], self.nodes[-1]
+        ports = (f"api {first.links['api'].local_port}->{c.api_port_base}"
+                 + (f" .. {last.links['api'].local_port}->{c.api_port_base + self.n - 1}" if self.n > 1 else "")
+                 + f", gcs ->{c.gcs_port}")
+        return (f"sitl-mock: {self.n} vehicle(s) sysid 1..{self.n}, {ports}, clock {clock}, "
+                f"physics {c.world.physics_hz} Hz, noise {'on' if c.world.noise.enabled else 'off'}, "
+                f"seed {c.world.seed}" + (f", truth log {c.truth_log}" if c.truth_log else ""))
+
+    def summary(self) -> str:
+        """One line at exit: sim and wall time, real-time factor, drops."""
+        wall = (self.wall_end or time.monotonic()) - self.wall_start
+        sim = self.world.t_us / 1e6
+        drops: dict[str, int] = {}
+        for link in self._links:
+            for k, v in link.codec.stats.dropped.items():
+                drops[k] = drops.get(k, 0) + v
+        drop_txt = ", ".join(f"{k} {v}" for k, v in sorted(drops.items())) or "none"
+        return (f"sitl-mock: stopped at t={sim:.2f} s sim after {wall:.2f} s wall "
+                f"({sim / wall if wall > 0 else 0:.1f}x), contacts {len(self.world.contacts)}, "
+                f"lockstep drops {self.lockstep.drops}, dropped input: {drop_txt}")
+
+    # ------------------------------------------------------------------ loop
+    def _poll(self, timeout_s: float) -> None:
+        try:
+            ready, _, _ = select.select(self._fds, [], [], max(0.0, timeout_s))
+        except InterruptedError:
+            return
+        t_us = self.world.t_us
+        for fd in ready:
+            node, link_id = self._fd_map[fd]
+            node.receive(link_id, t_us)
+
+    def _wait_lockstep(self, stop: Callable[[], bool]) -> None:
+        deadline = time.monotonic() + self.cfg.lockstep_timeout_s
+        while not stop():
+            if not self.lockstep.waiting():
+                return
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self.lockstep.drop_waiting()
+                return
+            self._poll(remaining)
+
+    def _hold(self, stop: Callable[[], bool]) -> None:
+        """Hold sim time at 0 until K lockstep clients registered (or HOLD_MAX_WALL_S)."""
+        want = self.cfg.lockstep_wait_clients
+        end = time.monotonic() + HOLD_MAX_WALL_S
+        fake_us = 0
+        next_send = time.monotonic()
+        while not stop() and self.lockstep.registered_count() < want and time.monotonic() < end:
+            now = time.monotonic()
+            if now >= next_send:
+                fake_us += TICK_US
+                self._send(resend_at=fake_us)
+                next_send = now + TICK_US / 1e6
+            self._poll(max(0.0, next_send - time.monotonic()))
+        for node in self.nodes:
+            node.tel["api"].reset_schedule()
+            node.tel["gcs"].reset_schedule()
+
+    def _status(self, ap: Autopilot, node: VehicleNode) -> VehicleStatus:
+        nav = ap.nav
+        items = len(_mission_items(node.mission)())
+        return VehicleStatus(
+            base_mode=ap.base_mode, custom_mode=ap.mode.custom_mode, system_status=ap.system_status,
+            landed_state=int(ap.landed_state), home_lla=nav.home_lla(),
+            home_ned=tuple(float(v) for v in nav.home_ned),  # type: ignore[arg-type]
+            mission_seq=nav.current_seq, mission_total=items)
+
+    def _send(self, resend_at: int | None = None) -> None:
+        samples = self.world.samples()
+        t_s = self.world.t_us / 1e6
+        for i, node in enumerate(self.nodes):
+            ap = self.autopilots[i]
+            extra = [MAV.MAVLink_mission_item_reached_message(seq) for seq in ap.nav.reached]
+            ap.nav.reached.clear()
+            node.send_tick(samples[i], self._status(ap, node), extra, schedule_us=resend_at)
+            node.poll_protocols(t_s)
+
+    def _update_autopilots(self) -> list:
+        s = self.world.states
+        t_s = self.world.t_us / 1e6
+        hover = self._hover()
+        self.world.hover_thrust = hover
+        cmds = []
+        for i, ap in enumerate(self.autopilots):
+            view = VehicleView(s.pos_ned_m[i], s.vel_ned_m_s[i], s.quat_wxyz[i],
+                               float(self.world.ground_z[i]))
+            cmds.append(ap.update(t_s, view))
+        return cmds
+
+    def _log_truth(self) -> None:
+        if self.truth is not None:
+            self.truth.write(self.world.truth_rows([a.armed for a in self.autopilots],
+                                                   [a.landed for a in self.autopilots]))
+
+    def run(self, stop: Callable[[], bool]) -> None:
+        """Run until ``stop()`` or --duration-s of sim time."""
+        cfg = self.cfg
+        end_us = None if cfg.duration_s is None else int(round(cfg.duration_s * 1e6))
+        lockstep = cfg.clock == "lockstep"
+        pacer = Pacer(cfg.speed)
+        self.wall_start = time.monotonic()
+        self._update_autopilots()
+        self._log_truth()
+        self._send()
+        if lockstep and cfg.lockstep_wait_clients:
+            self._hold(stop)
+        pacer.reanchor(self.world.t_us)
+        held = False
+        while not stop():
+            if end_us is not None and self.world.t_us >= end_us:
+                break
+            if lockstep and self.lockstep.any_active():
+                self._wait_lockstep(stop)
+                held = True
+            else:
+                if held:
+                    pacer.reanchor(self.world.t_us)
+                    held = False
+                deadline = pacer.deadline(self.world.t_us + TICK_US)
+                while not stop():
+                    remaining = deadline - time.monotonic()
+                    self._poll(remaining)
+                    if remaining <= 0:
+                        break
+                    if lockstep and self.lockstep.any_active():
+                        break
+            cmds = self._update_autopilots()
+            self.world.tick(cmds)
+            self.ticks += 1
+            self._log_truth()
+            self._send()
+        self.wall_end = time.monotonic()
+
+    def close(self) -> None:
+        """Flush the truth log and close every socket."""
+        truth = getattr(self, "truth", None)
+        if truth is not None:
+            truth.close()
+        for link in self._links:
+            link.close()
+
+
+def mode_name(custom_mode: int) -> str:
+    """Human name of a PX4 custom_mode (for status output)."""
+    try:
+        return Px4Mode.from_custom_mode(custom_mode).name
+    except ValueError:
+        return f"custom {custom_mode}"

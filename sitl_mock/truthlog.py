@@ -1,0 +1,56 @@
+"""Ground-truth CSV log of the world (DESIGN §7): one row per vehicle per 20 ms of sim time.
+
+NED position [m], quaternion body FRD -> NED [w, x, y, z], NED velocity [m/s], FRD body
+rates [rad/s], armed/landed flags, and the disturbance force (NED, N) and torque (FRD,
+N m) actually applied. Rows are buffered and written in blocks; ``close`` flushes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable, Sequence, TextIO
+
+HEADER = (
+    "t_s,sysid,x_m,y_m,z_m,qw,qx,qy,qz,vx_m_s,vy_m_s,vz_m_s,p_rad_s,q_rad_s,r_rad_s,"
+    "armed,landed,fdist_x_n,fdist_y_n,fdist_z_n,tdist_x_nm,tdist_y_nm,tdist_z_nm"
+)
+"""The exact header of DESIGN §7 / COMMON.md."""
+
+_ROW_FMT = (
+    "%.3f,%d," + ",".join(["%.6f"] * 3) + "," + ",".join(["%.8f"] * 4) + ","
+    + ",".join(["%.6f"] * 6) + ",%d,%d," + ",".join(["%.6f"] * 6) + "\n"
+)
+_FLUSH_ROWS = 4096
+
+
+class TruthLog:
+    """Append-only writer of the truth CSV."""
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        self._f: TextIO | None = self.path.open("w", encoding="ascii", newline="")
+        self._f.write(HEADER + "\n")
+        self._buf: list[str] = []
+        self.rows = 0
+
+    def write(self, rows: Iterable[Sequence[float]]) -> None:
+        """Add rows (DESIGN §7 column order)."""
+        for row in rows:
+            self._buf.append(_ROW_FMT % tuple(row))
+            self.rows += 1
+        if len(self._buf) >= _FLUSH_ROWS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write buffered rows to the file."""
+        if self._f is not None and self._buf:
+            self._f.write("".join(self._buf))
+            self._buf.clear()
+            self._f.flush()
+
+    def close(self) -> None:
+        """Flush and close (idempotent)."""
+        if self._f is not None:
+            self.flush()
+            self._f.close()
+            self._f = None

@@ -1,0 +1,153 @@
+"""One vehicle's MAVLink shell: its two links, message routing and telemetry sending.
+
+Routes each decoded message to the piece that owns it: PARAM_* to the parameter
+server, MISSION_* to the mission server, TIMESYNC answered here, SET_ATTITUDE_TARGET
+to the lockstep tracker and the commander, commands to the commander; replies go back
+on the link the request came from. Once per tick it sends the streams due on each
+link, one datagram per link, ATTITUDE_QUATERNION last.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from sitl_mock.autopilot import Autopilot
+from sitl_mock.link import MAV, UdpLink
+from sitl_mock.lockstep import LockstepTracker
+from sitl_mock.param_server import ParamServer, UnknownParamError
+from sitl_mock.telemetry import (
+    LAST_ID,
+    Telemetry,
+    TelemetrySample,
+    VehicleStatus,
+    timesync_reply,
+)
+
+IGNORED_TYPES = frozenset({"HEARTBEAT", "SYSTEM_TIME", "STATUSTEXT", "PING", "RADIO_STATUS"})
+"""Messages a vehicle receives and does not answer."""
+
+
+def param_getter(server: ParamServer) -> Callable[[str, float], float]:
+    """``get(name, default)`` over the parameter server (default when it lacks ``name``)."""
+
+    def get(name: str, default: float) -> float:
+        try:
+            return float(server.get(name))
+        except UnknownParamError:
+            return default
+    return get
+
+
+class MissionSink:
+    """Mission-protocol seam: ``handle(msg, now_s, link_id) -> replies`` and ``items()``."""
+
+    HANDLED_TYPES: frozenset[str] = frozenset()
+
+    def handle(self, msg: Any, now_s: float, link_id: Any = 0) -> list[Any]:
+        return []
+
+    def poll(self, now_s: float, link_id: Any = 0) -> list[Any]:
+        return []
+
+    def items(self) -> list[Any]:
+        return []
+
+
+class VehicleNode:
+    """Links + routing of vehicle ``index`` (sysid index+1)."""
+
+    def __init__(self, index: int, autopilot: Autopilot, params: ParamServer, mission: Any,
+                 api: UdpLink, gcs: UdpLink, api_tel: Telemetry, gcs_tel: Telemetry,
+                 lockstep: LockstepTracker) -> None:
+        self.index = index
+        self.sysid = index + 1
+        self.ap = autopilot
+        self.params = params
+        self.mission = mission
+        self.links = {"api": api, "gcs": gcs}
+        self.tel = {"api": api_tel, "gcs": gcs_tel}
+        self.lockstep = lockstep
+        self.status: VehicleStatus | None = None
+        self.sample: TelemetrySample | None = None
+        self._mission_types = getattr(mission, "HANDLED_TYPES", frozenset())
+
+    def receive(self, link_id: str, t_us: int) -> int:
+        """Read and handle every pending datagram on ``link_id``; returns messages handled."""
+        link = self.links[link_id]
+        msgs = link.receive()
+        for msg in msgs:
+            self._handle(msg, link_id, link, t_us)
+        return len(msgs)
+
+    def _handle(self, msg: Any, link_id: str, link: UdpLink, t_us: int) -> None:
+        t_s = t_us / 1e6
+        mtype = msg.get_type()
+        if mtype in IGNORED_TYPES:
+            return
+        if mtype in ParamServer.HANDLED_TYPES:
+            link.send(self.params.handle(msg, t_s, link_id))
+            return
+        if mtype in self._mission_types:
+            link.send(self.mission.handle(msg, t_s, link_id))
+            return
+        if mtype == "TIMESYNC":
+            reply = timesync_reply(msg, t_us)
+            if reply is not None:
+                link.send([reply])
+            return
+        if mtype == "SET_ATTITUDE_TARGET":
+            self.lockstep.setpoint(self.index, msg.get_srcSystem(), msg.get_srcComponent(),
+                                   msg.time_boot_ms)
+        replies = self.ap.handle(msg, t_s)
+        if replies:
+            link.send(replies)
+        if self.ap.requests or self.ap.intervals:
+            self._serve_requests(link_id, link, t_us)
+
+    def _serve_requests(self, link_id: str, link: UdpLink, t_us: int) -> None:
+        tel = self.tel[link_id]
+        for msgid, interval_us in self.ap.intervals:
+            tel.set_interval(msgid, interval_us, t_us)
+        self.ap.intervals.clear()
+        for msgid, req in self.ap.requests:
+            cmd = req.command
+            src = req.get_srcSystem(), req.get_srcComponent()
+            ok = tel.supports(msgid) and self.sample is not None and self.status is not None
+            result = MAV.MAV_RESULT_ACCEPTED if ok else MAV.MAV_RESULT_UNSUPPORTED
+            out = [MAV.MAVLink_command_ack_message(cmd, result, 0, 0, src[0], src[1])]
+            if ok:
+                assert self.sample is not None and self.status is not None
+                out.append(tel.build(msgid, self.sample, self.status))
+            link.send(out)
+        self.ap.requests.clear()
+
+    def poll_protocols(self, t_s: float) -> None:
+        """Let the param/mission servers stream what is due (PARAM_REQUEST_LIST batches...)."""
+        for link_id, link in self.links.items():
+            out = self.params.poll(t_s, link_id)
+            if out:
+                link.send(out)
+            poll = getattr(self.mission, "poll", None)
+            if poll is not None:
+                more = poll(t_s, link_id)
+                if more:
+                    link.send(more)
+
+    def send_tick(self, sample: TelemetrySample, status: VehicleStatus, extra: list[Any],
+                  schedule_us: int | None = None) -> None:
+        """Send the streams due now on both links (one datagram each), ATTITUDE_QUATERNION last.
+
+        ``schedule_us`` overrides the time the stream schedule runs on (the start-up hold
+        resends the t = 0 sample on a running schedule).
+        """
+        self.sample, self.status = sample, status
+        for link_id, link in self.links.items():
+            tel = self.tel[link_id]
+            codec = link.codec
+            ids = tel.due(sample.t_us if schedule_us is None else schedule_us)
+            parts = [codec.encode(m) for m in extra]
+            parts.extend(codec.encode(tel.build(mid, sample, status)) for mid in ids)
+            if parts:
+                link.send_bytes(b"".join(parts))
+            if link_id == "api" and ids and ids[-1] == LAST_ID:
+                self.lockstep.tick_sent(self.index, (sample.t_us // 1000) & 0xFFFFFFFF)
