@@ -78,6 +78,7 @@ from scipy.optimize import minimize
 from scipy.spatial.distance import cdist
 from scipy.spatial.transform import Rotation
 from scipy.stats import qmc
+from threadpoolctl import threadpool_limits
 
 from companion.core.gp_bound import N_OUTPUTS, BoundReport, make_bound_report
 
@@ -141,6 +142,10 @@ class GPConfig:
     """L-BFGS-B iteration cap per start."""
     min_points_for_fit: int = 10
     """Fewer points than this: fit_hyperparameters raises GPNotEnoughDataError."""
+    fit_blas_threads: int | None = 1
+    """BLAS threads while fitting (threadpoolctl; None leaves the process setting). One,
+    because numpy's and scipy's two OpenBLAS copies on two cores made a 0.7 ms fit 8 ms
+    (PAPER_NOTES, numbers for performance work), and an ARD evaluation here 53 ms vs 4 ms."""
     refactor_every: int = 1000
     """Incremental updates between full refactorizations (round-off guard)."""
     rkhs_norm_bound: float | None = None
@@ -169,6 +174,8 @@ class GPConfig:
             raise GPConfigError("init_noise_ratio outside noise_ratio_bounds")
         if self.n_restarts < 0 or self.max_optimizer_iter < 1 or self.refactor_every < 1:
             raise GPConfigError("n_restarts >= 0, max_optimizer_iter >= 1, refactor_every >= 1")
+        if self.fit_blas_threads is not None and self.fit_blas_threads < 1:
+            raise GPConfigError("fit_blas_threads must be None or >= 1")
         if self.min_points_for_fit < 2:
             raise GPConfigError("min_points_for_fit must be >= 2")
         if self.rkhs_norm_bound is not None and self.rkhs_norm_bound < 0:
@@ -549,11 +556,12 @@ class SlidingWindowGP:
             return -lml, -grad
 
         best = None
-        for th0 in starts:
-            res = minimize(objective, np.clip(th0, lo, hi), jac=True, method="L-BFGS-B",
-                           bounds=list(zip(lo, hi)), options={"maxiter": cfg.max_optimizer_iter})
-            if best is None or res.fun < best.fun:
-                best = res
+        with threadpool_limits(limits=cfg.fit_blas_threads):
+            for th0 in starts:
+                res = minimize(objective, np.clip(th0, lo, hi), jac=True, method="L-BFGS-B",
+                               bounds=list(zip(lo, hi)), options={"maxiter": cfg.max_optimizer_iter})
+                if best is None or res.fun < best.fun:
+                    best = res
         assert best is not None
         theta = best.x
         hyp = self._hyp_from_theta(theta, center, scale, x_std)
