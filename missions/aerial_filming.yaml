@@ -55,16 +55,16 @@ vehicles:
 
 controller:
   k: 1                       # paper §V
-  X: 0.1                     # threshold on G normalized to 1 in free space (PAPER_NOTES 2); chosen
+  X: 0.3                     # threshold on G normalized to 1 in free space (PAPER_NOTES 2); navfn default
   a0: 1.0                    # f_i(0); the paper gives no value
-  lambda: 1.0                # RVF lambda; the paper gives no value
-  sigma: 1.0                 # RVF sigma; the paper gives no value
+  lambda: 0.1                # RVF lambda; the paper gives no value (navfn default)
+  sigma: 2.0                 # RVF sigma; the paper gives no value (navfn default)
   safety_distance_m: 1.5     # r_i + r_j, the paper's "activated at 1.5 m" (PAPER_NOTES 6)
-  sensing_radius_m: 8.0      # d_c, sized for two UAVs closing at 7.5 m/s (PAPER_NOTES 6)
+  sensing_radius_m: 6.0      # d_c, sized for two UAVs closing at 7.5 m/s (PAPER_NOTES 6)
   max_neighbours: 6          # all others: exact relations for s = 7
-  attitude_weight: 1.0       # w_R
-  attitude_axis_weights: [1.0, 1.2, 1.4]   # G-hat, distinct (PAPER_NOTES 1)
-  position_scale_m: 5.0      # l (PAPER_NOTES 4)
+  attitude_weight: 0.02       # w_R
+  attitude_axis_weights: [1.0, 0.9, 0.8]   # G-hat, distinct (PAPER_NOTES 1)
+  position_scale_m: 4.0      # l (PAPER_NOTES 4)
   gain_K: 1.0
   gain_c: 1.5                # > K (Theorem 1)
   damping_linear_1_s: 1.5    # F_d = -D xi
@@ -72,7 +72,7 @@ controller:
   theta_floor: 0.05          # regularizes theta at xi = 0 (PAPER_NOTES 8)
   camera:
     half_angle_deg: 45.0     # PAPER_NOTES 5
-    range_m: 20.0
+    range_m: 15.0
     enabled: true
   gp:
     enabled: true

@@ -33,22 +33,22 @@ vehicles:
 
 controller:
   k: 1
-  X: 0.1
+  X: 0.3
   a0: 1.0
-  lambda: 1.0
-  sigma: 1.0
+  lambda: 0.1
+  sigma: 2.0
   safety_distance_m: 1.5
-  sensing_radius_m: 8.0
+  sensing_radius_m: 6.0
   max_neighbours: 1
-  attitude_weight: 1.0
-  attitude_axis_weights: [1.0, 1.2, 1.4]
-  position_scale_m: 5.0
+  attitude_weight: 0.02
+  attitude_axis_weights: [1.0, 0.9, 0.8]
+  position_scale_m: 4.0
   gain_K: 1.0
   gain_c: 1.5
   damping_linear_1_s: 1.5
   damping_angular_1_s: 4.0
   theta_floor: 0.05
-  camera: {half_angle_deg: 45.0, range_m: 20.0, enabled: false}
+  camera: {half_angle_deg: 45.0, range_m: 15.0, enabled: false}
   gp: {enabled: false, switch_on_s: null, window_n: 250, sample_hz: 10.0, kernel: se_iso,
        forgetting_factor: 1.0, confidence_delta: 0.05, refit_period_s: 5.0}
 

@@ -1,0 +1,206 @@
+"""`mission` command line: validate, upload and download swarm missions.
+
+Exit codes: 0 success; 1 a link or transfer failed (vehicle not heard, timeout, vehicle
+refused, verification mismatch); 2 the mission file or the command line is invalid.
+Errors are one line each on stderr (``file:line:col: field: message; expected ...`` for
+mission files), never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+import yaml
+
+from mission.messages import MavFrame, MissionItemInt
+from mission.model import Mission, MissionError, load_mission
+from mission.protocol import ProtocolConfig, Progress
+
+EXIT_OK, EXIT_TRANSFER, EXIT_INVALID = 0, 1, 2
+DEFAULT_GCS_URL = "udpin:0.0.0.0:14550"   # every vehicle's GCS link sends here (PX4 SITL convention)
+_FRAMES = {"global": MavFrame.GLOBAL_INT, "relative": MavFrame.GLOBAL_RELATIVE_ALT_INT}
+_ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4",
+                "x", "y", "z", "mission_type")
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _out(text: str) -> None:
+    print(text, flush=True)
+
+
+def _err(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _load_valid(path: str) -> Mission:
+    from mission.validate import validate
+    mission = load_mission(path)
+    report = validate(mission)
+    for note in report.notes:
+        _err(f"{path}: note: {note}")
+    if report.issues:
+        raise MissionError(report.issues)
+    return mission
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    mission = _load_valid(args.file)
+    hops = sum(len(v.hops) for v in mission.vehicles)
+    _out(f"{args.file}: valid: mission '{mission.name}', {len(mission.vehicles)} vehicles, {hops} hops, "
+         f"{mission.end_s:g} s")
+    return EXIT_OK
+
+
+def _config(args: argparse.Namespace) -> ProtocolConfig:
+    try:
+        return ProtocolConfig(retry_timeout_s=args.retry_timeout_s, max_retries=args.retries)
+    except ValueError as exc:
+        raise UsageError(f"mission: {exc}") from None
+
+
+def _connect(args: argparse.Namespace, sysids: list[int]):  # type: ignore[no-untyped-def]
+    from mission.transfer import LinkError, open_gcs, wait_vehicles
+    conn = open_gcs(args.connect)
+    seen = wait_vehicles(conn, sysids, args.wait_s)
+    missing = sorted(set(sysids) - seen)
+    if missing:
+        conn.close()
+        raise LinkError(f"vehicle {', '.join(map(str, missing))} not heard on {args.connect} within "
+                        f"{args.wait_s:g} s; is sitl-mock (or the vehicle) running and sending there?")
+    return conn
+
+
+def cmd_upload(args: argparse.Namespace) -> int:
+    from mission.items import mission_items
+    from mission.transfer import TransferError, upload_verified
+    mission = _load_valid(args.file)
+    sysids = list(mission.sysids)
+    if args.vehicle is not None:
+        if args.vehicle not in sysids:
+            raise UsageError(f"mission upload: vehicle {args.vehicle} is not in {args.file} "
+                             f"(sysids {', '.join(map(str, sysids))})")
+        sysids = [args.vehicle]
+    config = _config(args)
+    conn = _connect(args, sysids)
+    failures = 0
+    try:
+        for sysid in sysids:
+            items = mission_items(mission, sysid, frame=_FRAMES[args.frame])
+            try:
+                upload_verified(conn, sysid, items, config, on_event=_progress(args, sysid))
+            except TransferError as exc:
+                _err(f"mission upload: {exc}")
+                failures += 1
+                continue
+            _out(f"vehicle {sysid}: uploaded {len(items)} items, verified by download")
+    finally:
+        conn.close()
+    return EXIT_TRANSFER if failures else EXIT_OK
+
+
+def _progress(args: argparse.Namespace, sysid: int) -> Callable[[object], None] | None:
+    if not args.verbose:
+        return None
+
+    def show(ev: object) -> None:
+        if isinstance(ev, Progress):
+            _err(f"vehicle {sysid}: {ev.operation.value} {ev.done}/{ev.total}")
+    return show
+
+
+def items_to_yaml(sysid: int, items: Sequence[MissionItemInt]) -> str:
+    """The saved form of a download: sysid and the items' fields, exactly as received."""
+    rows = [{f: (int(getattr(i, f)) if f not in ("param1", "param2", "param3", "param4", "z")
+                 else float(getattr(i, f))) for f in _ITEM_FIELDS} for i in items]
+    return yaml.safe_dump({"sysid": sysid, "items": rows}, sort_keys=False, default_flow_style=None, width=200)
+
+
+def cmd_download(args: argparse.Namespace) -> int:
+    from mission.transfer import download
+    conn = _connect(args, [args.vehicle])
+    try:
+        items = download(conn, args.vehicle, _config(args))
+    finally:
+        conn.close()
+    text = items_to_yaml(args.vehicle, items)
+    if args.out:
+        try:
+            Path(args.out).write_text(text, encoding="utf-8")
+        except OSError as exc:
+            raise UsageError(f"mission download: cannot write {args.out}: {exc.strerror or exc}") from None
+        _out(f"vehicle {args.vehicle}: {len(items)} items saved to {args.out}")
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+def _link_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", default=DEFAULT_GCS_URL, help=f"pymavlink connection string (default {DEFAULT_GCS_URL})")
+    p.add_argument("--wait-s", type=float, default=10.0, help="how long to wait for the vehicles' heartbeats")
+    p.add_argument("--retry-timeout-s", type=float, default=1.5,
+                   help="resend after this long without an answer (MAVLink default 1.5 s; PX4 uses 0.25 s)")
+    p.add_argument("--retries", type=int, default=5, help="resends per step before giving up (MAVLink default 5)")
+    p.add_argument("-v", "--verbose", action="store_true", help="show transfer progress")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="mission", description="Swarm missions: validate, upload, download.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    v = sub.add_parser("validate", help="check a mission file (exit 0 valid, 2 invalid)")
+    v.add_argument("file")
+    v.set_defaults(func=cmd_validate)
+    u = sub.add_parser("upload", help="upload each vehicle its items and verify by downloading back")
+    u.add_argument("file")
+    u.add_argument("--vehicle", type=int, help="only this sysid (default: every vehicle of the mission)")
+    u.add_argument("--frame", choices=sorted(_FRAMES), default="global",
+                   help="global: MAV_FRAME_GLOBAL_INT, altitude AMSL; relative: GLOBAL_RELATIVE_ALT_INT")
+    _link_options(u)
+    u.set_defaults(func=cmd_upload)
+    d = sub.add_parser("download", help="print or save the mission a vehicle holds")
+    d.add_argument("--vehicle", type=int, required=True, help="sysid of the vehicle")
+    d.add_argument("--out", help="write the items to this YAML file instead of printing them")
+    _link_options(d)
+    d.set_defaults(func=cmd_download)
+    # `mission fly FILE --sitl ...` (the SITL runner) registers here when it exists.
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``mission`` console script."""
+    from mission.transfer import LinkError, TransferError
+    try:
+        args = build_parser().parse_args(argv)
+        if not getattr(args, "func", None):
+            raise UsageError("mission: a command is required: validate, upload or download (see mission --help)")
+        return int(args.func(args))
+    except MissionError as exc:
+        for issue in exc.issues:
+            _err(str(issue))
+        return EXIT_INVALID
+    except UsageError as exc:
+        _err(str(exc))
+        return EXIT_INVALID
+    except (LinkError, TransferError) as exc:
+        _err(f"mission: {exc}")
+        return EXIT_TRANSFER
+    except KeyboardInterrupt:
+        _err("mission: interrupted")
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the CLI promises one line, never a traceback
+        _err(f"mission: internal error: {type(exc).__name__}: {exc}")
+        return EXIT_TRANSFER
+
+
+if __name__ == "__main__":
+    sys.exit(main())
