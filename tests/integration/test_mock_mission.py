@@ -1,0 +1,113 @@
+"""Mission protocol of the real ``sitl-mock`` process, driven by real clients.
+
+MAVSDK's mission_raw (native ``mavsdk`` 4.x wheel) uploads, downloads and clears on the
+API link; an independent pymavlink client on the GCS link downloads the same mission
+from the vehicle, so "identical" is not MAVSDK agreeing with its own cache. Reference:
+the items as uploaded, compared field by field exactly (ints are ints on the wire,
+floats are float32 both ways; a NaN yaw stays NaN).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+from pymavlink import mavutil
+
+pytestmark = [
+    pytest.mark.integration,
+    # tests/conftest.py's Procs.start leaves its log files to the garbage collector; the
+    # ResourceWarning would otherwise become an unrelated setup error (filterwarnings=error).
+    pytest.mark.filterwarnings("ignore::ResourceWarning"),
+]
+
+DISCOVERY_TIMEOUT_S = 15.0
+FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2",
+          "param3", "param4", "x", "y", "z", "mission_type")
+FRAME_REL_INT, FRAME_MISSION = 6, 2
+TAKEOFF, WAYPOINT, LAND, CHANGE_SPEED = 22, 16, 21, 178
+
+
+def plan() -> list[MissionItem]:
+    """Takeoff, two waypoints with hold and yaw, a speed change, land (global relative frame)."""
+    lat, lon = 473977420, 85455940
+    return [
+        MissionItem(0, FRAME_REL_INT, TAKEOFF, 1, 1, 0.0, 0.0, 0.0, float("nan"), lat, lon, 5.0, 0),
+        MissionItem(1, FRAME_REL_INT, WAYPOINT, 0, 1, 2.0, 0.5, 0.0, 90.0, lat + 900, lon, 5.0, 0),
+        MissionItem(2, FRAME_MISSION, CHANGE_SPEED, 0, 1, 1.0, 3.0, -1.0, 0.0, 0, 0, 0.0, 0),
+        MissionItem(3, FRAME_REL_INT, WAYPOINT, 0, 1, 0.0, 0.5, 0.0, -45.5, lat + 900, lon + 1300, 7.5, 0),
+        MissionItem(4, FRAME_REL_INT, LAND, 0, 1, 0.0, 0.0, 0.0, float("nan"), lat, lon + 1300, 0.0, 0),
+    ]
+
+
+def as_tuple(item) -> tuple:
+    return tuple("nan" if isinstance(v, float) and math.isnan(v) else v
+                 for v in (getattr(item, f) for f in FIELDS))
+
+
+def gcs_download(gcs, timeout_s: float = 10.0) -> list:
+    """Download the mission with pymavlink (MISSION_REQUEST_INT), bounded in time and retries."""
+    deadline = time.monotonic() + timeout_s
+
+    def ask(send, mtype, match):
+        while time.monotonic() < deadline:
+            send()
+            end = min(deadline, time.monotonic() + 0.5)
+            while time.monotonic() < end:
+                msg = gcs.recv_match(type=mtype, blocking=True, timeout=0.1)
+                if msg is not None and msg.get_srcSystem() == 1 and match(msg):
+                    return msg
+        raise AssertionError(f"no {mtype} within {timeout_s} s")
+
+    count = ask(lambda: gcs.mav.mission_request_list_send(1, 1, 0), "MISSION_COUNT", lambda m: True)
+    items = []
+    for seq in range(count.count):
+        items.append(ask(lambda: gcs.mav.mission_request_int_send(1, 1, seq, 0),
+                         "MISSION_ITEM_INT", lambda m, s=seq: m.seq == s))
+    gcs.mav.mission_ack_send(1, 1, 0, 0)
+    return items
+
+
+@pytest.fixture
+def vehicle(procs, free_udp_ports):
+    """(MAVSDK MissionRaw, pymavlink GCS connection) on a fresh one-vehicle mock."""
+    api_port, gcs_port = free_udp_ports(2)
+    procs.start("sitl-mock", "--vehicles", "1", "--duration-s", "120",
+                "--api-port-base", str(api_port), "--api-local-port-base", "0",
+                "--gcs-port", str(gcs_port), "--gcs-local-port-base", "0")
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255,
+                                     source_component=190)
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}")
+        system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
+        assert system is not None, "MAVSDK did not discover the mock within 15 s"
+        yield MissionRaw(system), gcs
+    finally:
+        sdk.destroy()
+        gcs.close()
+
+
+def test_mavsdk_upload_download_identical_and_seen_by_another_client(vehicle):
+    mission_raw, gcs = vehicle
+    items = plan()
+    mission_raw.upload_mission(items)
+    back = mission_raw.download_mission()
+    assert [as_tuple(i) for i in back] == [as_tuple(i) for i in items]
+    assert sum(i.current for i in back) == 1  # MAVSDK's own requirement
+    other = gcs_download(gcs)
+    assert [as_tuple(i) for i in other] == [as_tuple(i) for i in items]
+
+
+def test_mavsdk_replace_then_clear(vehicle):
+    mission_raw, gcs = vehicle
+    mission_raw.upload_mission(plan())
+    shorter = plan()[:2]
+    mission_raw.upload_mission(shorter)  # a new upload replaces the old mission whole
+    assert [as_tuple(i) for i in mission_raw.download_mission()] == [as_tuple(i) for i in shorter]
+    mission_raw.clear_mission()
+    assert mission_raw.download_mission() == []
+    assert gcs_download(gcs) == []
