@@ -38,7 +38,7 @@ from companion.units import DEGE7_PER_DEG
 
 ParamGetter = Callable[[str, float], float]
 MissionSource = Callable[[], Sequence[Any]]
-"""Returns the current mission items (MISSION_ITEM_INT-like: seq, frame, command, param1-4, x, y, z)."""
+"""Returns the current mission items (MISSION_ITEM_INT fields: x, y in degE7, z in m)."""
 
 LAND_OVERSHOOT_M = 1.0
 """The landing setpoint keeps descending this far below ground so touchdown is firm."""
@@ -90,6 +90,7 @@ class Navigator:
         self.origin_lla = origin_lla
         self.home_ned = np.zeros(3)
         self.home_yaw_rad = 0.0
+        self._home_lla = origin_lla
         self._takeoff_amsl: float | None = None
         self._seg: _Segment | None = None
         self._yaw = 0.0
@@ -107,10 +108,11 @@ class Navigator:
         """Home = this position (PX4 sets home at arming)."""
         self.home_ned = np.array(pos_ned, dtype=float)
         self.home_yaw_rad = yaw_rad
+        self._home_lla = self.ned_to_lla(self.home_ned)
 
     def home_lla(self) -> tuple[float, float, float]:
         """Home as (lat_deg, lon_deg, alt_m AMSL)."""
-        return self.ned_to_lla(self.home_ned)
+        return self._home_lla
 
     def ned_to_lla(self, pos_ned: np.ndarray) -> tuple[float, float, float]:
         """Local NED -> geodetic through pymap3d (WGS-84)."""
@@ -144,19 +146,16 @@ class Navigator:
         return True
 
     def _item_ned(self, item: Any, pos_ned: np.ndarray) -> np.ndarray:
+        """Local NED of a stored item (x, y in degE7 for every global frame, as stored)."""
         frame = int(item.frame)
-        if frame in (FRAME_GLOBAL_INT, FRAME_GLOBAL_REL_INT):
-            lat, lon = item.x / DEGE7_PER_DEG, item.y / DEGE7_PER_DEG
-        else:
-            lat, lon = float(item.x), float(item.y)
+        lat, lon = item.x / DEGE7_PER_DEG, item.y / DEGE7_PER_DEG
         if frame in (FRAME_GLOBAL_REL, FRAME_GLOBAL_REL_INT):
             alt = self.home_lla()[2] + float(item.z)
         else:
             alt = float(item.z)
         if lat == 0.0 and lon == 0.0:  # "current position" in PX4 missions
-            n, e = float(pos_ned[0]), float(pos_ned[1])
             _, _, d = pymap3d.geodetic2ned(*self.origin_lla[:2], alt, *self.origin_lla)
-            return np.array([n, e, float(d)])
+            return np.array([float(pos_ned[0]), float(pos_ned[1]), float(d)])
         n, e, d = pymap3d.geodetic2ned(lat, lon, alt, *self.origin_lla)
         return np.array([float(n), float(e), float(d)])
 

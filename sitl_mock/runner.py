@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from companion.link.wire import Px4Mode
+from companion.link.wire import MODE_MISSION, Px4Mode
 from sitl_mock.autopilot import Autopilot, VehicleView
 from sitl_mock.clock import TICK_US, Pacer
 from sitl_mock.link import MAV, Codec, UdpLink
@@ -49,11 +49,11 @@ def _make_mission(sysid: int) -> Any:
     return MissionServer(sysid=sysid, compid=1)
 
 
-def _mission_items(mission: Any) -> Callable[[], list]:
+def _mission_items(mission: Any) -> Callable[[], Any]:
     items = getattr(mission, "items", None)
     if callable(items):
-        return items  # type: ignore[return-value]
-    return lambda: []
+        return lambda: items()
+    return lambda: ()
 
 
 class Sim:
@@ -180,19 +180,28 @@ class Sim:
     def _status(self, ap: Autopilot, node: VehicleNode) -> VehicleStatus:
         nav = ap.nav
         items = len(_mission_items(node.mission)())
+        if not items:
+            state = 1  # MISSION_STATE NO_MISSION
+        elif nav.mission_finished:
+            state = 5  # COMPLETE
+        elif ap.mode == MODE_MISSION:
+            state = 3  # ACTIVE
+        else:
+            state = 2  # NOT_STARTED
         return VehicleStatus(
             base_mode=ap.base_mode, custom_mode=ap.mode.custom_mode, system_status=ap.system_status,
             landed_state=int(ap.landed_state), home_lla=nav.home_lla(),
             home_ned=tuple(float(v) for v in nav.home_ned),  # type: ignore[arg-type]
-            mission_seq=nav.current_seq, mission_total=items)
+            mission_seq=getattr(node.mission, "current_seq", nav.current_seq),
+            mission_total=items if items else 0xFFFF, mission_state=state,
+            mission_mode=int(ap.mode == MODE_MISSION))
 
     def _send(self, resend_at: int | None = None) -> None:
         samples = self.world.samples()
         t_s = self.world.t_us / 1e6
         for i, node in enumerate(self.nodes):
             ap = self.autopilots[i]
-            extra = [MAV.MAVLink_mission_item_reached_message(seq) for seq in ap.nav.reached]
-            ap.nav.reached.clear()
+            extra = node.mission_tick()
             node.send_tick(samples[i], self._status(ap, node), extra, schedule_us=resend_at)
             node.poll_protocols(t_s)
 
@@ -246,7 +255,7 @@ class Sim:
                     if lockstep and self.lockstep.any_active():
                         break
             cmds = self._update_autopilots()
-            self.world.tick(cmds)
+            self.world.tick(cmds, np.array([a.landed for a in self.autopilots]))
             self.ticks += 1
             self._log_truth()
             self._send()

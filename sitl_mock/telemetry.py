@@ -118,7 +118,9 @@ class VehicleStatus:
     home_lla: tuple[float, float, float]
     home_ned: tuple[float, float, float]
     mission_seq: int = 0
-    mission_total: int = 0
+    mission_total: int = 0xFFFF
+    mission_state: int = 1
+    mission_mode: int = 0
 
 
 class Telemetry:
@@ -260,6 +262,7 @@ def _f_home(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
 
 def _f_mission_current(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
     m.seq, m.total = st.mission_seq, st.mission_total
+    m.mission_state, m.mission_mode = st.mission_state, st.mission_mode
 
 
 def _f_gps_raw(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:

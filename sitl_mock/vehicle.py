@@ -70,6 +70,44 @@ class VehicleNode:
         self.status: VehicleStatus | None = None
         self.sample: TelemetrySample | None = None
         self._mission_types = getattr(mission, "HANDLED_TYPES", frozenset())
+        self._srv_seq = 0
+        self._nav_seq = 0
+        self._mission_changed = False
+        subscribe = getattr(mission, "subscribe", None)
+        if subscribe is not None:
+            subscribe(self._on_mission_changed)
+
+    def _on_mission_changed(self, mission_type: int) -> None:
+        if mission_type == 0:
+            self._mission_changed = True
+
+    def mission_tick(self) -> list[Any]:
+        """Keep the navigator and the mission server on the same current item.
+
+        A GCS moving the current item (DO_SET_MISSION_CURRENT, MISSION_SET_CURRENT, a new
+        upload) restarts the navigator there; items the navigator reached or left are
+        reported through the server (MISSION_ITEM_REACHED, MISSION_CURRENT).
+        """
+        srv = self.mission
+        if not hasattr(srv, "item_reached"):
+            return []
+        nav = self.ap.nav
+        out: list[Any] = []
+        if self._mission_changed or srv.current_seq != self._srv_seq:
+            self._mission_changed = False
+            nav.set_current(srv.current_seq)
+            nav.reached.clear()
+        else:
+            for seq in nav.reached:
+                out += srv.item_reached(seq)
+            nav.reached.clear()
+            n_items = len(srv.items())
+            if nav.current_seq != self._nav_seq and nav.current_seq < n_items \
+                    and nav.current_seq != srv.current_seq:
+                out += srv.set_current(nav.current_seq)
+        self._srv_seq = srv.current_seq
+        self._nav_seq = nav.current_seq
+        return out
 
     def receive(self, link_id: str, t_us: int) -> int:
         """Read and handle every pending datagram on ``link_id``; returns messages handled."""
@@ -83,6 +121,11 @@ class VehicleNode:
         t_s = t_us / 1e6
         mtype = msg.get_type()
         if mtype in IGNORED_TYPES:
+            return
+        if (mtype in ("COMMAND_LONG", "COMMAND_INT") and msg.command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT
+                and hasattr(self.mission, "handle_set_current_command")
+                and msg.target_component in (0, self.ap.compid)):
+            link.send(self.mission.handle_set_current_command(msg))
             return
         if mtype in ParamServer.HANDLED_TYPES:
             link.send(self.params.handle(msg, t_s, link_id))

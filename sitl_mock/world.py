@@ -19,6 +19,7 @@ from typing import Sequence
 import numpy as np
 import pymap3d
 
+from sitl_mock import flight_control as fcl
 from sitl_mock import physics
 from sitl_mock.autopilot import ControlCommand, ControlKind
 from sitl_mock.clock import TICK_US, TickPlan
@@ -31,6 +32,9 @@ DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
 GRID_SPACING_M = 2.0
 """Default start grid spacing on the ground [m] (> 0.5 m contact distance, PX4 multi-vehicle
 SITL spreads instances a few metres apart)."""
+
+IDLE_MOTOR_CMD = 0.05
+"""Rotor command of an armed vehicle on the ground (PX4 spins motors at idle, PWM_MIN ~ 5 %)."""
 
 CONTACT_DISTANCE_M = 0.5
 """Truth collision distance between vehicle centres [m] (issue 3: 450 mm frame + props)."""
@@ -76,6 +80,7 @@ class WorldConfig:
     origin_lla: tuple[float, float, float] = DEFAULT_ORIGIN_LLA
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     contact_distance_m: float = CONTACT_DISTANCE_M
+    flight_control: fcl.FlightControlConfig = field(default_factory=fcl.FlightControlConfig)
 
     def __post_init__(self) -> None:
         if self.n_vehicles < 1:
@@ -118,7 +123,7 @@ class World:
         self.t_us = 0
         self.rng = np.random.default_rng(cfg.seed)
         self._noise_rng = np.random.default_rng([cfg.seed, 1])
-        self.control = _FlightControl(cfg.physics, self.n)
+        self.control = _FlightControl(cfg.physics, self.n, cfg.flight_control, TICK_US / 1e6)
         self.hover_thrust = np.asarray(hover_thrust, dtype=float)
         self.fdist_ned_n = np.zeros((self.n, 3))
         self.tdist_frd_nm = np.zeros((self.n, 3))
@@ -129,13 +134,18 @@ class World:
         self._in_contact: set[tuple[int, int]] = set()
 
     # ------------------------------------------------------------------ stepping
-    def tick(self, commands: Sequence[ControlCommand]) -> None:
-        """Advance all vehicles by one control tick holding ``commands``."""
-        self.control.set_commands(commands, self.states, self.hover_thrust)
+    def tick(self, commands: Sequence[ControlCommand], landed: np.ndarray | None = None) -> None:
+        """Advance all vehicles by one control tick holding ``commands``.
+
+        ``landed`` (N,) is each commander's landed state (integrators reset while landed).
+        """
+        if landed is None:
+            landed = self.states.on_ground
+        self.control.set_commands(commands, self.states, self.hover_thrust, np.asarray(landed, bool))
         dt = self.plan.dt_s
         cfg = self.cfg.physics
         for _ in range(self.plan.substeps):
-            motor_cmd = self.control.motor_commands(self.states)
+            motor_cmd = self.control.motor_commands(self.states, dt)
             self.states, self.specific_force_frd = physics.step(
                 self.states, motor_cmd, self.wind_ned_m_s, self.fdist_ned_n, self.tdist_frd_nm,
                 cfg, dt)
@@ -205,82 +215,79 @@ class World:
 
 # ---------------------------------------------------------------------- flight control
 class _FlightControl:
-    """Vectorized position -> attitude -> rate control and mixer (interim, see module doc)."""
+    """Per-vehicle setpoints -> rotor commands through sitl_mock.flight_control (vectorized).
 
-    def __init__(self, cfg: PhysicsConfig, n: int) -> None:
-        af = cfg.airframe
+    The position loop runs once per control tick (PX4's mc_pos_control runs at the
+    estimator rate, ~50-100 Hz); attitude, rate control and mixing run every physics step.
+    Integrators are reset while a vehicle is landed or its motors are off (PX4 does).
+    """
+
+    def __init__(self, cfg: PhysicsConfig, n: int, fc: fcl.FlightControlConfig, tick_dt_s: float) -> None:
+        self.airframe = cfg.airframe
+        self.fc = fc
         self.n = n
-        self.g = cfg.gravity_m_s2
-        self.mass = af.mass_kg
-        self.J = np.asarray(af.inertia_diag_kg_m2, dtype=float)
-        self.alloc_inv = np.linalg.inv(af.allocation_matrix)
-        self.rotor_max = af.rotor_max_thrust_n
+        self.tick_dt_s = tick_dt_s
         self.kind = np.zeros(n, dtype=int)
         self.q_sp = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
         self.rates_sp = np.zeros((n, 3))
         self.rates_ff = np.zeros((n, 3))
         self.thrust_norm = np.zeros(n)
-        # gains (PX4 defaults: MC_ROLL_P 6.5, MPC_XY_P 0.95, MPC_Z_P 1; rate P ~ 0.15*J-scaled)
-        self.k_att = np.array([6.5, 6.5, 2.8])
-        self.k_rate = np.array([20.0, 20.0, 10.0])
-        self.k_pos = np.array([0.95, 0.95, 1.0])
-        self.k_vel = np.array([1.8, 1.8, 4.0])
-        self.tilt_max = math.radians(45.0)
+        self.rates_mode = np.zeros(n, dtype=bool)
+        self.off = np.ones(n, dtype=bool)
+        self.idle = np.zeros(n, dtype=bool)
+        self.rate_state = fcl.RateControlState.zeros(n)
+        self.pos_state = fcl.PositionControlState.zeros(n)
+        self._pos_sp = np.zeros((n, 3))
+        self._vel_ff = np.zeros((n, 3))
+        self._yaw = np.zeros(n)
 
     def set_commands(self, commands: Sequence[ControlCommand], s: physics.BodyStates,
-                     hover: np.ndarray) -> None:
+                     hover: np.ndarray, landed: np.ndarray) -> None:
         """Latch this tick's setpoints; position setpoints become attitude + thrust here."""
+        pos_idx = []
         for i, c in enumerate(commands):
-            self.kind[i] = int(c.kind)
-            if c.kind is ControlKind.ATTITUDE:
+            k = c.kind
+            self.kind[i] = int(k)
+            if k is ControlKind.ATTITUDE:
                 self.q_sp[i] = c.q_wxyz
                 self.rates_ff[i] = c.rates_frd
                 self.thrust_norm[i] = c.thrust_norm
-            elif c.kind is ControlKind.RATES:
+            elif k is ControlKind.RATES:
                 self.rates_sp[i] = c.rates_frd
                 self.thrust_norm[i] = c.thrust_norm
-            elif c.kind is ControlKind.POSITION:
-                q, t = self._position(i, c, s, float(hover[i]))
-                self.q_sp[i] = q
+            elif k is ControlKind.POSITION:
+                self._pos_sp[i] = c.pos_ned
+                self._vel_ff[i] = c.vel_ned
+                self._yaw[i] = c.yaw_rad
                 self.rates_ff[i] = 0.0
-                self.thrust_norm[i] = t
+                pos_idx.append(i)
+        kind = self.kind
+        self.rates_mode = kind == ControlKind.RATES
+        self.off = kind == ControlKind.OFF
+        self.idle = kind == ControlKind.IDLE
+        not_pos = kind != ControlKind.POSITION
+        self.pos_state = fcl.reset_position_integral(self.pos_state, not_pos | landed)
+        grounded = self.off | self.idle | landed
+        if grounded.any():
+            self.rate_state = fcl.reset_rate_integral(self.rate_state, grounded)
+        if pos_idx:
+            sp = fcl.PositionSetpoint(self._pos_sp, self._vel_ff, self._yaw, np.ones((self.n, 3)))
+            q, thrust, self.pos_state = fcl.position_control(
+                self.pos_state, s.pos_ned_m, s.vel_ned_m_s, sp, hover, self.fc.position,
+                self.tick_dt_s)
+            self.q_sp[pos_idx] = q[pos_idx]
+            self.thrust_norm[pos_idx] = thrust[pos_idx]
 
-    def _position(self, i: int, c: ControlCommand, s: physics.BodyStates, hover: float) -> tuple[np.ndarray, float]:
-        err_p = np.asarray(c.pos_ned) - s.pos_ned_m[i]
-        err_v = np.asarray(c.vel_ned) + self.k_pos * err_p - s.vel_ned_m_s[i]
-        acc = self.k_vel * err_v
-        acc[2] -= self.g
-        horiz = math.hypot(acc[0], acc[1])
-        max_h = -acc[2] * math.tan(self.tilt_max)
-        if horiz > max_h > 0:
-            acc[:2] *= max_h / horiz
-        z_b = -acc / np.linalg.norm(acc)
-        yaw = c.yaw_rad
-        x_c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        y_b = np.cross(z_b, x_c)
-        y_b /= np.linalg.norm(y_b)
-        x_b = np.cross(y_b, z_b)
-        R = np.column_stack([x_b, y_b, z_b])
-        from scipy.spatial.transform import Rotation
-        q = physics.rotation_to_quat_wxyz(Rotation.from_matrix(R))[0]
-        thrust = float(-acc @ z_b) / self.g * hover
-        return q, min(1.0, max(0.05, thrust))
-
-    def motor_commands(self, s: physics.BodyStates) -> np.ndarray:
+    def motor_commands(self, s: physics.BodyStates, dt_s: float) -> np.ndarray:
         """(N, 4) normalized rotor commands for the current state."""
-        q = s.quat_wxyz
-        qe = physics.quat_mul(physics.quat_conj(q), self.q_sp)
-        sign = np.where(qe[:, :1] < 0.0, -1.0, 1.0)
-        rate_att = 2.0 * sign * qe[:, 1:] * self.k_att + self.rates_ff
-        rates = np.where((self.kind == ControlKind.RATES)[:, None], self.rates_sp, rate_att)
-        w = s.omega_frd_rad_s
-        tau = self.J * (self.k_rate * (rates - w)) + np.cross(w, self.J * w)
-        total = self.thrust_norm * 4.0 * self.rotor_max
-        wrench = np.column_stack([total, tau])
-        rotor = wrench @ self.alloc_inv.T
-        cmd = np.clip(rotor / self.rotor_max, 0.0, 1.0)
-        off = self.kind == ControlKind.OFF
-        idle = self.kind == ControlKind.IDLE
-        cmd[off] = 0.0
-        cmd[idle] = 0.05
+        rate_sp = fcl.attitude_control(s.quat_wxyz, self.q_sp, self.fc.attitude, self.rates_ff)
+        if self.rates_mode.any():
+            rate_sp[self.rates_mode] = self.rates_sp[self.rates_mode]
+        torque, self.rate_state = fcl.rate_control(
+            self.rate_state, s.omega_frd_rad_s, rate_sp, self.fc.rate, self.airframe, dt_s)
+        cmd = fcl.mix(fcl.thrust_norm_to_n(self.thrust_norm, self.airframe), torque, self.airframe)
+        if self.off.any():
+            cmd[self.off] = 0.0
+        if self.idle.any():
+            cmd[self.idle] = IDLE_MOTOR_CMD
         return cmd
