@@ -1,0 +1,221 @@
+"""The decentralized control law of Theorems 1-2 at acceleration level (pure numpy).
+
+Everything here is in se(3) as an ACCELERATION, body frame, order (rotation,
+translation): rad/s^2 and m/s^2 (PAPER_NOTES 10: the paper mixes wrenches and
+accelerations; we pick accelerations everywhere). A wrench is II u.
+
+Plant (paper eq. (1), with gravity and an unknown term added):
+    xi_dot = u + II# ad*_xi(II xi) + g_body + f_uk,     g_body = (0, R^T (0, 0, g0))  (NED, z down)
+Law, per agent i (Theorem 2 with our regularizations):
+    u = -II#(K dpsi) + sat(xi theta) - D (xi - xi_ref) + xi_ref_dot - II# ad*_xi(II xi)
+        + a_tb - g_body - mu_GP,                       then actuator saturation
+  - dpsi: left-trivialized differential of psi_i (companion.core.navfn), K = ``gain_K``.
+  - theta = -c |dpsi/dt| / max(tanh(<<xi, xi>>_II), eps) (paper Theorem 1; c > K checked).
+    The paper's theta is singular at xi = 0 (PAPER_NOTES 8); the floor eps and the
+    saturation of |xi theta| per block (``theta_max_*``) make it bounded. Consequence,
+    stated as measured by ``ControlOutput.theta_deficit``: with the floor the theorem's
+    inequality K psi_t + theta <<xi, xi>> <= 0 fails only while <<xi, xi>> < eps K / c
+    (or while the saturation is active), by at most K |psi_t|: practical, not asymptotic,
+    stability.
+  - F_d xi = -D xi with D = diag(d_rot I3, d_lin I3): <<F_d xi, xi>>_II < 0 for xi != 0.
+  - xi_ref: zero in set-point mode (the theorems). In moving-reference mode
+    (companion.core.reference) xi_ref = s (0, R^T v_ref) and xi_ref_dot = s (0, R^T a_ref -
+    Omega x R^T v_ref), the body-frame derivative of R^T v_ref along the motion, so that
+    the agent flies the reference with feed-forward. s = S(G/X) (C^1 smoothstep, 1 in free
+    space) makes the reference yield to the barrier near neighbours: there the law is the
+    theorems' set-point law again. Also in this mode the target of gamma is the carrot
+    q_d' = q + sat(q_d - q, ``carrot_m``) (the point of the reference at most carrot_m away),
+    so that an agent held back by its neighbours is still pulled with the near-goal
+    stiffness rather than the weak far-field one (PAPER_NOTES 4: stalls).
+  - a_tb: deliberate tie-break for symmetric encounters (PAPER_NOTES 7: the collinear
+    head-on sits on a saddle; a crowd can also deadlock), a "keep right" lateral
+    acceleration on the translational block,
+        a_tb = kappa (1 - G) R^T (e_down x n),   n = (q_d - q)/|q_d - q|,
+    kappa = ``tiebreak_m_s2``: each agent slides to its own right of the line to its target
+    (seen from above, NED down), so a head-on pair passes right-to-right and a jam turns
+    into a roundabout. It vanishes in free space (G = 1) and when the target is straight
+    above or below. Its power m a_tb . v <= m kappa (1 - G)|v| is the one term that can
+    raise V; set kappa = 0 to recover Theorem 1 exactly (the Lyapunov tests do both).
+  - mu_GP: the GP's predicted residual acceleration (6-vector, same units/frame), optional.
+  - gravity is known dynamics and is compensated explicitly (DESIGN section 4).
+  - Actuator saturation: |u_rot| <= ``max_ang_accel_rad_s2``; the translational block is
+    scaled (gravity compensation kept first) so that |u_lin| <= ``max_lin_accel_m_s2``.
+
+GP target (what core-gp learns, PAPER_NOTES 10): the residual acceleration
+    y = xi_dot - II# ad*_xi(II xi) - u - g_body        (= f_uk exactly for this plant),
+see :func:`gp_target`; the law takes mu_GP as an argument and does not import the GP.
+
+Public API
+----------
+``control_law(R, q, omega, v, R_d, q_d, nbr_pos, nbr_vel, nav, ctrl, mu_gp=None,
+             ref_vel_ned=None, ref_acc_ned=None, nbr_valid=None, nbr_radius_m=None) -> ControlOutput``
+    batched over N agents: R (N,3,3), q/omega/v/q_d (N,3), R_d (N,3,3), nbr_pos and
+    nbr_vel (N,n,3) NED; returns body accelerations ``u`` (N,6).
+``gp_target(R, omega, v, xi_dot, u, ctrl) -> (N,6)``.
+``lyapunov(psi, omega, v, ctrl) -> V``  (Theorem 1: V = sum K psi + 1/2 <<xi, xi>>).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.core import navfn, se3
+from companion.units import G0_M_S2
+
+
+class ControlParamsError(ValueError):
+    """Inconsistent control-law parameters."""
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Control-law parameters (units in names; sources in comments)."""
+
+    mass_kg: float = 1.3  # paper section V
+    inertia_kg_m2: tuple[float, float, float] = (0.02, 0.02, 0.04)  # paper section V, diagonal J
+    gain_K: float = 30.0  # K_i [J per unit psi]; near-goal translational w_n^2 = 2K/(l^2 m)
+    theta_c: float = 36.0  # c > max K_i (paper Theorem 1)
+    theta_floor: float = 0.05  # eps: floor of tanh(<<xi, xi>>) (PAPER_NOTES 8)
+    theta_max_rad_s2: float = 5.0  # saturation of the rotational block of xi theta
+    theta_max_m_s2: float = 3.0  # saturation of the translational block of xi theta
+    damping_rot_1_s: float = 15.0  # d_rot of D (F_d = -D), ~critical for the attitude loop
+    damping_lin_1_s: float = 3.0  # d_lin of D, ~critical for w_n ~ 1.7 rad/s
+    max_ang_accel_rad_s2: float = 60.0  # actuator limit, rotational
+    max_lin_accel_m_s2: float = 20.0  # actuator limit incl. gravity (~2 g thrust-to-weight)
+    gravity_m_s2: float = G0_M_S2  # known dynamics, compensated (0 disables)
+    tiebreak_m_s2: float = 2.0  # kappa of the keep-right tie-break (PAPER_NOTES 7); 0 = off
+    carrot_m: float = 4.0  # reference mode: gamma's target at most this far (~ length_m)
+
+    def __post_init__(self) -> None:
+        if self.theta_c <= self.gain_K:
+            raise ControlParamsError(f"theta_c must exceed gain_K (Theorem 1): {self.theta_c} <= {self.gain_K}")
+        if min(self.inertia_kg_m2) <= 0 or self.mass_kg <= 0 or self.gain_K <= 0:
+            raise ControlParamsError("mass, inertia and gain_K must be positive")
+        if self.damping_rot_1_s <= 0 or self.damping_lin_1_s <= 0 or self.theta_floor <= 0:
+            raise ControlParamsError("damping and theta_floor must be positive")
+        if self.carrot_m <= 0 or self.tiebreak_m_s2 < 0:
+            raise ControlParamsError("need carrot_m > 0 and tiebreak_m_s2 >= 0")
+        if self.max_lin_accel_m_s2 <= self.gravity_m_s2:
+            raise ControlParamsError("max_lin_accel_m_s2 must exceed gravity")
+
+    @property
+    def J(self) -> np.ndarray:
+        """Inertia matrix [kg m^2]."""
+        return np.diag(self.inertia_kg_m2)
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Result of :func:`control_law` for N agents."""
+
+    u: np.ndarray  # (N,6) commanded body acceleration (rad/s^2, m/s^2), incl. gravity compensation
+    nav: navfn.NavEval  # potential and gradients used
+    psi_t: np.ndarray  # (N,) dpsi/dt from neighbour velocities
+    theta: np.ndarray  # (N,) regularized theta
+    theta_deficit: np.ndarray  # (N,) max(0, K psi_t + <<sat(xi theta), xi>>) [W/kg-ish, J/s]
+    saturated: np.ndarray  # (N,) actuator saturation active
+
+
+def _sat_block(x: np.ndarray, limit: float) -> np.ndarray:
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    return x * np.minimum(1.0, limit / np.maximum(n, 1e-300))
+
+
+def _smoothstep(t: np.ndarray) -> np.ndarray:
+    tc = np.clip(t, 0.0, 1.0)
+    return tc * tc * (3.0 - 2.0 * tc)
+
+
+def gravity_body(R: np.ndarray, ctrl: ControlParams) -> np.ndarray:
+    """(0, R^T (0, 0, g0)): gravity as a body acceleration in se(3), NED z down."""
+    gb = ctrl.gravity_m_s2 * np.swapaxes(R, -1, -2)[..., :, 2]
+    return np.concatenate([np.zeros_like(gb), gb], axis=-1)
+
+
+def coriolis(omega: np.ndarray, v: np.ndarray, ctrl: ControlParams) -> np.ndarray:
+    """II# ad*_xi(II xi) = (J^-1 (J Omega x Omega), v x Omega)."""
+    xi = np.concatenate([omega, v], axis=-1)
+    return se3.inertia_sharp(ctrl.J, ctrl.mass_kg, se3.ad_star(xi, se3.inertia_map(ctrl.J, ctrl.mass_kg, xi)))
+
+
+def kinetic(omega: np.ndarray, v: np.ndarray, ctrl: ControlParams) -> np.ndarray:
+    """<<xi, xi>>_II = Omega^T J Omega + m |v|^2 (twice the kinetic energy) [J]."""
+    return np.einsum("...i,ij,...j->...", omega, ctrl.J, omega) + ctrl.mass_kg * np.sum(v * v, axis=-1)
+
+
+def lyapunov(psi: np.ndarray, omega: np.ndarray, v: np.ndarray, ctrl: ControlParams) -> np.ndarray:
+    """V = sum_i (K psi_i + 1/2 <<xi_i, xi_i>>) over the last axis (paper Theorem 1, notes 12)."""
+    return np.sum(ctrl.gain_K * psi + 0.5 * kinetic(omega, v, ctrl), axis=-1)
+
+
+def gp_target(R: np.ndarray, omega: np.ndarray, v: np.ndarray, xi_dot: np.ndarray, u: np.ndarray,
+              ctrl: ControlParams) -> np.ndarray:
+    """GP training target y = xi_dot - II# ad*_xi(II xi) - u - g_body (rad/s^2, m/s^2, body)."""
+    return xi_dot - coriolis(omega, v, ctrl) - u - gravity_body(R, ctrl)
+
+
+def _scale_to_budget(a: np.ndarray, g: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """Largest s in [0, 1] with |s a + g| <= limit (|g| < limit), applied to a."""
+    aa = np.sum(a * a, axis=-1)
+    ag = np.sum(a * g, axis=-1)
+    gg = np.sum(g * g, axis=-1)
+    over = np.sum((a + g) ** 2, axis=-1) > limit**2
+    disc = np.maximum(ag**2 - aa * (gg - limit**2), 0.0)
+    s = np.where(over, (-ag + np.sqrt(disc)) / np.maximum(aa, 1e-300), 1.0)
+    return a * np.clip(s, 0.0, 1.0)[..., None], over
+
+
+def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, R_d: np.ndarray,
+                q_d: np.ndarray, nbr_pos: np.ndarray, nbr_vel: np.ndarray, nav: navfn.NavParams,
+                ctrl: ControlParams, mu_gp: np.ndarray | None = None, ref_vel_ned: np.ndarray | None = None,
+                ref_acc_ned: np.ndarray | None = None, nbr_valid: np.ndarray | None = None,
+                nbr_radius_m: np.ndarray | None = None) -> ControlOutput:
+    """u_i of the module docstring for N agents (body accelerations, (rotation, translation))."""
+    R = np.asarray(R, dtype=float)
+    omega = np.asarray(omega, dtype=float)
+    v = np.asarray(v, dtype=float)
+    q = np.asarray(q, dtype=float)
+    q_d = np.asarray(q_d, dtype=float)
+    if ref_vel_ned is not None:
+        e = q_d - q
+        ne = np.linalg.norm(e, axis=-1, keepdims=True)
+        q_d = q + e * np.minimum(1.0, ctrl.carrot_m / np.maximum(ne, 1e-300))
+    ev = navfn.evaluate(R, q, R_d, q_d, nbr_pos, nav, nbr_valid, nbr_radius_m)
+    if nbr_valid is not None:
+        nbr_vel = np.where(np.asarray(nbr_valid, dtype=bool)[..., None], nbr_vel, 0.0)
+    psi_t = navfn.dpsi_dt(ev, nbr_vel)
+    J, m = ctrl.J, ctrl.mass_kg
+    xi = np.concatenate([omega, v], axis=-1)
+    x = kinetic(omega, v, ctrl)
+    theta = -ctrl.theta_c * np.abs(psi_t) / np.maximum(np.tanh(x), ctrl.theta_floor)
+    xth = theta[:, None] * xi
+    xth = np.concatenate([_sat_block(xth[:, :3], ctrl.theta_max_rad_s2), _sat_block(xth[:, 3:], ctrl.theta_max_m_s2)], axis=-1)
+    deficit = np.maximum(0.0, ctrl.gain_K * psi_t + se3.metric(J, m, xth, xi))
+    a = -se3.inertia_sharp(J, m, ctrl.gain_K * ev.dpsi) + xth
+    Rt = np.swapaxes(R, -1, -2)
+    xi_ref = np.zeros_like(xi)
+    ff = np.zeros_like(xi)
+    if ref_vel_ned is not None:
+        s = _smoothstep(ev.G / nav.x_threshold)[:, None]
+        vb = np.einsum("nij,nj->ni", Rt, ref_vel_ned)
+        xi_ref[:, 3:] = s * vb
+        acc = np.zeros_like(vb) if ref_acc_ned is None else np.einsum("nij,nj->ni", Rt, ref_acc_ned)
+        ff[:, 3:] = s * (acc - np.cross(omega, vb))
+    D = np.array([ctrl.damping_rot_1_s] * 3 + [ctrl.damping_lin_1_s] * 3)
+    a = a - D * (xi - xi_ref) + ff - coriolis(omega, v, ctrl)
+    if ctrl.tiebreak_m_s2 > 0.0:
+        w_tb = np.clip(1.0 - ev.G, 0.0, 1.0)[:, None]
+        e = np.asarray(q_d, dtype=float) - np.asarray(q, dtype=float)
+        n = e / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-9)
+        lateral = np.cross(np.array([0.0, 0.0, 1.0]), n)
+        a[:, 3:] += ctrl.tiebreak_m_s2 * w_tb * np.einsum("nij,nj->ni", Rt, lateral)
+    if mu_gp is not None:
+        a = a - np.asarray(mu_gp, dtype=float)
+    gcomp = -gravity_body(R, ctrl)
+    rot = _sat_block(a[:, :3], ctrl.max_ang_accel_rad_s2)
+    lin, over = _scale_to_budget(a[:, 3:], gcomp[:, 3:], ctrl.max_lin_accel_m_s2)
+    sat = over | (np.linalg.norm(a[:, :3], axis=-1) > ctrl.max_ang_accel_rad_s2)
+    u = np.concatenate([rot, lin + gcomp[:, 3:]], axis=-1)
+    return ControlOutput(u=u, nav=ev, psi_t=psi_t, theta=theta, theta_deficit=deficit, saturated=sat)
