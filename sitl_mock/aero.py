@@ -43,7 +43,7 @@ def rotor_drag_frd_n(
     v_air_frd_m_s: np.ndarray, speed_ratio: np.ndarray, coeff_n_s_m: np.ndarray
 ) -> np.ndarray:
     """(N, 3) rotor drag force in FRD [N] from the air-relative velocity in FRD."""
-    return (coeff_n_s_m * v_air_frd_m_s) * (-speed_ratio)[:, None]
+    return v_air_frd_m_s * (speed_ratio[:, None] * -coeff_n_s_m)
 
 
 def parasitic_drag_ned_n(v_air_ned_m_s: np.ndarray, coeff_kg_m: float) -> np.ndarray:

@@ -239,46 +239,65 @@ def rate_control(
 # ---------------------------------------------------------------- allocation
 
 
-_MIX_CACHE: dict[int, tuple[Airframe, np.ndarray, float]] = {}
+@dataclass(frozen=True)
+class _MixConst:
+    b_inv: np.ndarray        # (4, 4) inverse effectiveness
+    thrust_row: np.ndarray   # (4,) rotor command per newton of collective thrust
+    torque_t: np.ndarray     # (3, 4) rotor command per N m of torque
+    t_max: float
 
 
-def _mix_const(airframe: Airframe) -> tuple[np.ndarray, float]:
+_MIX_CACHE: dict[int, tuple[Airframe, _MixConst]] = {}
+
+
+def _mix_const(airframe: Airframe) -> _MixConst:
     hit = _MIX_CACHE.get(id(airframe))
     if hit is not None and hit[0] is airframe:
-        return hit[1], hit[2]
+        return hit[1]
     b_inv = np.linalg.inv(airframe.allocation_matrix)
+    t_max = airframe.rotor_max_thrust_n
+    const = _MixConst(b_inv, b_inv[:, 0] / t_max, b_inv[:, 1:].T / t_max, t_max)
     if len(_MIX_CACHE) > 64:
         _MIX_CACHE.clear()
-    _MIX_CACHE[id(airframe)] = (airframe, b_inv, airframe.rotor_max_thrust_n)
-    return b_inv, airframe.rotor_max_thrust_n
+    _MIX_CACHE[id(airframe)] = (airframe, const)
+    return const
 
 
 def thrust_norm_to_n(thrust_norm: np.ndarray, airframe: Airframe) -> np.ndarray:
     """Collective thrust [N] of a normalized collective thrust in [0, 1] (clipped):
     thrust_norm * 4 * rotor_max_thrust_n (linear thrust curve, see params)."""
-    return np.clip(thrust_norm, 0.0, 1.0) * (4.0 * airframe.rotor_max_thrust_n)
+    clipped = np.minimum(np.maximum(thrust_norm, 0.0), 1.0)
+    return clipped * (4.0 * airframe.rotor_max_thrust_n)
 
 
 def mix(thrust_n: np.ndarray, torque_frd_nm: np.ndarray, airframe: Airframe) -> np.ndarray:
     """(N, 4) rotor commands in [0, 1] from collective thrust (N,) [N] and torque (N, 3).
 
-    Priorities (PX4 sequential desaturation, airmode disabled): the roll/pitch part is
-    scaled down only if it cannot fit in the rotor range at the requested thrust; the
-    collective is lowered to make room at the top; yaw gets whatever room is left.
+    Unsaturated commands are the exact inverse of the effectiveness matrix. Otherwise
+    (PX4 sequential desaturation, airmode disabled): the roll/pitch part is scaled down
+    only if it cannot fit in the rotor range at the requested thrust, the collective is
+    lowered to make room at the top, and yaw gets whatever room is left.
     """
-    b_inv, t_max = _mix_const(airframe)
-    base = thrust_n[:, None] * b_inv[:, 0]
-    rp = torque_frd_nm[:, :2] @ b_inv[:, 1:3].T
-    yaw = torque_frd_nm[:, 2:3] * b_inv[:, 3]
+    c = _mix_const(airframe)
+    out = thrust_n[:, None] * c.thrust_row + torque_frd_nm @ c.torque_t
+    if out.min() >= 0.0 and out.max() <= 1.0:
+        return out
+    return _mix_saturated(thrust_n, torque_frd_nm, c)
+
+
+def _mix_saturated(thrust_n: np.ndarray, torque_frd_nm: np.ndarray, c: _MixConst) -> np.ndarray:
+    t_max = c.t_max
+    base = thrust_n[:, None] * c.b_inv[:, 0]
+    rp = torque_frd_nm[:, :2] @ c.b_inv[:, 1:3].T
+    yaw = torque_frd_nm[:, 2:3] * c.b_inv[:, 3]
     rp_max = rp.max(axis=1)
     rp_min = rp.min(axis=1)
     # room below: base + k rp_min >= 0; room in total: k (rp_max - rp_min) <= t_max
-    c = base[:, 0]
-    k = np.minimum(1.0, np.minimum(c / np.maximum(-rp_min, 1e-12),
+    coll = base.min(axis=1)
+    k = np.minimum(1.0, np.minimum(coll / np.maximum(-rp_min, 1e-12),
                                    t_max / np.maximum(rp_max - rp_min, 1e-12)))
     k = np.maximum(k, 0.0)
-    c_top = t_max - k * rp_max
-    shift = np.minimum(c_top - c, 0.0)  # lower the collective if the top rotor would saturate
+    shift = np.minimum(t_max - k * rp_max - base.max(axis=1), 0.0)  # lower the collective
     out = base + shift[:, None] + k[:, None] * rp
     head = np.where(yaw > 0.0, t_max - out, out)
     k_yaw = np.minimum(1.0, (np.maximum(head, 0.0) / np.maximum(np.abs(yaw), 1e-12)).min(axis=1))

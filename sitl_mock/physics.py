@@ -213,7 +213,7 @@ class _Compiled:
     hover_rotor_thrust_n: float
     rotor_drag_coeff: np.ndarray
     parasitic_coeff: float
-    gravity_m_s2: float
+    gravity_ned: np.ndarray
 
 
 _CACHE: dict[tuple[int, float], _Compiled] = {}
@@ -238,7 +238,7 @@ def _compiled(config: PhysicsConfig, dt_s: float) -> _Compiled:
         hover_rotor_thrust_n=af.weight_n / 4.0,
         rotor_drag_coeff=aero.rotor_drag_coeff_n_s_m(af, config.aero),
         parasitic_coeff=aero.parasitic_coeff_kg_m(config.aero),
-        gravity_m_s2=config.gravity_m_s2,
+        gravity_ned=np.array([0.0, 0.0, config.gravity_m_s2]),
     )
     if len(_CACHE) > 64:
         _CACHE.clear()
@@ -271,12 +271,12 @@ def step(
     external torque (FRD). Returns (new states, specific force (N, 3) FRD [m/s^2]).
     """
     c = _compiled(config, dt_s)
-    af = config.airframe
+    dt = dt_s
     pos, vel, quat, omega = states.pos_ned_m, states.vel_ned_m_s, states.quat_wxyz, states.omega_frd_rad_s
 
     thrust = rotors.motor_step(states.rotor_thrust_n, motor_cmd, c.rotor_max_thrust_n,
                                c.gain_up, c.gain_down)
-    k_ge = aero.ground_effect_factor(-pos[:, 2], af, config.aero)
+    k_ge = aero.ground_effect_factor(-pos[:, 2], config.airframe, config.aero)
     wrench = (thrust @ c.alloc_t) * k_ge[:, None]
 
     dcm = quat_to_dcm(quat)
@@ -289,27 +289,27 @@ def step(
     f_ned += aero.parasitic_drag_ned_n(v_air, c.parasitic_coeff)
     f_ned += fdist_ned_n
     acc = f_ned * c.inv_mass
-    acc[:, 2] += c.gravity_m_s2
-
-    dt = dt_s
-    pos_new = pos + vel * dt + acc * (0.5 * dt * dt)
+    acc += c.gravity_ned
+    pos_new = pos + (vel + acc * (0.5 * dt)) * dt
     vel_new = vel + acc * dt
 
     alpha_ext = (wrench[:, 1:] + tdist_frd_nm) * c.inv_inertia
     k1 = _omega_dot(omega, alpha_ext, c.gyro_coeff)
     k2 = _omega_dot(omega + k1 * dt, alpha_ext, c.gyro_coeff)
     omega_new = omega + (k1 + k2) * (0.5 * dt)
-    quat_new = quat_normalize(quat_mul(quat, quat_exp((omega + omega_new) * (0.5 * dt))))
+    # |q (x) exp| = 1 to rounding (~1e-16 per step), so no renormalization in the loop
+    quat_new = quat_mul(quat, quat_exp((omega + omega_new) * (0.5 * dt)))
 
     sf_ned = acc
-    sf_ned[:, 2] -= c.gravity_m_s2  # a - g e_z (acc no longer needed)
+    sf_ned -= c.gravity_ned  # a - g e_z (acc no longer needed)
     contact = pos_new[:, 2] >= 0.0
     if contact.any():
+        pos_new[contact, :2] = pos[contact, :2]  # static friction: no sliding
         pos_new[contact, 2] = 0.0
         vel_new[contact] = 0.0
         omega_new[contact] = 0.0
         quat_new[contact] = quat_from_yaw(quat_yaw_rad(quat_new[contact]))
-        sf_ned[contact] = (0.0, 0.0, -c.gravity_m_s2)
+        sf_ned[contact] = -c.gravity_ned
         dcm = dcm.copy()
         dcm[contact] = quat_to_dcm(quat_new[contact])
     specific_force_frd = (sf_ned[:, None, :] @ dcm)[:, 0, :]
