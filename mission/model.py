@@ -85,6 +85,15 @@ class Vehicle:
     connection: str | None = None
     """Companion-side connection string for this vehicle's API link, if given."""
 
+    @property
+    def start_ned(self) -> Vec3:
+        """Start position, local NED [m] (what the mock vehicle spawns at)."""
+        return self.start.pos_ned_m
+
+    @property
+    def start_yaw_deg(self) -> float:
+        return self.start.yaw_deg
+
     def target_at(self, t_s: float) -> Pose:
         """The pose the vehicle is heading to or holding at mission time ``t_s``."""
         pose = self.start

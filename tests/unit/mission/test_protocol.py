@@ -1,0 +1,397 @@
+"""The GCS-side mission protocol state machines with a fake clock and scripted vehicles.
+
+References: the MAVLink mission-protocol description and PX4_NOTES.md "Mission protocol"
+(message order, ACK semantics, COUNT 0 clears, timeouts/retries), and, as an
+independent vehicle side, the mock team's PX4-like ``sitl_mock.mission_server`` driven
+in-process over the real pymavlink codec (bytes packed and parsed with CRC). Times are
+exact: the fake clock advances in fixed steps, so a timeout after N retries happens at
+a computable instant (tolerance: one clock step).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
+
+from mission import wire  # noqa: E402
+from mission.messages import (  # noqa: E402
+    MissionAck, MissionClearAll, MissionCount, MissionItemInt, MissionRequestInt, MissionRequestList,
+    MissionResult, items_wire_equal,
+)
+from mission.protocol import (  # noqa: E402
+    PX4_TIMING, Clear, Download, Finished, Outcome, Progress, ProtocolConfig, Upload,
+)
+from sitl_mock.mission_server import MissionServer  # noqa: E402
+
+DT_S = 0.01   # fake clock step; every timing assertion is exact to one step
+FAST = ProtocolConfig(retry_timeout_s=0.25, max_retries=3)
+
+
+def make_items(n: int, lat0: int = 473977420) -> list[MissionItemInt]:
+    return [MissionItemInt(seq=i, frame=5, command=16, current=int(i == 0), autocontinue=1, param1=float(i),
+                           param2=0.0, param3=0.0, param4=90.0, x=lat0 + 100 * i, y=85455940, z=500.0 + i)
+            for i in range(n)]
+
+
+class Script:
+    """A scripted vehicle: ``on(msg, t) -> replies``; no own retries."""
+
+    def __init__(self, handler):
+        self.handler = handler
+        self.received: list = []
+
+    def handle(self, msg, t):
+        self.received.append((t, msg))
+        return self.handler(msg, t)
+
+    def poll(self, t):
+        return []
+
+
+class ServerVehicle:
+    """The mock's MissionServer behind the real pymavlink codec (pack -> bytes -> parse)."""
+
+    def __init__(self, server: MissionServer | None = None):
+        self.server = server or MissionServer(sysid=1, compid=1)
+        self.gcs = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.parser = mavlink2.MAVLink(None)
+        self.received: list = []
+
+    def handle(self, msg, t):
+        self.received.append((t, msg))
+        packed = wire.encode(msg, self.gcs, 1, 1).pack(self.gcs)
+        return self._replies(self.server.handle(self.parser.decode(bytearray(packed)), t))
+
+    def poll(self, t):
+        return self._replies(self.server.poll(t))
+
+    @staticmethod
+    def _replies(msgs):
+        return [d for d in (wire.decode(m) for m in msgs) if d is not None]
+
+
+def drive(transfer, vehicle, *, drop=None, max_t_s=120.0):
+    """Run ``transfer`` against ``vehicle`` on a fake clock; ``drop(direction, msg) -> bool`` loses messages.
+
+    Returns (result, events, sent) with sent = [(t, msg)] of everything the GCS sent.
+    """
+    t = 0.0
+    events, sent = [], []
+
+    def exchange(to_vehicle, to_gcs):
+        """Deliver instantly, within one clock step, until nothing is in flight."""
+        for _ in range(10_000):
+            if not to_vehicle and not to_gcs:
+                return
+            for m in to_vehicle:
+                sent.append((t, m))
+                if drop is None or not drop("up", m):
+                    to_gcs += vehicle.handle(m, t)
+            to_vehicle = []
+            for m in to_gcs:
+                if drop is None or not drop("down", m):
+                    out = transfer.receive(m, t)
+                    to_vehicle += out.send
+                    events.extend(out.events)
+            to_gcs = []
+        raise AssertionError("message storm: no quiescence within one step")
+
+    exchange(list(transfer.start(t).send), [])
+    for _ in range(int(max_t_s / DT_S)):
+        if transfer.done:
+            break
+        t = round(t + DT_S, 9)
+        exchange([], vehicle.poll(t))
+        out = transfer.poll(t)
+        events.extend(out.events)
+        exchange(list(out.send), [])
+    assert transfer.done, "transfer did not finish within the fake-clock bound"
+    return transfer.result, events, sent
+
+
+# ----------------------------------------------------------------------------- upload
+
+def test_upload_against_px4_like_server_stores_items_exactly():
+    items = make_items(12)
+    veh = ServerVehicle()
+    res, events, sent = drive(Upload(items, FAST), veh)
+    assert res.outcome is Outcome.SUCCESS and res.ok
+    stored = [MissionItemInt(**{f: getattr(i, f) for f in MissionItemInt.__dataclass_fields__})
+              for i in veh.server.items()]
+    assert items_wire_equal(items, stored)
+    assert [e.done for e in events if isinstance(e, Progress)] == list(range(1, 13))
+    assert isinstance(events[-1], Finished) and events[-1].result is res
+    assert isinstance(sent[0][1], MissionCount) and sent[0][1].count == 12
+
+
+def test_upload_no_response_times_out_after_n_retries():
+    veh = Script(lambda m, t: [])
+    res, _, sent = drive(Upload(make_items(3), FAST), veh)
+    assert res.outcome is Outcome.TIMEOUT
+    assert "MISSION_REQUEST_INT after MISSION_COUNT" in res.detail and "3 retries" in res.detail
+    counts = [(t, m) for t, m in sent if isinstance(m, MissionCount)]
+    assert len(counts) == 1 + FAST.max_retries                  # the first send plus N resends
+    assert [t for t, _ in counts] == pytest.approx([0.0, 0.25, 0.5, 0.75], abs=DT_S)
+    assert isinstance(sent[-1][1], MissionAck) and sent[-1][1].type == MissionResult.OPERATION_CANCELLED
+
+
+def test_upload_wrong_sequence_is_invalid_sequence_and_cancels():
+    def vehicle(m, t):
+        if isinstance(m, MissionCount):
+            return [MissionRequestInt(0)]
+        if isinstance(m, MissionItemInt) and m.seq == 0:
+            return [MissionRequestInt(2)]          # skips item 1
+        return []
+    res, _, sent = drive(Upload(make_items(4), FAST), Script(vehicle))
+    assert res.outcome is Outcome.INVALID_SEQUENCE
+    assert res.seq == 2 and "requested item 2 but the next is 1 of 4" in res.detail
+    assert sent[-1][1] == MissionAck(MissionResult.OPERATION_CANCELLED)
+
+
+def test_upload_request_past_the_end_is_invalid_sequence():
+    res, _, _ = drive(Upload(make_items(2), FAST), Script(
+        lambda m, t: [MissionRequestInt(5)] if isinstance(m, MissionCount) else []))
+    assert res.outcome is Outcome.INVALID_SEQUENCE and res.seq == 5
+
+
+@pytest.mark.parametrize("ack", [MissionResult.NO_SPACE, MissionResult.UNSUPPORTED_FRAME, MissionResult.DENIED])
+def test_upload_error_ack_mid_upload_is_rejected_with_the_ack(ack):
+    def vehicle(m, t):
+        if isinstance(m, MissionCount):
+            return [MissionRequestInt(0)]
+        if isinstance(m, MissionItemInt):
+            return [MissionRequestInt(m.seq + 1)] if m.seq < 2 else [MissionAck(ack)]
+        return []
+    res, _, sent = drive(Upload(make_items(6), FAST), Script(vehicle))
+    assert res.outcome is Outcome.REJECTED and res.ack is ack
+    assert res.seq == 2 and f"MISSION_ACK {ack.name} at item 2 of 6" in res.detail
+    assert not any(isinstance(m, MissionAck) for _, m in sent)   # the vehicle ended it; nothing to cancel
+
+
+def test_upload_missing_final_ack_resends_last_item_then_times_out():
+    def vehicle(m, t):
+        if isinstance(m, MissionCount):
+            return [MissionRequestInt(0)]
+        if isinstance(m, MissionItemInt) and m.seq < 2:
+            return [MissionRequestInt(m.seq + 1)]
+        return []                                   # never ACKs
+    res, _, sent = drive(Upload(make_items(3), FAST), Script(vehicle))
+    assert res.outcome is Outcome.TIMEOUT and "final MISSION_ACK" in res.detail
+    last = [m for _, m in sent if isinstance(m, MissionItemInt) and m.seq == 2]
+    assert len(last) == 1 + FAST.max_retries
+
+
+def test_upload_lost_final_ack_recovers_through_the_server_reack():
+    """The server answers a repeated last item with ACCEPTED again (PX4 behaviour)."""
+    dropped = {"n": 0}
+
+    def drop(direction, m):
+        if direction == "down" and isinstance(m, MissionAck) and dropped["n"] == 0:
+            dropped["n"] += 1
+            return True
+        return False
+    res, _, sent = drive(Upload(make_items(5), FAST), ServerVehicle(), drop=drop)
+    assert res.ok and dropped["n"] == 1
+    assert sum(isinstance(m, MissionItemInt) and m.seq == 4 for _, m in sent) == 2
+
+
+def test_upload_duplicate_requests_are_served_again():
+    def vehicle(m, t):
+        if isinstance(m, MissionCount):
+            return [MissionRequestInt(0), MissionRequestInt(0)]
+        if isinstance(m, MissionItemInt):
+            if m.seq == 2:
+                return [MissionAck(MissionResult.ACCEPTED)]
+            return [MissionRequestInt(m.seq + 1), MissionRequestInt(m.seq)]  # and a stale repeat
+        return []
+    res, events, sent = drive(Upload(make_items(3), FAST), Script(vehicle))
+    assert res.ok
+    assert [e.done for e in events if isinstance(e, Progress)] == [1, 2, 3]   # no double counting
+
+
+def test_upload_accept_before_last_item_is_protocol_error():
+    res, _, _ = drive(Upload(make_items(3), FAST), Script(
+        lambda m, t: [MissionAck(MissionResult.ACCEPTED)] if isinstance(m, MissionCount) else []))
+    assert res.outcome is Outcome.PROTOCOL_ERROR
+
+
+def test_upload_of_nothing_clears_with_count_zero():
+    veh = ServerVehicle()
+    assert drive(Upload(make_items(4), FAST), veh)[0].ok
+    res, _, sent = drive(Upload([], FAST), veh)
+    assert res.ok and sent[0][1] == MissionCount(0) and veh.server.items() == ()
+
+
+def test_other_mission_type_is_ignored():
+    def vehicle(m, t):
+        if isinstance(m, MissionCount):
+            return [MissionAck(MissionResult.ACCEPTED, mission_type=1), MissionRequestInt(0)]
+        if isinstance(m, MissionItemInt):
+            return [MissionAck(MissionResult.ACCEPTED)]
+        return []
+    assert drive(Upload(make_items(1), FAST), Script(vehicle))[0].ok
+
+
+def test_px4_timing_gives_up_after_protocol_timeout():
+    res, _, sent = drive(Upload(make_items(2), PX4_TIMING), Script(lambda m, t: []))
+    assert res.outcome is Outcome.TIMEOUT and "nothing for 5 s" in res.detail
+    assert sent[-2][0] == pytest.approx(4.75, abs=DT_S)       # last resend before the 5 s bound
+    assert sent[-1][0] == pytest.approx(5.0, abs=DT_S)
+
+
+def test_items_must_be_numbered_in_order():
+    with pytest.raises(ValueError, match="seq"):
+        Upload([replace(make_items(2)[1], seq=1), make_items(2)[0]])
+
+
+# ----------------------------------------------------------------------------- download
+
+def test_download_roundtrip_with_server():
+    veh = ServerVehicle()
+    items = make_items(9)
+    assert drive(Upload(items, FAST), veh)[0].ok
+    res, events, sent = drive(Download(FAST), veh)
+    assert res.ok and items_wire_equal(items, list(res.items))
+    assert sent[0][1] == MissionRequestList() and sent[-1][1] == MissionAck(MissionResult.ACCEPTED)
+    assert [m.seq for _, m in sent if isinstance(m, MissionRequestInt)] == list(range(9))
+
+
+def test_download_no_response_to_request_list_times_out():
+    res, _, sent = drive(Download(FAST), Script(lambda m, t: []))
+    assert res.outcome is Outcome.TIMEOUT and "MISSION_COUNT after MISSION_REQUEST_LIST" in res.detail
+    assert sum(isinstance(m, MissionRequestList) for _, m in sent) == 1 + FAST.max_retries
+
+
+def test_download_empty_mission():
+    res, _, sent = drive(Download(FAST), Script(lambda m, t: [MissionCount(0)] if isinstance(
+        m, MissionRequestList) else []))
+    assert res.ok and res.items == () and sent[-1][1] == MissionAck(MissionResult.ACCEPTED)
+
+
+def _serving(items, wrong=None):
+    def vehicle(m, t):
+        if isinstance(m, MissionRequestList):
+            return [MissionCount(len(items))]
+        if isinstance(m, MissionRequestInt):
+            return wrong(m) if wrong else [items[m.seq]]
+        return []
+    return Script(vehicle)
+
+
+def test_download_wrong_sequence_rerequests_then_succeeds():
+    items = make_items(4)
+    sent_wrong = set()
+
+    def wrong(m):
+        if m.seq == 1 and 1 not in sent_wrong:
+            sent_wrong.add(1)
+            return [items[3]]                          # out of order once
+        return [items[m.seq], items[m.seq]]           # and every item twice (duplicates)
+    res, _, sent = drive(Download(FAST), _serving(items, wrong))
+    assert res.ok and items_wire_equal(items, list(res.items))
+    assert [m.seq for _, m in sent if isinstance(m, MissionRequestInt)] == [0, 1, 1, 2, 3]
+
+
+def test_download_persistent_wrong_sequence_is_invalid_sequence():
+    items = make_items(3)
+    res, _, _ = drive(Download(FAST), _serving(items, lambda m: [items[2]] if m.seq == 1 else [items[m.seq]]))
+    assert res.outcome is Outcome.INVALID_SEQUENCE and "item 2 while item 1" in res.detail
+
+
+def test_download_missing_item_times_out_naming_it():
+    items = make_items(5)
+    res, _, _ = drive(Download(FAST), _serving(items, lambda m: [] if m.seq == 3 else [items[m.seq]]))
+    assert res.outcome is Outcome.TIMEOUT and "MISSION_ITEM_INT 3 of 5" in res.detail and res.seq == 3
+
+
+def test_download_error_ack_is_rejected():
+    res, _, _ = drive(Download(FAST), Script(
+        lambda m, t: [MissionAck(MissionResult.ERROR)] if isinstance(m, MissionRequestList) else []))
+    assert res.outcome is Outcome.REJECTED and res.ack is MissionResult.ERROR
+
+
+def test_download_count_changing_midway_is_protocol_error():
+    items = make_items(3)
+    res, _, _ = drive(Download(FAST), _serving(items, lambda m: [MissionCount(7)]))
+    assert res.outcome is Outcome.PROTOCOL_ERROR
+
+
+def test_download_repeats_final_ack_when_vehicle_repeats_last_item():
+    items = make_items(2)
+    d = Download(FAST)
+    d.start(0.0)
+    d.receive(MissionCount(2), 0.0)
+    d.receive(items[0], 0.0)
+    last = d.receive(items[1], 0.0)
+    assert d.done and last.send == (MissionAck(MissionResult.ACCEPTED),)
+    assert d.receive(items[1], 1.0).send == (MissionAck(MissionResult.ACCEPTED),)
+    assert d.receive(items[0], 1.0).send == ()
+
+
+# ----------------------------------------------------------------------------- clear
+
+def test_clear_with_server_and_timeout():
+    veh = ServerVehicle()
+    assert drive(Upload(make_items(3), FAST), veh)[0].ok
+    res, _, sent = drive(Clear(FAST), veh)
+    assert res.ok and sent[0][1] == MissionClearAll() and veh.server.items() == ()
+    res, _, _ = drive(Clear(FAST), Script(lambda m, t: []))
+    assert res.outcome is Outcome.TIMEOUT and "MISSION_ACK after MISSION_CLEAR_ALL" in res.detail
+
+
+def test_cancel_tells_the_vehicle():
+    u = Upload(make_items(2), FAST)
+    u.start(0.0)
+    out = u.cancel(0.1)
+    assert u.result.outcome is Outcome.CANCELLED
+    assert out.send == (MissionAck(MissionResult.OPERATION_CANCELLED),)
+
+
+# ----------------------------------------------------------------------------- loss
+
+@pytest.mark.parametrize("loss", [0.25, 0.6])
+@pytest.mark.parametrize("seed", range(8))
+def test_lossy_reordering_link_succeeds_or_keeps_old_mission(seed, loss):
+    """Random loss each way and swapped neighbours: either the vehicle ends up with exactly
+    the new items, or the transfer reports a failure and it holds the old ones (PX4's atomic
+    replace), or, only when the final ACK never came back, the new ones. Never a mix.
+    At 25 % loss a round trip succeeds with p = 0.56, so one step exhausts 1 + 8 tries with
+    p = 0.44^9 = 6e-4: about 1 % per 22-step upload; these seeded runs all succeed."""
+    rng = np.random.default_rng(seed)
+    veh = ServerVehicle()
+    old, new = make_items(3, lat0=470000000), make_items(20)
+    assert drive(Upload(old, FAST), veh)[0].ok
+
+    def drop(direction, m):
+        return bool(rng.random() < 0.25)
+
+    class Reorder(ServerVehicle):
+        def _replies(self, msgs):   # type: ignore[override]
+            out = ServerVehicle._replies(msgs)
+            if len(out) > 1 and rng.random() < 0.5:
+                out[0], out[1] = out[1], out[0]
+            return out
+    veh.__class__ = Reorder
+    res, _, _ = drive(Upload(new, ProtocolConfig(retry_timeout_s=0.25, max_retries=8)), veh, drop=drop)
+    held = [MissionItemInt(**{f: getattr(i, f) for f in MissionItemInt.__dataclass_fields__})
+            for i in veh.server.items()]
+    if loss == 0.25:
+        assert res.ok, res
+    if res.ok:
+        assert items_wire_equal(new, held)
+    else:
+        assert res.outcome is Outcome.TIMEOUT
+        assert items_wire_equal(new, held) or items_wire_equal(old, held)
+
+
+def test_config_rejects_nonsense():
+    with pytest.raises(ValueError):
+        ProtocolConfig(retry_timeout_s=0)
+    with pytest.raises(ValueError):
+        ProtocolConfig(max_retries=-1)
