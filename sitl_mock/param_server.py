@@ -13,7 +13,7 @@ API (all times are the vehicle's clock, seconds)::
     link.send(server.poll(now_s, link_id="api"))      # every tick, per link
     server.get_float("MPC_THR_HOVER"); server.get_int("COM_OBL_RC_ACT")
     unsubscribe = server.subscribe(lambda name, value: ..., names={"COM_OF_LOSS_T"})
-    server.set("MPC_THR_HOVER", 0.45)                 # local change -> PARAM_VALUE to send
+    server.set("MPC_THR_HOVER", 0.45)                 # local change, announced by poll()
 
     overrides = parse_param_overrides(["MPC_THR_HOVER=0.42"])   # for ``--param``
 
@@ -41,6 +41,9 @@ needs from a vehicle"):
   and are refused (:class:`ParamValueError`); no PX4 parameter uses such values.
 - Requests are accepted when ``target_system`` is ours or 0 and ``target_component``
   is ours or 0 (MAV_COMP_ID_ALL); others are ignored.
+- A change is announced on every link, as PX4's parameter manager does: a PARAM_SET
+  is echoed on the link it came from and its PARAM_VALUE queued for the next poll() of
+  every other link seen so far; a local :meth:`ParamServer.set` is queued for all.
 - MAV_SYS_ID / MAV_COMP_ID are set from the vehicle's ids; they cannot be overridden
   (they are per vehicle, and PX4 applies them only at boot).
 """
@@ -219,6 +222,8 @@ class ParamServer:
         self._subscribers: list[tuple[ParamCallback, frozenset[str] | None]] = []
         # link_id -> (next index to stream, earliest time of the next batch)
         self._streams: dict[Hashable, tuple[int, float]] = {}
+        # link_id -> names whose change is still to be announced there (ordered, unique)
+        self._announce: dict[Hashable, dict[str, None]] = {}
 
     # ----- typed access for the autopilot -----
     @property
@@ -254,14 +259,14 @@ class ParamServer:
             raise ParamValueError(f"{name} is FLOAT; use get_float")
         return int(self._values[name])
 
-    def set(self, name: str, value: ParamValue) -> Any:
-        """Change a parameter locally (autopilot side); returns its PARAM_VALUE to send.
+    def set(self, name: str, value: ParamValue) -> None:
+        """Change a parameter locally (autopilot side); poll() announces it on every link.
 
         Raises UnknownParamError / ParamValueError; subscribers are told of a change.
         """
         defn = self.definition(name)
-        self._store(name, _coerce(defn, value))
-        return self.value_message(name)
+        if self._store(name, _coerce(defn, value)):
+            self._queue_announce(name, skip_link=None)
 
     def subscribe(self, callback: ParamCallback,
                   names: Iterable[str] | None = None) -> Callable[[], None]:
@@ -293,17 +298,24 @@ class ParamServer:
     def handle(self, msg: Any, now_s: float, link_id: Hashable = 0) -> list[Any]:
         """Answer one PARAM_* message; returns the messages to send on ``link_id``."""
         mtype = msg.get_type()
+        self._announce.setdefault(link_id, {})
         if mtype not in self.HANDLED_TYPES or not self._addressed_to_us(msg):
             return []
         if mtype == "PARAM_REQUEST_LIST":
             self._streams[link_id] = (0, now_s)
-            return self.poll(now_s, link_id)
+            return self._stream_batch(now_s, link_id)
         if mtype == "PARAM_REQUEST_READ":
             return self._handle_read(msg)
-        return self._handle_set(msg)
+        return self._handle_set(msg, link_id)
 
     def poll(self, now_s: float, link_id: Hashable = 0) -> list[Any]:
-        """Next batch of a PARAM_REQUEST_LIST stream on ``link_id``, when due."""
+        """Changes to announce on ``link_id``, then the next due batch of a list stream."""
+        pending = self._announce.setdefault(link_id, {})
+        out = [self.value_message(name) for name in pending]
+        pending.clear()
+        return out + self._stream_batch(now_s, link_id)
+
+    def _stream_batch(self, now_s: float, link_id: Hashable) -> list[Any]:
         state = self._streams.get(link_id)
         if state is None:
             return []
@@ -335,7 +347,7 @@ class ParamServer:
             return [_statustext(_MAV_SEVERITY_INFO, f"[pm] unknown param: {name}")]
         return [self.value_message(name)]
 
-    def _handle_set(self, msg: Any) -> list[Any]:
+    def _handle_set(self, msg: Any, link_id: Hashable) -> list[Any]:
         name = _msg_param_id(msg)
         defn = self._table.get(name)
         if defn is None:
@@ -355,16 +367,24 @@ class ParamServer:
         except ParamValueError:
             return [_statustext(_MAV_SEVERITY_WARNING, f"[pm] {name}: invalid value"),
                     self.value_message(name)]
-        self._store(name, value)
+        if self._store(name, value):
+            self._queue_announce(name, skip_link=link_id)
         return [self.value_message(name)]
 
-    def _store(self, name: str, value: ParamValue) -> None:
+    def _queue_announce(self, name: str, skip_link: Hashable | None) -> None:
+        for link, pending in self._announce.items():
+            if link != skip_link:
+                pending[name] = None
+
+    def _store(self, name: str, value: ParamValue) -> bool:
+        """Store ``value``; True (and subscribers told) when it changed."""
         changed = self._values[name] != value
         self._values[name] = value
         if changed:
             for callback, wanted in list(self._subscribers):
                 if wanted is None or name in wanted:
                     callback(name, value)
+        return changed
 
 
 def _statustext(severity: int, text: str) -> Any:

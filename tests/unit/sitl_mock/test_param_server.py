@@ -282,8 +282,27 @@ def test_typed_getters_reject_wrong_type_and_unknown_names():
         server.get("NOPE")
 
 
-def test_local_set_returns_param_value_to_broadcast():
+def test_changes_are_announced_on_the_other_links():
+    # PX4's parameter manager sends a changed parameter on every MAVLink instance.
     server = ParamServer()
-    [pv] = Gcs.receive([server.set("MIS_TAKEOFF_ALT", 5.0)])
-    assert (pv.param_id, pv.param_value, pv.param_type) == ("MIS_TAKEOFF_ALT", 5.0, REAL32)
+    for link in ("api", "gcs"):
+        assert server.poll(0.0, link) == []
+    msg = Gcs().send(mavlink2.MAVLink_param_set_message(1, 1, b"MPC_THR_HOVER", 0.45, REAL32))
+    [echo] = server.handle(msg, 0.1, "api")
+    assert server.poll(0.2, "api") == []  # the echo was the answer there
+    [pv] = Gcs.receive(server.poll(0.2, "gcs"))
+    assert (pv.param_id, pv.param_value) == ("MPC_THR_HOVER", echo.param_value)
+    assert server.poll(0.3, "gcs") == []  # once
+    server.handle(msg, 0.4, "api")  # same value again: no change, nothing announced
+    assert server.poll(0.5, "gcs") == []
+
+
+def test_local_set_is_announced_on_every_link():
+    server = ParamServer()
+    server.poll(0.0, "api")
+    server.poll(0.0, "gcs")
+    server.set("MIS_TAKEOFF_ALT", 5.0)
+    for link in ("api", "gcs"):
+        [pv] = Gcs.receive(server.poll(0.1, link))
+        assert (pv.param_id, pv.param_value, pv.param_type) == ("MIS_TAKEOFF_ALT", 5.0, REAL32)
     assert mavutil.mavlink.MAV_PARAM_TYPE_REAL32 == REAL32
