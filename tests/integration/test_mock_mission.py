@@ -14,6 +14,8 @@ import time
 
 import pytest
 from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.mission import Mission, MissionPlan
+from mavsdk.plugins.mission import MissionItem as PlanItem
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
 from pymavlink import mavutil
 
@@ -73,7 +75,7 @@ def gcs_download(gcs, timeout_s: float = 10.0) -> list:
 
 @pytest.fixture
 def vehicle(procs, free_udp_ports):
-    """(MAVSDK MissionRaw, pymavlink GCS connection) on a fresh one-vehicle mock."""
+    """(MAVSDK System, pymavlink GCS connection) on a fresh one-vehicle mock."""
     api_port, gcs_port = free_udp_ports(2)
     procs.start("sitl-mock", "--vehicles", "1", "--duration-s", "120",
                 "--api-port-base", str(api_port), "--api-local-port-base", "0",
@@ -85,14 +87,15 @@ def vehicle(procs, free_udp_ports):
         sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}")
         system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
         assert system is not None, "MAVSDK did not discover the mock within 15 s"
-        yield MissionRaw(system), gcs
+        yield system, gcs
     finally:
         sdk.destroy()
         gcs.close()
 
 
 def test_mavsdk_upload_download_identical_and_seen_by_another_client(vehicle):
-    mission_raw, gcs = vehicle
+    system, gcs = vehicle
+    mission_raw = MissionRaw(system)
     items = plan()
     mission_raw.upload_mission(items)
     back = mission_raw.download_mission()
@@ -103,7 +106,8 @@ def test_mavsdk_upload_download_identical_and_seen_by_another_client(vehicle):
 
 
 def test_mavsdk_replace_then_clear(vehicle):
-    mission_raw, gcs = vehicle
+    system, gcs = vehicle
+    mission_raw = MissionRaw(system)
     mission_raw.upload_mission(plan())
     shorter = plan()[:2]
     mission_raw.upload_mission(shorter)  # a new upload replaces the old mission whole
@@ -111,3 +115,31 @@ def test_mavsdk_replace_then_clear(vehicle):
     mission_raw.clear_mission()
     assert mission_raw.download_mission() == []
     assert gcs_download(gcs) == []
+
+
+def test_mavsdk_mission_plugin_round_trip(vehicle):
+    """MAVSDK's high-level Mission plugin expands each item into several MAVLink items
+    (waypoint, DO_CHANGE_SPEED, gimbal and camera commands in MAV_FRAME_MISSION) and
+    folds them back on download, which needs exactly one current item."""
+    system, _ = vehicle
+    mission = Mission(system)
+    nan = float("nan")
+    cam, act = PlanItem.CameraAction, PlanItem.VehicleAction
+    plan_items = [
+        PlanItem(47.3977420, 8.5455940, 10.0, 5.0, True, nan, nan, cam.NONE, nan, nan, 1.0, 90.0,
+                 nan, act.NONE),
+        PlanItem(47.3980000, 8.5460000, 15.0, 3.0, False, -30.0, 0.0, cam.TAKE_PHOTO, 2.0, nan,
+                 1.5, 45.0, nan, act.NONE),
+    ]
+    mission.upload_mission(MissionPlan(plan_items))
+    back = mission.download_mission().mission_items
+    assert len(back) == 2
+    for want, got in zip(plan_items, back):
+        # degE7 on the wire: 1e-7 deg; the rest are float32-exact values
+        assert abs(got.latitude_deg - want.latitude_deg) <= 1e-7
+        assert abs(got.longitude_deg - want.longitude_deg) <= 1e-7
+        for name in ("relative_altitude_m", "speed_m_s", "is_fly_through", "gimbal_pitch_deg",
+                     "gimbal_yaw_deg", "camera_action", "loiter_time_s", "acceptance_radius_m",
+                     "yaw_deg", "vehicle_action"):
+            a, b = getattr(want, name), getattr(got, name)
+            assert (isinstance(a, float) and math.isnan(a) and math.isnan(b)) or a == b, name
