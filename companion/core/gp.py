@@ -1,13 +1,16 @@
 """Sliding-window Gaussian-process model of the unknown dynamics (paper §IV).
 
 What is learned
-    An ACCELERATION residual in se(3) order, six outputs::
+    An ACCELERATION residual in se(3) order, six outputs, body frame::
 
-        y = ξ̇ − 𝕀♯ ad*_ξ(𝕀ξ) − u        (ξ = (Ω, v) body rates and velocity, u the commanded
-                                          body acceleration of companion.core.control)
+        y = ξ̇ − 𝕀♯ ad*_ξ(𝕀ξ) − u − g_body     (ξ = (Ω, v) body rates and velocity, u the
+                                              applied body acceleration incl. gravity
+                                              compensation; companion.core.control.gp_target)
 
-    components 0–2 angular [rad/s²], 3–5 linear [m/s²]. The control law subtracts the mean
-    μ_GP(p) as an acceleration (PAPER_NOTES 10: one form everywhere; a wrench is 𝕀 μ_GP).
+    components 0–2 angular [rad/s²], 3–5 linear [m/s²]; gravity is known dynamics and is
+    removed with the rest. companion.core.control.control_law subtracts the mean μ_GP(p)
+    (its ``mu_gp`` argument) as an acceleration (PAPER_NOTES 10: one form everywhere; the
+    wrench is 𝕀 μ_GP).
 
 Inputs and embedding (PAPER_NOTES 15)
     p = (R, q, Ω, v) is embedded by :func:`embed_state` as the blocks
@@ -76,10 +79,10 @@ from scipy.linalg.blas import dger as _dger
 from scipy.linalg.lapack import dtrtri as _dtrtri
 from scipy.optimize import minimize
 from scipy.spatial.distance import cdist
-from scipy.spatial.transform import Rotation
 from scipy.stats import qmc
 from threadpoolctl import threadpool_limits
 
+from companion.core.se3 import so3_log
 from companion.core.gp_bound import N_OUTPUTS, BoundReport, make_bound_report
 
 ROTATION_EMBEDDINGS = ("log", "vec")
@@ -206,19 +209,32 @@ def embed_state(
 ) -> np.ndarray:
     """Embed p = (R, q, Ω, v) as [q | log R or vec R | Ω | v] (see the module docstring).
 
-    ``R_ned_frd`` rotates body FRD to NED; Ω and v are body-frame (ξ = g⁻¹ġ).
+    ``R_ned_frd`` rotates body FRD to NED; Ω and v are body-frame (ξ = g⁻¹ġ). log R is
+    companion.core.se3.so3_log (|log R| ≤ π).
     """
     R = np.asarray(R_ned_frd, dtype=float)
     if R.shape != (3, 3):
         raise GPInputError(f"R_ned_frd must be 3x3, got {R.shape}")
     if rotation == "log":
-        rot = Rotation.from_matrix(R).as_rotvec()
+        rot = _log_rotation(R)
     elif rotation == "vec":
         rot = R.reshape(9)
     else:
         raise GPConfigError(f"rotation must be one of {ROTATION_EMBEDDINGS}")
     parts = [np.asarray(a, dtype=float).reshape(3) for a in (pos_ned_m, omega_frd_rad_s, vel_frd_m_s)]
     return np.concatenate([parts[0], rot, parts[1], parts[2]])
+
+
+def _log_rotation(R: np.ndarray) -> np.ndarray:
+    """so3_log for one matrix, scalar fast path away from π (the hot path embeds every tick)."""
+    s0, s1, s2 = 0.5 * (R[2, 1] - R[1, 2]), 0.5 * (R[0, 2] - R[2, 0]), 0.5 * (R[1, 0] - R[0, 1])
+    sin_t = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    cos_t = min(1.0, max(-1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
+    if cos_t < -0.99:  # near π the axis needs the symmetric part: leave it to se3
+        return so3_log(R)
+    theta = math.atan2(sin_t, cos_t)
+    factor = 1.0 + theta * theta / 6.0 if theta < 1e-6 else theta / sin_t
+    return np.array([factor * s0, factor * s1, factor * s2])
 
 
 @dataclass(frozen=True)
