@@ -67,6 +67,7 @@ _SEVERITY_INFO = 6
 _CMD_DO_SET_MISSION_CURRENT = 224
 _RESULT_ACCEPTED, _RESULT_FAILED = 0, 4  # MAV_RESULT
 _UINT16_MAX = 65535
+_MISSION_MODE_ACTIVE, _MISSION_MODE_SUSPENDED = 1, 2  # MISSION_CURRENT.mission_mode
 
 
 class MissionType(enum.IntEnum):
@@ -126,16 +127,17 @@ _POSITION_CMDS = frozenset({
     84, 85, 195, 4501,        # NAV_VTOL_TAKEOFF, NAV_VTOL_LAND, DO_SET_ROI_LOCATION, CONDITION_GATE
     *_ROI_CMDS, *_FENCE_CMDS, *_RALLY_CMDS,
 })
-# MAV_CMD ids PX4 accepts with MAV_FRAME_MISSION (no coordinates).
+# MAV_CMD ids PX4 accepts with MAV_FRAME_MISSION (no coordinates; same function, mission branch).
 _MISSION_FRAME_CMDS = frozenset({
-    20, 93, 112, 114,                     # NAV_RETURN_TO_LAUNCH, NAV_DELAY, CONDITION_DELAY/DISTANCE
-    177, 178, 179, 183, 187, 189,         # DO_JUMP, CHANGE_SPEED, SET_HOME, SET_SERVO, SET_ACTUATOR, LAND_START
-    196, 197, 200, 203, 204, 205, 206,    # ROI_WPNEXT_OFFSET, ROI_NONE, CONTROL_VIDEO, DIGICAM, MOUNT_*, CAM_TRIGG_DIST
-    211, 214, 260, 530, 531, 532,         # GRIPPER, CAM_TRIGG_INTERVAL, OBLIQUE_SURVEY, CAMERA mode/zoom/focus
-    1000, 1001, 2000, 2001, 2003, 2500, 2501, 3000, 42600,  # GIMBAL_MANAGER_*, IMAGE/VIDEO capture, VTOL_TRANSITION, WINCH
+    20, 93, 112, 114, 177,            # NAV_RETURN_TO_LAUNCH, NAV_DELAY, CONDITION_DELAY/DISTANCE, DO_JUMP
+    178, 179, 187, 189, 196, 197,     # DO_CHANGE_SPEED, SET_HOME, SET_ACTUATOR, LAND_START, ROI_WPNEXT_OFFSET, ROI_NONE
+    200, 203, 204, 205, 206, 211,     # CONTROL_VIDEO, DIGICAM_CONTROL, MOUNT_CONFIGURE/CONTROL, CAM_TRIGG_DIST, GRIPPER
+    212, 214, 260, 400, 530, 532,     # AUTOTUNE_ENABLE, CAM_TRIGG_INTERVAL, OBLIQUE_SURVEY, ARM_DISARM, CAMERA mode/focus
+    534, 1000, 1001, 2000, 2001,      # SET_CAMERA_SOURCE, GIMBAL_MANAGER_PITCHYAW/CONFIGURE, IMAGE_START/STOP_CAPTURE
+    2003, 2500, 2501, 3000, 42600,    # DO_TRIGGER_CONTROL, VIDEO_START/STOP_CAPTURE, DO_VTOL_TRANSITION, DO_WINCH
     *_ROI_CMDS,
 })
-_ROI_NONE, _ROI_LOCATION = 0, 3  # MAV_ROI
+_ROI_NONE, _ROI_WPNEXT, _ROI_WPINDEX, _ROI_LOCATION = 0, 1, 2, 3  # MAV_ROI
 
 
 @dataclass(frozen=True)
@@ -227,6 +229,8 @@ def check_item(item: MissionItem, mission_type: int, legacy: bool = False) -> Mi
     elif item.frame == FRAME_MISSION:
         if item.command not in _MISSION_FRAME_CMDS:
             return MissionResult.UNSUPPORTED
+        if item.command in _ROI_CMDS and int(item.param1) not in (_ROI_NONE, _ROI_WPNEXT, _ROI_WPINDEX):
+            return MissionResult.INVALID_PARAM1
     else:
         return MissionResult.UNSUPPORTED_FRAME
     if mission_type == MissionType.MISSION and item.command in (_FENCE_CMDS | _RALLY_CMDS):
@@ -328,12 +332,17 @@ class MissionServer:
 
     def mission_current_message(self, state: MissionState | None = None,
                                 in_mission_mode: bool = False) -> Any:
-        """MISSION_CURRENT (stream it at 1 Hz); state defaults to NO_MISSION/NOT_STARTED."""
+        """MISSION_CURRENT (stream it at 1 Hz); state defaults to NO_MISSION/NOT_STARTED.
+
+        ``in_mission_mode``: the vehicle is in AUTO.MISSION (PX4 also counts AUTO.TAKEOFF
+        and AUTO.LAND) -> mission_mode 1, else 2 (suspended).
+        """
         count = len(self._stored[MissionType.MISSION])
         if state is None:
             state = MissionState.NOT_STARTED if count else MissionState.NO_MISSION
+        mode = _MISSION_MODE_ACTIVE if in_mission_mode else _MISSION_MODE_SUSPENDED
         return mavlink2.MAVLink_mission_current_message(
-            self._current_seq, count if count else _UINT16_MAX, int(state), int(in_mission_mode))
+            self._current_seq, count if count else _UINT16_MAX, int(state), mode)
 
     def subscribe(self, callback: Callable[[int], None]) -> Callable[[], None]:
         """Call ``callback(mission_type)`` after an accepted upload or clear; returns unsubscribe."""

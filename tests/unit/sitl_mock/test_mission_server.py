@@ -165,6 +165,7 @@ def test_item_reached_moves_current_and_mission_current_fields():
     assert kinds(server.item_reached(2)) == ["MISSION_ITEM_REACHED"]  # last item: no next
     mc = server.mission_current_message(MissionState.ACTIVE, in_mission_mode=True)
     assert (mc.seq, mc.total, mc.mission_state, mc.mission_mode) == (1, 3, 3, 1)
+    assert server.mission_current_message().mission_mode == 2  # MAVLink: 2 = suspended
     empty = MissionServer().mission_current_message()
     assert (empty.total, empty.mission_state) == (65535, MissionState.NO_MISSION)  # PX4: UINT16_MAX
 
@@ -286,6 +287,8 @@ def test_seq_beyond_count_is_invalid_sequence():
     (wp(1, cmd=12345), MissionResult.UNSUPPORTED),
     (wp(1, cmd=DO_CHANGE_SPEED), MissionResult.UNSUPPORTED),  # DO_ item in a global frame
     (wp(1, cmd=201, param1=7.0), MissionResult.INVALID_PARAM1),  # DO_SET_ROI, bad ROI mode
+    (wp(1, cmd=201, param1=1.0), MissionResult.INVALID_PARAM1),  # WPNEXT needs MAV_FRAME_MISSION
+    (wp(1, cmd=18), MissionResult.UNSUPPORTED),  # NAV_LOITER_TURNS: PX4 has no such item
     (wp(1, cmd=5100), MissionResult.ERROR),  # rally point in a mission
 ])
 def test_error_ack_mid_upload_keeps_old_mission(bad, result):
