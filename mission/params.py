@@ -254,7 +254,7 @@ def read_disturbances(node: Node) -> Disturbances:
                 build_up_s=_pos(g["build_up_s"], "seconds"),
                 hold_s=g["hold_s"].as_float("seconds", min_value=0) if "hold_s" in g else 0.0,
                 peak_m_s=g["peak_m_s"].as_float("m/s", min_value=0, max_value=30),
-                direction_ned=_unit(gn, direction)))
+                direction_ned=_unit(g["direction_enu"] if "direction_enu" in g else g["direction_ned"], direction)))
         turb = None
         if "turbulence" in w and not w["turbulence"].is_null():
             t = w["turbulence"].as_mapping(_TURB, required=tuple(_TURB))

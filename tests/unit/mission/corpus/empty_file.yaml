@@ -1,0 +1,1 @@
+# expect: 1:1: <document>: the file is empty
