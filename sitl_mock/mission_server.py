@@ -20,6 +20,10 @@ link a message came in on, so that retries go back out on that link)::
     server.subscribe(lambda mission_type: ...)              # after an accepted change
     server.outcomes                      # recent TransferOutcome records (tests, logs)
 
+The item record, PX4's acceptance rules and its storage normalization live in
+:mod:`sitl_mock.mission_items` (MissionItem, MissionType, MissionResult, check_item,
+stored_like_px4), re-exported here.
+
 Behaviour (PX4 ``src/modules/mavlink/mavlink_mission.cpp``; PX4_NOTES "Mission
 protocol"):
 
@@ -42,6 +46,10 @@ protocol"):
   MISSION_REQUEST gets a legacy MISSION_ITEM (float degrees) as PX4 does, or
   MISSION_ITEM_INT with ``config.legacy_request_reply_int``. No ACK within
   ``timeout_s`` ends the transfer (outcome "timeout").
+- Items are stored verbatim (a download equals the upload), except that a global
+  frame follows the message kind as PX4 does (*_INT frames in MISSION_ITEM_INT);
+  ``config.store_like_px4`` also drops the params PX4 does not keep and wraps yaw to
+  [0, 360) (:func:`stored_like_px4`), to test clients against a real Pixhawk's answers.
 - Clear: MISSION_CLEAR_ALL(mission_type, 255 = all) -> MISSION_ACK ACCEPTED.
 - Transfer state is per peer (link, sysid, compid): one peer's transfer never breaks
   another's. One upload per mission type at a time: a COUNT from a second peer is
@@ -61,43 +69,21 @@ from typing import Any, Callable, Hashable, Mapping
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from sitl_mock.mission_items import (
+    GLOBAL_FRAMES,
+    MissionItem,
+    MissionResult,
+    MissionType,
+    check_item,
+    stored_like_px4,
+)
+
 _COMP_MISSIONPLANNER = 190
 _SEVERITY_CRITICAL = 2
-_SEVERITY_INFO = 6
 _CMD_DO_SET_MISSION_CURRENT = 224
 _RESULT_ACCEPTED, _RESULT_FAILED = 0, 4  # MAV_RESULT
 _UINT16_MAX = 65535
 _MISSION_MODE_ACTIVE, _MISSION_MODE_SUSPENDED = 1, 2  # MISSION_CURRENT.mission_mode
-
-
-class MissionType(enum.IntEnum):
-    """MAV_MISSION_TYPE."""
-
-    MISSION = 0
-    FENCE = 1
-    RALLY = 2
-    ALL = 255
-
-
-class MissionResult(enum.IntEnum):
-    """MAV_MISSION_RESULT (MISSION_ACK.type)."""
-
-    ACCEPTED = 0
-    ERROR = 1
-    UNSUPPORTED_FRAME = 2
-    UNSUPPORTED = 3
-    NO_SPACE = 4
-    INVALID = 5
-    INVALID_PARAM1 = 6
-    INVALID_PARAM2 = 7
-    INVALID_PARAM3 = 8
-    INVALID_PARAM4 = 9
-    INVALID_PARAM5_X = 10
-    INVALID_PARAM6_Y = 11
-    INVALID_PARAM7 = 12
-    INVALID_SEQUENCE = 13
-    DENIED = 14
-    OPERATION_CANCELLED = 15
 
 
 class MissionState(enum.IntEnum):
@@ -109,35 +95,6 @@ class MissionState(enum.IntEnum):
     ACTIVE = 3
     PAUSED = 4
     COMPLETE = 5
-
-
-# MAV_FRAME values PX4 takes in missions (parse_mavlink_mission_item).
-FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT = 0, 2, 3
-FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT = 5, 6
-_FLOAT_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT})
-_INT_FRAMES = frozenset({FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT})
-GLOBAL_FRAMES = _FLOAT_FRAMES | _INT_FRAMES
-
-# MAV_CMD ids PX4 accepts with a global frame (parse_mavlink_mission_item, position branch).
-_FENCE_CMDS = frozenset({5000, 5001, 5002, 5003, 5004})  # NAV_FENCE_RETURN_POINT .. CIRCLE_EXCLUSION
-_RALLY_CMDS = frozenset({5100})                          # NAV_RALLY_POINT
-_ROI_CMDS = frozenset({80, 201})                         # NAV_ROI, DO_SET_ROI
-_POSITION_CMDS = frozenset({
-    16, 17, 19, 21, 22, 31,   # NAV_WAYPOINT, LOITER_UNLIM, LOITER_TIME, LAND, TAKEOFF, LOITER_TO_ALT
-    84, 85, 195, 4501,        # NAV_VTOL_TAKEOFF, NAV_VTOL_LAND, DO_SET_ROI_LOCATION, CONDITION_GATE
-    *_ROI_CMDS, *_FENCE_CMDS, *_RALLY_CMDS,
-})
-# MAV_CMD ids PX4 accepts with MAV_FRAME_MISSION (no coordinates; same function, mission branch).
-_MISSION_FRAME_CMDS = frozenset({
-    20, 93, 112, 114, 177,            # NAV_RETURN_TO_LAUNCH, NAV_DELAY, CONDITION_DELAY/DISTANCE, DO_JUMP
-    178, 179, 187, 189, 196, 197,     # DO_CHANGE_SPEED, SET_HOME, SET_ACTUATOR, LAND_START, ROI_WPNEXT_OFFSET, ROI_NONE
-    200, 203, 204, 205, 206, 211,     # CONTROL_VIDEO, DIGICAM_CONTROL, MOUNT_CONFIGURE/CONTROL, CAM_TRIGG_DIST, GRIPPER
-    212, 214, 260, 400, 530, 532,     # AUTOTUNE_ENABLE, CAM_TRIGG_INTERVAL, OBLIQUE_SURVEY, ARM_DISARM, CAMERA mode/focus
-    534, 1000, 1001, 2000, 2001,      # SET_CAMERA_SOURCE, GIMBAL_MANAGER_PITCHYAW/CONFIGURE, IMAGE_START/STOP_CAPTURE
-    2003, 2500, 2501, 3000, 42600,    # DO_TRIGGER_CONTROL, VIDEO_START/STOP_CAPTURE, DO_VTOL_TRANSITION, DO_WINCH
-    *_ROI_CMDS,
-})
-_ROI_NONE, _ROI_WPNEXT, _ROI_WPINDEX, _ROI_LOCATION = 0, 1, 2, 3  # MAV_ROI
 
 
 @dataclass(frozen=True)
@@ -155,94 +112,10 @@ class MissionServerConfig:
     capacity: Mapping[MissionType, int] = field(default_factory=lambda: {
         MissionType.MISSION: 2000, MissionType.FENCE: 63, MissionType.RALLY: 7})
     legacy_request_reply_int: bool = False
-
-
-@dataclass(frozen=True)
-class MissionItem:
-    """One stored item, exactly the fields of MISSION_ITEM_INT (x, y in degE7 for global frames)."""
-
-    seq: int
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    mission_type: int = MissionType.MISSION
-
-    @property
-    def lat_deg(self) -> float:
-        """Latitude in degrees (global frames)."""
-        return self.x * 1e-7
-
-    @property
-    def lon_deg(self) -> float:
-        """Longitude in degrees (global frames)."""
-        return self.y * 1e-7
-
-    @classmethod
-    def from_message(cls, msg: Any) -> "MissionItem":
-        """From a decoded MISSION_ITEM_INT, or a legacy MISSION_ITEM (degrees -> degE7)."""
-        if msg.get_type() == "MISSION_ITEM":
-            scale = 1e7 if msg.frame in _FLOAT_FRAMES else 1.0
-            x, y = _to_int32(msg.x * scale), _to_int32(msg.y * scale)
-        else:
-            x, y = int(msg.x), int(msg.y)
-        return cls(int(msg.seq), int(msg.frame), int(msg.command), int(msg.current),
-                   int(msg.autocontinue), float(msg.param1), float(msg.param2),
-                   float(msg.param3), float(msg.param4), x, y, float(msg.z),
-                   int(getattr(msg, "mission_type", 0)))
-
-    def to_message(self, target_system: int, target_component: int, current: int,
-                   legacy: bool = False) -> Any:
-        """MISSION_ITEM_INT (or legacy MISSION_ITEM) for sending to a GCS."""
-        fields = (self.seq, self.frame, self.command, current, self.autocontinue,
-                  self.param1, self.param2, self.param3, self.param4)
-        if legacy:
-            scale = 1e-7 if self.frame in GLOBAL_FRAMES else 1.0
-            return mavlink2.MAVLink_mission_item_message(
-                target_system, target_component, *fields, self.x * scale, self.y * scale,
-                self.z, self.mission_type)
-        return mavlink2.MAVLink_mission_item_int_message(
-            target_system, target_component, *fields, self.x, self.y, self.z, self.mission_type)
-
-
-def _to_int32(value: float) -> int:
-    if not math.isfinite(value):
-        return 0
-    return max(-(2**31), min(2**31 - 1, int(round(value))))
-
-
-def check_item(item: MissionItem, mission_type: int, legacy: bool = False) -> MissionResult:
-    """PX4's acceptance of one uploaded item: ACCEPTED or the error result to ACK."""
-    int_frames_ok = not legacy
-    if item.frame in _FLOAT_FRAMES or (int_frames_ok and item.frame in _INT_FRAMES):
-        if item.command not in _POSITION_CMDS:
-            return MissionResult.UNSUPPORTED
-        if item.command in _ROI_CMDS and int(item.param1) not in (_ROI_NONE, _ROI_LOCATION):
-            return MissionResult.INVALID_PARAM1
-    elif item.frame == FRAME_MISSION:
-        if item.command not in _MISSION_FRAME_CMDS:
-            return MissionResult.UNSUPPORTED
-        if item.command in _ROI_CMDS and int(item.param1) not in (_ROI_NONE, _ROI_WPNEXT, _ROI_WPINDEX):
-            return MissionResult.INVALID_PARAM1
-    else:
-        return MissionResult.UNSUPPORTED_FRAME
-    if mission_type == MissionType.MISSION and item.command in (_FENCE_CMDS | _RALLY_CMDS):
-        return MissionResult.ERROR
-    if mission_type == MissionType.FENCE:
-        if item.command not in _FENCE_CMDS:
-            return MissionResult.UNSUPPORTED
-        if item.command in (5001, 5002) and int(item.param1 + 0.5) < 3:  # polygon vertex count
-            return MissionResult.ERROR
-    if mission_type == MissionType.RALLY and item.command not in _RALLY_CMDS:
-        return MissionResult.UNSUPPORTED
-    return MissionResult.ACCEPTED
+    # Store position items as PX4 does (its mission_item_s keeps only some params, yaw
+    # wrapped to [0, 360) in float32), so a download differs from the upload as on a
+    # real Pixhawk; off by default: items are kept verbatim.
+    store_like_px4: bool = False
 
 
 @dataclass(frozen=True)
@@ -476,7 +349,7 @@ class MissionServer:
             return self._fail_upload(peer, up, result, "IGN MISSION_ITEM: Invalid item")
         if item.current and up.mission_type == MissionType.MISSION:
             up.current_seq = item.seq
-        up.items.append(item)
+        up.items.append(stored_like_px4(item) if self.config.store_like_px4 else item)
         up.next_seq += 1
         if up.next_seq < up.count:
             return [self._request(peer, up, now_s)]
@@ -577,5 +450,5 @@ def _statustext(severity: int, text: str) -> Any:
 
 __all__ = [
     "MissionServer", "MissionServerConfig", "MissionItem", "MissionType", "MissionResult",
-    "MissionState", "TransferOutcome", "check_item", "GLOBAL_FRAMES",
+    "MissionState", "TransferOutcome", "check_item", "stored_like_px4", "GLOBAL_FRAMES",
 ]

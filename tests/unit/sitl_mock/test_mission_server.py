@@ -483,3 +483,42 @@ def test_fence_polygon_needs_three_vertices():
     gcs.count(2, 0.0, mission_type=1)
     out = gcs.item(MissionItem(0, 5, 5001, 0, 1, 2.0, 0, 0, 0, 1, 1, 0.0, 1), 0.0)
     assert out[0].type == MissionResult.ERROR
+
+
+# ----- frames and PX4-like storage -----
+def test_global_frame_follows_the_message_kind_as_px4():
+    # PX4's format_mavlink_mission_item picks GLOBAL_RELATIVE_ALT_INT for an INT reply,
+    # GLOBAL_RELATIVE_ALT for a legacy one, whatever the upload used.
+    server = MissionServer()
+    gcs = Gcs(server)
+    float_frame = wp(0, frame=3, current=1)
+    gcs.upload([float_frame])
+    [it] = gcs.download()
+    assert it.frame == FRAME_REL_INT and it.x == float_frame.x
+
+
+@pytest.mark.parametrize("yaw_deg", [-90.0, -45.5, 0.0, 90.0, 359.9, 725.0])
+def test_stored_like_px4_wraps_yaw_and_drops_params(yaw_deg):
+    from sitl_mock.mission_server import stored_like_px4
+    item = MissionItem(0, 3, NAV_WAYPOINT, 1, 1, 2.0, 0.5, 7.0, yaw_deg, 1, 2, 10.0)
+    got = stored_like_px4(item)
+    # reference: the same wrap in float64; float32 radians<->degrees costs < 1e-4 deg at 360
+    assert got.param4 == pytest.approx(yaw_deg % 360.0, abs=1e-4)
+    assert 0.0 <= got.param4 < 360.0
+    assert (got.frame, got.param1, got.param2, got.param3) == (FRAME_REL_INT, 2.0, 0.5, 0.0)
+    takeoff = stored_like_px4(MissionItem(0, 6, NAV_TAKEOFF, 1, 1, 15.0, 0, 0, float("nan"), 1, 2, 5.0))
+    assert takeoff.param1 == 0.0 and math.isnan(takeoff.param4)  # pitch not kept, NaN yaw stays NaN
+    speed = MissionItem(1, FRAME_MISSION, DO_CHANGE_SPEED, 0, 1, 1.0, 3.0, -1.0, 0.0, 0, 0, 0.0)
+    assert stored_like_px4(speed) == speed
+
+
+def test_server_storing_like_px4_downloads_what_px4_would():
+    server = MissionServer(config=MissionServerConfig(store_like_px4=True))
+    gcs = Gcs(server)
+    up = [MissionItem(0, 6, NAV_TAKEOFF, 1, 1, 15.0, 0, 0, -90.0, 1, 2, 5.0),
+          MissionItem(1, 6, NAV_WAYPOINT, 0, 1, 2.0, 0.5, 7.0, -45.5, 3, 4, 6.0)]
+    [ack] = gcs.upload(up)
+    assert ack.type == MissionResult.ACCEPTED
+    back = gcs.download()
+    assert [m.param1 for m in back] == [0.0, 2.0] and back[1].param3 == 0.0
+    assert [m.param4 for m in back] == [pytest.approx(270.0, abs=1e-4), pytest.approx(314.5, abs=1e-4)]
