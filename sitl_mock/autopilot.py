@@ -340,6 +340,7 @@ class Autopilot:
         self._landed_at = None
         if self._view is not None:
             self.nav.set_home(self._view.pos_ned, _yaw_of(self._view.q_wxyz))
+            self._enter(self.mode, t_s)  # start the mode's navigation from here
         return True
 
     def disarm(self, t_s: float, forced: bool = False) -> bool:
@@ -382,6 +383,9 @@ class Autopilot:
             self.nav.set_home(view.pos_ned, _yaw_of(view.q_wxyz))
             self.nav.enter(self.mode, view.pos_ned, _yaw_of(view.q_wxyz), t_s)
         self._detect_landed(t_s, view)
+        if self.mode == MODE_TAKEOFF and self.armed and self.nav.takeoff_done(t_s, view.pos_ned):
+            self.mode = MODE_LOITER
+            self.nav.hold_at_target(t_s)
         if self.mode == MODE_OFFBOARD and self._sp_last is not None:
             loss_s = self._param("COM_OF_LOSS_T", 1.0)
             if t_s - self._sp_last > loss_s:

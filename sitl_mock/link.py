@@ -121,11 +121,11 @@ class Codec:
                     stats.drop("bad_signature")
                 else:
                     stats.drop("bad_frame")
-                i += 1  # resynchronise on the next magic byte
+                i += length  # the frame is consumed, as the MAVLink C parser does
                 continue
             except Exception:  # noqa: BLE001 - hostile input must never kill the link
                 stats.drop("bad_frame")
-                i += 1
+                i += length
                 continue
             i += length
             if isinstance(msg, MAV.MAVLink_unknown):

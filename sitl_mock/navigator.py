@@ -216,6 +216,13 @@ class Navigator:
         return NavSetpoint((float(p[0]), float(p[1]), float(p[2])),
                            (float(v[0]), float(v[1]), float(v[2])), self._yaw)
 
+    def hold_at_target(self, t_s: float) -> None:
+        """Hold at the end of the current segment (AUTO.LOITER after a takeoff)."""
+        target = self._seg.p1 if self._seg is not None else self.home_ned
+        self._seg = _Segment(target, target, t_s, 0.0)
+        self._hold_idle = True
+        self._phase = ""
+
     def takeoff_done(self, t_s: float, pos_ned: np.ndarray) -> bool:
         """True when the takeoff climb finished and the altitude is within REACHED_ALT_M."""
         if self._seg is None:

@@ -197,7 +197,7 @@ class Sim:
             mission_mode=int(ap.mode == MODE_MISSION))
 
     def _send(self, resend_at: int | None = None) -> None:
-        samples = self.world.samples()
+        samples = self.world.samples([ap.nav.home_lla()[2] for ap in self.autopilots])
         t_s = self.world.t_us / 1e6
         for i, node in enumerate(self.nodes):
             ap = self.autopilots[i]

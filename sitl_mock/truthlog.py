@@ -2,11 +2,13 @@
 
 NED position [m], quaternion body FRD -> NED [w, x, y, z], NED velocity [m/s], FRD body
 rates [rad/s], armed/landed flags, and the disturbance force (NED, N) and torque (FRD,
-N m) actually applied. Rows are buffered and written in blocks; ``close`` flushes.
+N m) actually applied. Rows are buffered and written in blocks, at least every
+FLUSH_WALL_S of wall time so that a reader can follow a live run; ``close`` flushes.
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Iterable, Sequence, TextIO
 
@@ -21,6 +23,8 @@ _ROW_FMT = (
     + ",".join(["%.6f"] * 6) + ",%d,%d," + ",".join(["%.6f"] * 6) + "\n"
 )
 _FLUSH_ROWS = 4096
+FLUSH_WALL_S = 0.5
+"""Longest wall time rows stay in memory."""
 
 
 class TruthLog:
@@ -32,17 +36,19 @@ class TruthLog:
         self._f.write(HEADER + "\n")
         self._buf: list[str] = []
         self.rows = 0
+        self._flushed_at = time.monotonic()
 
     def write(self, rows: Iterable[Sequence[float]]) -> None:
         """Add rows (DESIGN §7 column order)."""
         for row in rows:
             self._buf.append(_ROW_FMT % tuple(row))
             self.rows += 1
-        if len(self._buf) >= _FLUSH_ROWS:
+        if len(self._buf) >= _FLUSH_ROWS or time.monotonic() - self._flushed_at > FLUSH_WALL_S:
             self.flush()
 
     def flush(self) -> None:
         """Write buffered rows to the file."""
+        self._flushed_at = time.monotonic()
         if self._f is not None and self._buf:
             self._f.write("".join(self._buf))
             self._buf.clear()

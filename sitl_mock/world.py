@@ -173,8 +173,11 @@ class World:
         self._in_contact = now
 
     # ------------------------------------------------------------------ outputs
-    def samples(self) -> list[TelemetrySample]:
-        """What every vehicle publishes at this tick (noisy unless noise is off)."""
+    def samples(self, home_alt_amsl_m: Sequence[float] | None = None) -> list[TelemetrySample]:
+        """What every vehicle publishes at this tick (noisy unless noise is off).
+
+        ``home_alt_amsl_m`` (N,) gives the relative altitude of GLOBAL_POSITION_INT.
+        """
         s = self.states
         n = self.n
         pos, vel, q, omega = s.pos_ned_m, s.vel_ned_m_s, s.quat_wxyz, s.omega_frd_rad_s
@@ -193,12 +196,14 @@ class World:
         lat0, lon0, h0 = self.cfg.origin_lla
         lat, lon, alt = pymap3d.ned2geodetic(pos[:, 0], pos[:, 1], pos[:, 2], lat0, lon0, h0)
         lat, lon, alt = np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(alt)
+        home = np.full(n, h0) if home_alt_amsl_m is None else np.asarray(home_alt_amsl_m)
+        rel = (alt - home).tolist()
         out = []
         pl, vl, ql, gl, al = pos.tolist(), vel.tolist(), q.tolist(), gyro.tolist(), acc.tolist()
         for i in range(n):
             out.append(TelemetrySample(
                 self.t_us, tuple(pl[i]), tuple(vl[i]), tuple(ql[i]), tuple(gl[i]), tuple(al[i]),
-                tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), 0.0))
+                tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), rel[i]))
         return out
 
     def truth_rows(self, armed: Sequence[bool], landed: Sequence[bool]) -> list[list[float]]:

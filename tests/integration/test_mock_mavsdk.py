@@ -1,0 +1,164 @@
+"""The real ``sitl-mock`` process flown by the real MAVSDK library (native ``mavsdk`` 4.x).
+
+MAVSDK connects with ``udpin://`` to the vehicle's API port, discovers it, reads its
+telemetry and health, arms, takes off to 5 m, flies offboard attitude + thrust, lands
+and disarms; the heights are checked in the mock's truth log (DESIGN §7), not in
+MAVSDK's view. The same flight is flown by vehicle 3 of a 4-vehicle world on its own
+port, while the other three must stay on the ground.
+
+References and tolerances:
+- takeoff height MIS_TAKEOFF_ALT = 5 m set through MAVSDK (PX4: takeoff to
+  MIS_TAKEOFF_ALT when param7 is NaN); noise is off, the mock's position loop holds
+  its truth, and ±0.3 m is the walking-skeleton hover band (issue 2), tighter than
+  PX4's NAV_MC_ALT_RAD = 0.8 m acceptance.
+- offboard attitude + thrust: thrust above MPC_THR_HOVER (0.5, the airframe's true
+  hover throttle, params.Airframe) must climb, below must sink; 2 m each way is far
+  above anything but a thrust response (no noise).
+- flight mode after takeoff is HOLD (PX4 switches AUTO.TAKEOFF -> AUTO.LOITER).
+Wall time is bounded by the --speed 2 clock and explicit deadlines on every wait.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.offboard import Attitude, Offboard
+from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry
+
+from sitl_mock.world import DEFAULT_ORIGIN_LLA, grid_start
+
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.filterwarnings("ignore::ResourceWarning"),  # Procs' log files (see test_mock_params)
+]
+
+SPEED = 2.0
+DISCOVERY_TIMEOUT_S = 15.0
+TAKEOFF_M = 5.0
+
+
+def wait_for(pred, timeout_s: float, what: str, period_s: float = 0.05):
+    """Poll ``pred`` until truthy (bounded by timeout_s and by iteration count)."""
+    deadline = time.monotonic() + timeout_s
+    for _ in range(int(timeout_s / period_s) + 2):
+        value = pred()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            break
+        time.sleep(period_s)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def read_truth(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    out: dict[int, dict[str, np.ndarray]] = {}
+    for sysid in sorted({int(r["sysid"]) for r in rows}):
+        mine = [r for r in rows if int(r["sysid"]) == sysid]
+        out[sysid] = {k: np.array([float(r[k]) for r in mine]) for k in ("t_s", "z_m", "armed", "landed")}
+    return out
+
+
+def fly(procs, free_udp_ports, tmp_path: Path, n_vehicles: int, index: int) -> dict:
+    api_base = free_udp_ports(1)[0]
+    (gcs,) = free_udp_ports(1)
+    truth = tmp_path / "truth.csv"
+    mock = procs.start(
+        "sitl-mock", "--vehicles", str(n_vehicles), "--speed", str(SPEED), "--noise", "off",
+        "--api-port-base", str(api_base), "--api-local-port-base", "0",
+        "--gcs-port", str(gcs), "--gcs-local-port-base", "0", "--truth-log", str(truth),
+        "--duration-s", "200")
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{api_base + index}")
+        system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
+        assert system is not None, "MAVSDK did not discover the mock"
+        tel, action, offboard = Telemetry(system), Action(system), Offboard(system)
+
+        # --- telemetry: health, position at the expected start, level attitude
+        wait_for(tel.health_all_ok, 10.0, "health_all_ok")
+        def known_position():
+            p = tel.position()
+            return None if math.isnan(p.latitude_deg) else p
+
+        pos = wait_for(known_position, 10.0, "a global position")
+        north, east, _ = grid_start(index, n_vehicles)
+        lat0, lon0, alt0 = DEFAULT_ORIGIN_LLA
+        assert pos.latitude_deg == pytest.approx(lat0 + north / 111_195.0, abs=2e-6)  # 0.2 m
+        assert pos.longitude_deg == pytest.approx(lon0 + east / (111_195.0 * math.cos(math.radians(lat0))), abs=3e-6)
+        assert pos.absolute_altitude_m == pytest.approx(alt0, abs=0.01)
+        q = tel.attitude_quaternion()
+        assert q.w == pytest.approx(1.0, abs=1e-6)
+        assert tel.landed_state() == LandedState.ON_GROUND and not tel.armed()
+
+        # --- arm and take off to 5 m
+        action.set_takeoff_altitude(TAKEOFF_M)
+        action.arm()
+        wait_for(tel.armed, 5.0, "armed")
+        action.takeoff()
+        wait_for(lambda: tel.position().relative_altitude_m > TAKEOFF_M - 0.2, 20.0, "takeoff to 5 m")
+        wait_for(lambda: tel.flight_mode() == FlightMode.HOLD, 10.0, "HOLD after takeoff")
+        assert tel.in_air()
+        time.sleep(3.0 / SPEED * 2)  # hold for a few seconds of sim time
+
+        # --- offboard attitude + thrust: altitude follows thrust
+        offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.5))
+        time.sleep(1.5)  # setpoints stream > 1 s before the switch (PX4_NOTES)
+        offboard.start()
+        wait_for(lambda: tel.flight_mode() == FlightMode.OFFBOARD, 5.0, "OFFBOARD")
+        start_alt = tel.position().relative_altitude_m
+        offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.6))
+        wait_for(lambda: tel.position().relative_altitude_m > start_alt + 2.0, 15.0, "climb with thrust 0.6")
+        peak = tel.position().relative_altitude_m
+        offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.4))
+        wait_for(lambda: tel.position().relative_altitude_m < peak - 2.0, 15.0, "descent with thrust 0.4")
+        offboard.stop()  # -> HOLD
+        wait_for(lambda: tel.flight_mode() == FlightMode.HOLD, 5.0, "HOLD after offboard")
+
+        # --- land, auto-disarm, disarm
+        action.land()
+        wait_for(lambda: tel.landed_state() == LandedState.ON_GROUND, 40.0, "landed")
+        wait_for(lambda: not tel.armed(), 10.0, "auto-disarm after landing")
+        action.disarm()  # already disarmed: idempotent, accepted
+    finally:
+        sdk.destroy()
+    mock.send_signal(signal.SIGINT)
+    mock.wait(timeout=10)
+    assert mock.returncode == 0, procs.output(mock)
+    return read_truth(truth)
+
+
+def check_takeoff(tr: dict[str, np.ndarray]) -> None:
+    alt = -tr["z_m"]
+    t = tr["t_s"]
+    reached = np.nonzero(alt >= TAKEOFF_M - 0.3)[0]
+    assert reached.size, f"never reached {TAKEOFF_M - 0.3} m (max {alt.max():.2f} m)"
+    t0 = t[reached[0]]
+    win = (t >= t0) & (t <= t0 + 3.0)  # the test held >= 3 s of sim time before offboard
+    assert np.all(np.abs(alt[win] - TAKEOFF_M) <= 0.3), \
+        f"takeoff height {alt[win].min():.2f}..{alt[win].max():.2f} m, expected 5 +/- 0.3 m"
+    assert alt.max() > TAKEOFF_M + 1.5, "the offboard climb is missing from the truth log"
+    assert tr["landed"][-1] == 1 and tr["armed"][-1] == 0
+
+
+def test_mavsdk_flies_single_vehicle(procs, free_udp_ports, tmp_path):
+    truth = fly(procs, free_udp_ports, tmp_path, n_vehicles=1, index=0)
+    check_takeoff(truth[1])
+
+
+def test_mavsdk_flies_vehicle_3_of_4(procs, free_udp_ports, tmp_path):
+    truth = fly(procs, free_udp_ports, tmp_path, n_vehicles=4, index=2)
+    assert sorted(truth) == [1, 2, 3, 4]
+    check_takeoff(truth[3])
+    for sysid in (1, 2, 4):
+        assert np.all(truth[sysid]["z_m"] == 0.0) and np.all(truth[sysid]["armed"] == 0), \
+            f"vehicle {sysid} moved though only vehicle 3 was commanded"

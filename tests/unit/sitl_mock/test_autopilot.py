@@ -1,0 +1,265 @@
+"""The mock's commander as a pure state machine, driven with a fake clock.
+
+Reference for every expectation: PX4_NOTES.md (offboard > 1 s of setpoints at >= 2 Hz,
+PR 27627 thrust rule, COM_OF_LOSS_T / COM_OBL_RC_ACT, COMMAND_ACK results, MAVSDK's
+NaN params and 4x resends) and PX4 Commander (arming denied -> TEMPORARILY_REJECTED,
+param2 21196 forces). Times are exact multiples of the 20 ms tick, so the thresholds are
+tested one tick either side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from companion.link.wire import (
+    MODE_LAND,
+    MODE_LOITER,
+    MODE_OFFBOARD,
+    MODE_POSCTL,
+    MODE_TAKEOFF,
+    Px4Mode,
+)
+from sitl_mock.autopilot import Autopilot, ControlKind, LandedState, VehicleView
+from sitl_mock.link import MAV, Codec
+from sitl_mock.navigator import Navigator
+from sitl_mock.world import DEFAULT_ORIGIN_LLA
+
+NAN = float("nan")
+ACCEPTED = MAV.MAV_RESULT_ACCEPTED
+REJECTED = MAV.MAV_RESULT_TEMPORARILY_REJECTED
+GROUND = VehicleView(np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+AIR = VehicleView(np.array([0.0, 0.0, -5.0]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+
+
+def from_client(msg, sysid: int = 245, compid: int = 190):
+    """Pack ``msg`` as a client would and decode it as the vehicle does (real header)."""
+    sender = MAV.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    (decoded,) = Codec(1).parse_datagram(msg.pack(sender))
+    return decoded
+
+
+def make(params: dict[str, float] | None = None) -> Autopilot:
+    table = {"COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 0, "MIS_TAKEOFF_ALT": 2.5,
+             "MPC_THR_HOVER": 0.5, **(params or {})}
+
+    def get(name: str, default: float) -> float:
+        return float(table.get(name, default))
+
+    ap = Autopilot(1, get, Navigator(get, lambda: (), DEFAULT_ORIGIN_LLA))
+    ap.update(0.0, GROUND)
+    return ap
+
+
+def command(cmd: int, *params: float, compid: int = 1):
+    p = list(params) + [NAN] * (7 - len(params))
+    return from_client(MAV.MAVLink_command_long_message(1, compid, cmd, 0, *p))
+
+
+def set_mode(mode: Px4Mode):
+    return command(MAV.MAV_CMD_DO_SET_MODE, 1.0, float(mode.main), float(mode.sub))
+
+
+def arm(flag: float = 1.0, force: float = NAN):
+    return command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, flag, force)
+
+
+def setpoint(t_s: float, mask: int = 7, thrust: float = 0.5, target=(1, 1)):
+    return from_client(MAV.MAVLink_set_attitude_target_message(
+        int(t_s * 1000), target[0], target[1], mask, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, thrust),
+        sysid=1, compid=191)
+
+
+def result(replies) -> int:
+    (ack,) = [m for m in replies if m.get_type() == "COMMAND_ACK"]
+    return ack.result
+
+
+def stream(ap: Autopilot, t0: float, t1: float, rate_hz: float = 50.0, view=GROUND, **kw) -> float:
+    """Setpoints from t0 up to (not including) t1 at rate_hz, with ticks between; returns last t."""
+    t = t0
+    n = 0
+    while t < t1 - 1e-9:
+        ap.handle(setpoint(t, **kw), t)
+        ap.update(t, view)
+        n += 1
+        t = t0 + n / rate_hz
+    return t0 + (n - 1) / rate_hz
+
+
+def test_offboard_refused_without_setpoints():
+    ap = make()
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), 5.0)) == REJECTED
+    assert ap.mode == MODE_POSCTL
+
+
+def test_offboard_needs_more_than_one_second_of_setpoints():
+    ap = make()
+    last = stream(ap, 0.0, 1.0)  # 0.00 .. 0.98 s: 0.98 s of stream
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == REJECTED
+    last = stream(ap, 1.0, 1.04)  # 1.02 s since the first setpoint
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == ACCEPTED
+    assert ap.mode == MODE_OFFBOARD
+
+
+def test_setpoints_below_two_hz_are_no_stream():
+    ap = make()
+    last = stream(ap, 0.0, 5.0, rate_hz=1.0)  # 1 Hz for 5 s: every gap > 0.5 s restarts it
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == REJECTED
+
+
+def test_attitude_without_thrust_is_no_proof_of_life():
+    ap = make()
+    last = stream(ap, 0.0, 2.0, mask=7 | 64)  # THROTTLE_IGNORE: PX4 PR 27627
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == REJECTED
+
+
+def test_rates_and_thrust_count_and_fly_rates():
+    ap = make()
+    last = stream(ap, 0.0, 1.1, mask=128)  # type_mask 128: body rates + thrust
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == ACCEPTED
+    assert result(ap.handle(arm(), last)) == ACCEPTED
+    assert ap.update(last, GROUND).kind is ControlKind.RATES
+
+
+def test_setpoint_for_another_component_is_ignored():
+    ap = make()
+    last = stream(ap, 0.0, 2.0, target=(1, 2))
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == REJECTED
+    ap2 = make()
+    last = stream(ap2, 0.0, 2.0, target=(0, 0))  # 0/0 = broadcast, accepted as PX4
+    assert result(ap2.handle(set_mode(MODE_OFFBOARD), last)) == ACCEPTED
+
+
+def _flying_offboard(params: dict[str, float] | None = None) -> tuple[Autopilot, float]:
+    ap = make(params)
+    last = stream(ap, 0.0, 1.1)
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == ACCEPTED
+    assert result(ap.handle(arm(), last)) == ACCEPTED
+    last = stream(ap, last + 0.02, last + 3.0, view=AIR)  # airborne
+    assert not ap.landed and ap.armed and ap.mode == MODE_OFFBOARD
+    return ap, last
+
+
+@pytest.mark.parametrize("loss_s", [1.0, 2.5])
+def test_failsafe_after_com_of_loss_t(loss_s: float):
+    ap, last = _flying_offboard({"COM_OF_LOSS_T": loss_s})
+    ap.update(last + loss_s - 0.02, AIR)
+    assert ap.mode == MODE_OFFBOARD, "failsafe fired before COM_OF_LOSS_T"
+    ap.update(last + loss_s + 0.02, AIR)
+    assert ap.mode == MODE_POSCTL  # COM_OBL_RC_ACT 0 = Position
+    assert ap.update(last + loss_s + 0.04, AIR).kind is ControlKind.POSITION
+
+
+@pytest.mark.parametrize("action,mode", [(4, MODE_LAND), (5, MODE_LOITER)])
+def test_failsafe_action_from_com_obl_rc_act(action: int, mode: Px4Mode):
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": action})
+    ap.update(last + 1.1, AIR)
+    assert ap.mode == mode
+
+
+def test_failsafe_disarm_action():
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": 7})
+    ap.update(last + 1.1, AIR)
+    assert not ap.armed
+    assert ap.update(last + 1.12, AIR).kind is ControlKind.OFF
+
+
+def test_arming_refused_when_not_ready():
+    ap = make()
+    ap.update(0.02, AIR)  # in the air: not landed
+    assert result(ap.handle(arm(), 0.02)) == REJECTED
+    assert not ap.armed
+    assert ap.arming_check(0.02) == "not landed"
+    assert result(ap.handle(arm(1.0, 21196.0), 0.04)) == ACCEPTED  # forced, as PX4
+
+
+def test_arming_in_offboard_needs_the_stream():
+    ap = make()
+    last = stream(ap, 0.0, 1.1)
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == ACCEPTED
+    ap.update(last + 0.6, GROUND)  # stream stopped 0.6 s ago (< 2 Hz)
+    assert result(ap.handle(arm(), last + 0.6)) == REJECTED
+
+
+def test_commands_are_idempotent():
+    ap = make()
+    for _ in range(4):  # MAVSDK resends up to 4 times
+        assert result(ap.handle(arm(), 0.1)) == ACCEPTED
+    armed_at = ap._armed_at  # noqa: SLF001
+    for _ in range(4):
+        assert result(ap.handle(command(MAV.MAV_CMD_NAV_TAKEOFF), 0.2)) == ACCEPTED
+    assert ap.mode == MODE_TAKEOFF and ap._armed_at == armed_at  # noqa: SLF001
+    first = ap.update(0.3, GROUND)
+    ap.handle(command(MAV.MAV_CMD_NAV_TAKEOFF), 0.3)
+    again = ap.update(0.3, GROUND)
+    assert first == again, "a resent takeoff restarted the climb"
+    for _ in range(3):
+        assert result(ap.handle(set_mode(MODE_TAKEOFF), 0.3)) == ACCEPTED
+
+
+def test_nan_params_are_handled():
+    ap = make({"MIS_TAKEOFF_ALT": 7.0})
+    assert result(ap.handle(arm(NAN), 0.0)) == MAV.MAV_RESULT_DENIED
+    assert result(ap.handle(command(MAV.MAV_CMD_DO_SET_MODE), 0.0)) == MAV.MAV_RESULT_DENIED
+    assert result(ap.handle(arm(), 0.0)) == ACCEPTED
+    assert result(ap.handle(command(MAV.MAV_CMD_NAV_TAKEOFF), 0.0)) == ACCEPTED  # all NaN
+    assert ap.nav.takeoff_height_m() == 7.0  # NaN param7 -> MIS_TAKEOFF_ALT
+    assert result(ap.handle(command(MAV.MAV_CMD_NAV_LAND), 0.0)) == ACCEPTED
+
+
+def test_unknown_command_is_unsupported_and_acked_to_sender():
+    ap = make()
+    (ack,) = ap.handle(command(31000), 0.0)
+    assert ack.result == MAV.MAV_RESULT_UNSUPPORTED
+    assert (ack.target_system, ack.target_component) == (245, 190)
+
+
+def test_takeoff_climbs_to_mis_takeoff_alt_then_loiters():
+    ap = make({"MIS_TAKEOFF_ALT": 5.0, "MPC_TKO_SPEED": 1.5})
+    ap.handle(arm(), 0.0)
+    ap.handle(command(MAV.MAV_CMD_NAV_TAKEOFF), 0.0)
+    cmd = ap.update(0.02, GROUND)
+    assert cmd.kind is ControlKind.POSITION and cmd.vel_ned[2] == pytest.approx(-1.5)
+    # 5 m at 1.5 m/s = 3.33 s of ramp; the setpoint ends at -5 m (NED)
+    assert ap.update(4.0, AIR).pos_ned[2] == pytest.approx(-5.0)
+    assert ap.mode == MODE_LOITER
+
+
+def test_landing_detected_then_auto_disarm():
+    ap, last = _flying_offboard({"COM_DISARM_LAND": 2.0})
+    ap.handle(command(MAV.MAV_CMD_NAV_LAND), last)
+    assert ap.mode == MODE_LAND
+    ap.update(last + 0.02, AIR)
+    assert ap.landed_state == LandedState.LANDING
+    t = last + 0.04
+    ap.update(t, GROUND)
+    assert not ap.landed, "landed reported before the 0.5 s confirmation"
+    ap.update(t + 0.5, GROUND)
+    assert ap.landed and ap.landed_state == LandedState.ON_GROUND
+    assert ap.update(t + 0.52, GROUND).kind is ControlKind.IDLE
+    ap.update(t + 0.5 + 1.98, GROUND)
+    assert ap.armed
+    ap.update(t + 0.5 + 2.0, GROUND)
+    assert not ap.armed
+
+
+def test_preflight_auto_disarm_without_takeoff():
+    ap = make({"COM_DISARM_PRFLT": 10.0})
+    ap.handle(arm(), 1.0)
+    ap.update(10.98, GROUND)
+    assert ap.armed
+    ap.update(11.0, GROUND)
+    assert not ap.armed
+
+
+def test_nan_quaternion_setpoint_is_ignored():
+    ap = make()
+    bad = from_client(MAV.MAVLink_set_attitude_target_message(
+        0, 1, 1, 7, [NAN, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.5), sysid=1, compid=191)
+    for k in range(60):
+        ap.handle(bad, k * 0.02)
+    assert not ap.offboard_signal(1.2)
+    assert math.isfinite(ap._sp_thrust)  # noqa: SLF001

@@ -1,0 +1,126 @@
+"""Telemetry stream rates and per-tick order over a simulated minute.
+
+Reference: PX4_NOTES "Streams PX4 sends on the onboard link" (HIGHRES_IMU and
+ATTITUDE_QUATERNION 50 Hz, LOCAL_POSITION_NED and ODOMETRY 30 Hz, GLOBAL_POSITION_INT
+50 Hz, SYS_STATUS / EXTENDED_SYS_STATE 5 Hz, HEARTBEAT 1 Hz, HOME_POSITION 0.5 Hz) and
+the COMMON.md lockstep contract (sends only on 20 ms ticks, ATTITUDE_QUATERNION last).
+Counts over 60 s are exact: every interval divides 60 s into whole sends.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import pytest
+
+from sitl_mock.clock import TICK_US
+from sitl_mock.link import MAV, Codec
+from sitl_mock.telemetry import (
+    ONBOARD_RATES_HZ,
+    SENSORS_PRESENT,
+    Telemetry,
+    TelemetrySample,
+    VehicleStatus,
+    timesync_reply,
+)
+
+MINUTE_TICKS = 60_000_000 // TICK_US
+
+
+def run_minute(tel: Telemetry) -> tuple[Counter, list[list[int]]]:
+    counts: Counter = Counter()
+    ticks = []
+    for k in range(MINUTE_TICKS):
+        ids = tel.due(k * TICK_US)
+        counts.update(ids)
+        ticks.append(ids)
+    return counts, ticks
+
+
+@pytest.mark.parametrize("msgid,hz", [
+    (MAV.MAVLINK_MSG_ID_HIGHRES_IMU, 50), (MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 50),
+    (MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 50), (MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 30),
+    (MAV.MAVLINK_MSG_ID_ODOMETRY, 30), (MAV.MAVLINK_MSG_ID_SYS_STATUS, 5),
+    (MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 5), (MAV.MAVLINK_MSG_ID_HEARTBEAT, 1),
+    (MAV.MAVLINK_MSG_ID_HOME_POSITION, 0.5),
+])
+def test_onboard_rates_over_a_minute(msgid: int, hz: float):
+    counts, _ = run_minute(Telemetry(ONBOARD_RATES_HZ))
+    assert counts[msgid] == round(60 * hz)
+
+
+def test_thirty_hz_spacing_is_one_or_two_ticks():
+    _, ticks = run_minute(Telemetry(ONBOARD_RATES_HZ))
+    when = [k for k, ids in enumerate(ticks) if MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED in ids]
+    gaps = {b - a for a, b in zip(when, when[1:])}
+    assert gaps == {1, 2}  # 33.3 ms on a 20 ms grid
+
+
+def test_attitude_quaternion_is_last_in_every_tick():
+    _, ticks = run_minute(Telemetry(ONBOARD_RATES_HZ))
+    for ids in ticks:
+        assert ids[-1] == MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+        assert ids.count(MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION) == 1
+
+
+def test_set_message_interval_changes_and_disables():
+    tel = Telemetry(ONBOARD_RATES_HZ)
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 100_000, 0)  # 10 Hz
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ODOMETRY, -1, 0)
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20_000, 0)  # enable ATTITUDE at 50 Hz
+    assert not tel.set_interval(999, 100_000, 0)
+    counts, _ = run_minute(tel)
+    assert counts[MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE] == 600
+    assert counts[MAV.MAVLINK_MSG_ID_ODOMETRY] == 0
+    assert counts[MAV.MAVLINK_MSG_ID_ATTITUDE] == 3000
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ODOMETRY, 0, 0)  # back to default
+    assert tel.interval_us(MAV.MAVLINK_MSG_ID_ODOMETRY) == 33_333
+
+
+def sample() -> tuple[TelemetrySample, VehicleStatus]:
+    s = TelemetrySample(
+        t_us=12_340_000, pos_ned=(1.0, -2.0, -5.0), vel_ned=(0.1, 0.2, -0.3),
+        q_wxyz=(0.7071067811865476, 0.0, 0.0, 0.7071067811865476), rates_frd=(0.01, 0.02, 0.03),
+        accel_frd=(0.0, 0.0, -9.80665), gyro_frd=(0.01, 0.02, 0.03), lat_deg=47.3977,
+        lon_deg=8.5456, alt_amsl_m=493.0, rel_alt_m=5.0)
+    st = VehicleStatus(base_mode=129, custom_mode=393216, system_status=4, landed_state=2,
+                       home_lla=(47.3977, 8.5456, 488.0), home_ned=(0.0, 0.0, 0.0))
+    return s, st
+
+
+def roundtrip(msgid: int):
+    s, st = sample()
+    msg = Telemetry(ONBOARD_RATES_HZ).build(msgid, s, st)
+    sender = MAV.MAVLink(None, srcSystem=1, srcComponent=1)
+    (decoded,) = Codec(245).parse_datagram(msg.pack(sender))
+    return decoded
+
+
+def test_messages_are_stamped_with_sim_time_and_units():
+    q = roundtrip(MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION)
+    assert q.time_boot_ms == 12340 and q.q4 == pytest.approx(0.70710678)
+    g = roundtrip(MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+    assert g.time_boot_ms == 12340 and g.relative_alt == 5000 and g.alt == 493000
+    assert g.lat == 473977000 and g.vz == -30 and g.hdg == 9000  # 90 deg yaw -> 9000 cdeg
+    imu = roundtrip(MAV.MAVLINK_MSG_ID_HIGHRES_IMU)
+    assert imu.time_usec == 12_340_000 and imu.zacc == pytest.approx(-9.80665)
+    hb = roundtrip(MAV.MAVLINK_MSG_ID_HEARTBEAT)
+    assert (hb.type, hb.autopilot, hb.custom_mode) == (MAV.MAV_TYPE_QUADROTOR, MAV.MAV_AUTOPILOT_PX4, 393216)
+
+
+def test_health_bits_mavsdk_needs():
+    ss = roundtrip(MAV.MAVLINK_MSG_ID_SYS_STATUS)
+    for bit in (0x20, 0x10000000):  # GPS, PREARM_CHECK (PX4_NOTES, MAVSDK health)
+        assert ss.onboard_control_sensors_present & bit and ss.onboard_control_sensors_health & bit
+    assert SENSORS_PRESENT & 0x20
+    gps = roundtrip(MAV.MAVLINK_MSG_ID_GPS_RAW_INT)
+    assert gps.fix_type == MAV.GPS_FIX_TYPE_3D_FIX
+    av = roundtrip(MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert av.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+
+
+def test_timesync_reply_mirrors_ts1():
+    req = MAV.MAVLink_timesync_message(0, 123456789)
+    reply = timesync_reply(req, 2_000_000)
+    assert (reply.tc1, reply.ts1) == (2_000_000_000, 123456789)
+    assert timesync_reply(MAV.MAVLink_timesync_message(5, 1), 0) is None  # a reply, not a request
