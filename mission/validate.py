@@ -10,9 +10,10 @@
   distance r_i + r_j apart;
 - the paper's condition (§III) G_i(g_1, ..., g_s) > X for every agent at every target
   configuration, computed with ``companion.core.navfn.G_value`` on the collision
-  relations. The camera relation is left out of this check: the paper's own targets
-  put the UAV at q2 on the boresight of the one at q1 (§V), which the potential is
-  meant to resolve in flight, so including it would reject the paper's mission;
+  relations, as the paper's G_i (§III) has only those. The camera relation is our
+  addition (PAPER_NOTES 5), a soft objective the potential resolves in flight (the
+  paper's own targets put the UAV at q2 on the boresight of the one at q1, §V), so it
+  is left out of this check;
 - parameter consistency: c > K (Theorem 1), contact distance < safety distance, the
   GP switch-on and the disturbances inside the mission.
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -27,17 +28,24 @@ def run_validate(path: Path) -> subprocess.CompletedProcess:
     return subprocess.run([*MISSION, "validate", str(path)], capture_output=True, text=True, cwd=REPO, timeout=60)
 
 
+@pytest.fixture(scope="module")
+def results() -> dict[Path, subprocess.CompletedProcess]:
+    """Every corpus file through the CLI, a few processes at a time (each is a real run)."""
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        return dict(zip(CORPUS, pool.map(run_validate, CORPUS)))
+
+
 def test_corpus_is_large_enough():
     assert len(CORPUS) >= 30
 
 
 @pytest.mark.parametrize("path", CORPUS, ids=[p.stem for p in CORPUS])
-def test_broken_mission_gets_its_specific_error(path: Path):
+def test_broken_mission_gets_its_specific_error(path: Path, results):
     header = path.read_text(encoding="utf-8").splitlines()[0]
     m = re.match(r"^# expect: (\d+):(\d+): ([^:]+): (.+)$", header)
     assert m, f"{path.name}: first line must be '# expect: LINE:COL: FIELD: MESSAGE'"
     line, col, field, message = m.groups()
-    r = run_validate(path)
+    r = results[path]
     assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
     assert "Traceback" not in r.stderr and r.stdout == ""
     lines = r.stderr.splitlines()

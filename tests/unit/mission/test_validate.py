@@ -1,0 +1,99 @@
+"""Meaning checks: hop feasibility, G_i > X through companion.core.navfn, the plug-in seam.
+
+References: the minimum time of a rest-to-rest move under speed and acceleration limits
+checked against linear programs over discretized velocity profiles (scipy); G_i against a direct
+call of navfn.G_value with the same inputs (the check must only plumb, never recompute);
+the paper §III ("all desired positions satisfy G_i > X").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from companion.core import navfn
+from mission import validate as V
+from mission.model import load_mission, parse_mission
+
+REPO = Path(__file__).resolve().parents[3]
+HEADON = (REPO / "missions" / "headon_2.yaml").read_text()
+
+
+def lp_min_time(d, v, a, n=400):
+    """Shortest T such that a discretized rest-to-rest velocity profile (|v_k| <= v,
+    |v_k+1 - v_k| <= a T/n, v_0 = v_n = 0) covers d: bisection on T over scipy LPs."""
+    def reach(T):
+        dt = T / n
+        A = np.zeros((2 * n, n + 1))
+        for k in range(n):
+            A[2 * k, k + 1], A[2 * k, k] = 1, -1
+            A[2 * k + 1, k + 1], A[2 * k + 1, k] = -1, 1
+        res = linprog(-np.full(n + 1, dt), A_ub=A, b_ub=np.full(2 * n, a * dt),
+                      bounds=[(0, 0)] + [(0, v)] * (n - 1) + [(0, 0)], method="highs")
+        return -res.fun
+    lo, hi = 0.0, 2 * (d / v + v / a) + 1
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if reach(mid) >= d else (mid, hi)
+    return hi
+
+
+@pytest.mark.parametrize("d,v,a", [(0.5, 8, 4), (10, 8, 4), (33.5, 8, 4), (20, 1, 4), (16, 4, 1)])
+def test_min_hop_time_matches_simulation(d, v, a):
+    # the discrete profile loses about one step at each end: agreement to ~2/n = 0.5 %
+    assert V.min_hop_time_s(d, v, a) == pytest.approx(lp_min_time(d, v, a), rel=5e-3)
+
+
+def test_paper_mission_is_valid_and_g_is_free_space():
+    m = load_mission(REPO / "missions" / "aerial_filming.yaml")
+    report = V.validate(m)
+    assert report.ok and report.notes == ()
+    g = V.navfn_g_function(m)
+    # nearest target neighbour is 10 m away, beyond d_c = 6 m: G is exactly its free-space value 1
+    for t in m.configuration_times_s():
+        poses = [v.target_at(t) for v in m.vehicles]
+        for i in range(7):
+            assert g(i, poses, m) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_g_check_is_navfn_g_value_with_the_same_inputs():
+    m = parse_mission(HEADON.replace("east: {enu_m: [20, 0, 10]", "east: {enu_m: [2.5, 0, 10]"))
+    report = V.validate(m)
+    g_issues = [i for i in report.issues if "<= X" in i.message]
+    assert len(g_issues) == 2                                    # both vehicles, once each
+    c = m.controller
+    p = navfn.NavParams(k=c.k, x_threshold=c.X, a0=c.a0, lambda_rvf=c.lambda_, sigma_rvf=c.sigma,
+                        radius_m=c.radius_m, sensing_radius_m=c.sensing_radius_m, max_neighbours=c.max_neighbours,
+                        w_rot=c.attitude_weight, g_hat=c.attitude_axis_weights, length_m=c.position_scale_m,
+                        camera=None)
+    direct = navfn.G_value(V.yaw_rotation_ned(90.0), np.array([0.0, 0.0, -10.0]), np.array([[0.0, 2.5, -10.0]]), p,
+                           include_camera=False)
+    assert f"G_1 = {direct:.3g} <= X" in g_issues[0].message and direct <= c.X
+
+
+def test_g_function_is_pluggable():
+    m = load_mission(REPO / "missions" / "headon_2.yaml")
+    calls = []
+
+    def fake(i, poses, mission):
+        calls.append(i)
+        return 0.05 if i == 1 else 1.0
+    report = V.validate(m, g_function=fake)
+    assert calls and [i.field for i in report.issues] == ["vehicles[1].start"]
+    assert "G_2 = 0.05 <= X = 0.3" in report.issues[0].message
+
+
+def test_missing_navfn_is_reported_as_a_note(monkeypatch):
+    def unavailable(mission):
+        raise V.GCheckUnavailable("companion.core.navfn cannot evaluate G (test)")
+    monkeypatch.setattr(V, "navfn_g_function", unavailable)
+    report = V.validate(load_mission(REPO / "missions" / "headon_2.yaml"))
+    assert report.ok and report.notes == ("G_i > X not checked: companion.core.navfn cannot evaluate G (test)",)
+
+
+def test_yaw_rotation_is_body_to_ned():
+    R = V.yaw_rotation_ned(90.0)
+    assert R @ np.array([1.0, 0.0, 0.0]) == pytest.approx([0.0, 1.0, 0.0])   # camera (body +x) points east
