@@ -1,0 +1,141 @@
+"""Offboard rules of the real ``sitl-mock`` process, with pymavlink as the client.
+
+Reference: PX4_NOTES "Offboard" — offboard is accepted only after setpoints streamed for
+more than 1 s (>= 2 Hz); in OFFBOARD, no setpoint for COM_OF_LOSS_T triggers
+COM_OBL_RC_ACT (0 = Position: the vehicle holds where it is). Denied mode switches are
+acked TEMPORARILY_REJECTED (PX4 Commander). Times are the vehicle's own (time_boot_ms):
+HEARTBEAT is raised to 50 Hz with SET_MESSAGE_INTERVAL so the mode switch is seen to
+the tick; a failsafe time within +/- 0.1 s of COM_OF_LOSS_T after the last setpoint
+allows for the client's own scheduling (a few 20 ms ticks), far below the 1 s it tests.
+"""
+
+from __future__ import annotations
+
+import csv
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from companion.link.wire import MODE_OFFBOARD, MODE_POSCTL, Px4Mode
+
+pytestmark = [pytest.mark.integration, pytest.mark.filterwarnings("ignore::ResourceWarning")]
+
+M = mavutil.mavlink
+LOSS_S = 2.0  # COM_OF_LOSS_T set on the command line (PX4 default is 1.0 s)
+
+
+class Client:
+    """pymavlink on the vehicle's API port; tracks the vehicle's mode and sim time."""
+
+    def __init__(self, port: int) -> None:
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245,
+                                               source_component=190)
+        self.t_ms = 0
+        self.mode: Px4Mode | None = None
+        self.armed = False
+        self.mode_log: list[tuple[int, Px4Mode]] = []
+        self.last_setpoint_ms = 0
+
+    def pump(self, duration_s: float, until=None):  # type: ignore[no-untyped-def]
+        """Read messages for at most duration_s (bounded count); stop early when until(msg)."""
+        end = time.monotonic() + duration_s
+        for _ in range(100_000):
+            if time.monotonic() > end:
+                return None
+            msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is None or msg.get_srcSystem() != 1 or msg.get_srcComponent() != 1:
+                continue
+            if hasattr(msg, "time_boot_ms"):
+                self.t_ms = msg.time_boot_ms
+            if msg.get_type() == "HEARTBEAT":
+                self.mode = Px4Mode.from_custom_mode(msg.custom_mode)
+                self.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+                self.mode_log.append((self.t_ms, self.mode))
+            if until is not None and until(msg):
+                return msg
+        return None
+
+    def command(self, cmd: int, *params: float) -> int:
+        p = list(params) + [float("nan")] * (7 - len(params))
+        self.conn.mav.command_long_send(1, 1, cmd, 0, *p)
+        ack = self.pump(3.0, lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd)
+        assert ack is not None, f"no COMMAND_ACK for command {cmd}"
+        return ack.result
+
+    def set_mode(self, mode: Px4Mode) -> int:
+        return self.command(M.MAV_CMD_DO_SET_MODE, 1, float(mode.main), float(mode.sub))
+
+    def setpoint(self, thrust: float) -> None:
+        self.conn.mav.set_attitude_target_send(self.t_ms, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, thrust)
+        self.last_setpoint_ms = self.t_ms
+
+    def stream(self, thrust: float, duration_s: float, rate_hz: float = 20.0) -> None:
+        for _ in range(int(duration_s * rate_hz)):
+            self.setpoint(thrust)
+            self.pump(1.0 / rate_hz)
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def start(procs, free_udp_ports, tmp_path: Path, *extra: str):  # type: ignore[no-untyped-def]
+    api, gcs = free_udp_ports(2)
+    truth = tmp_path / "truth.csv"
+    mock = procs.start("sitl-mock", "--vehicles", "1", "--noise", "off", "--duration-s", "120",
+                       "--api-port-base", str(api), "--api-local-port-base", "0",
+                       "--gcs-port", str(gcs), "--gcs-local-port-base", "0",
+                       "--truth-log", str(truth), *extra)
+    client = Client(api)
+    assert client.pump(10.0, lambda m: m.get_type() == "HEARTBEAT") is not None, "no heartbeat"
+    return mock, client, truth
+
+
+def test_offboard_refused_without_prior_setpoints(procs, free_udp_ports, tmp_path):
+    mock, c, _ = start(procs, free_udp_ports, tmp_path)
+    try:
+        assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_TEMPORARILY_REJECTED
+        c.pump(1.5, lambda m: m.get_type() == "HEARTBEAT")
+        assert c.mode != MODE_OFFBOARD
+        c.stream(0.0, 0.5)  # half a second of setpoints is still not enough
+        assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_TEMPORARILY_REJECTED
+        c.stream(0.0, 1.0)  # now 1.5 s of setpoints
+        assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_ACCEPTED
+        c.stream(0.0, 1.2)
+        assert c.mode == MODE_OFFBOARD
+    finally:
+        c.close()
+
+
+def test_failsafe_when_setpoints_stop(procs, free_udp_ports, tmp_path):
+    mock, c, truth = start(procs, free_udp_ports, tmp_path, "--param", f"COM_OF_LOSS_T={LOSS_S}")
+    try:
+        assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 20_000) \
+            == M.MAV_RESULT_ACCEPTED
+        c.stream(0.0, 1.5)
+        assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        c.stream(0.65, 2.0)  # climb
+        c.stream(0.5, 1.0)   # about hover thrust
+        assert c.mode == MODE_OFFBOARD and c.armed
+        t_stop_ms = c.last_setpoint_ms  # vehicle time when the last setpoint was sent
+        c.pump(LOSS_S + 1.5, lambda m: m.get_type() == "HEARTBEAT" and c.mode != MODE_OFFBOARD)
+        assert c.mode == MODE_POSCTL, f"expected the Position failsafe, mode is {c.mode}"
+        t_fail_ms = next(t for t, mode in c.mode_log if t > t_stop_ms and mode != MODE_OFFBOARD)
+        assert (t_fail_ms - t_stop_ms) / 1000.0 == pytest.approx(LOSS_S, abs=0.1)
+        assert c.armed
+        c.pump(3.0)
+    finally:
+        c.close()
+    mock.send_signal(signal.SIGINT)
+    mock.wait(timeout=10)
+    with truth.open() as f:
+        rows = [r for r in csv.DictReader(f)]
+    t = np.array([float(r["t_s"]) for r in rows])
+    alt = -np.array([float(r["z_m"]) for r in rows])
+    after = t >= t_fail_ms / 1000.0 + 2.0  # the Position hold has settled
+    assert alt.max() > 1.0, "the vehicle never climbed"
+    assert np.ptp(alt[after]) < 0.3, "Position failsafe did not hold the altitude"
