@@ -56,14 +56,15 @@ class Procs:
         out = self._tmp / f"{idx}-{script}.stdout"
         err = self._tmp / f"{idx}-{script}.stderr"
         full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-        proc = subprocess.Popen(
-            [*_script(script), *args],
-            stdout=out.open("wb"),
-            stderr=err.open("wb"),
-            cwd=REPO,
-            env=full_env,
-            start_new_session=True,
-        )
+        with out.open("wb") as out_f, err.open("wb") as err_f:  # the child keeps its own copies
+            proc = subprocess.Popen(
+                [*_script(script), *args],
+                stdout=out_f,
+                stderr=err_f,
+                cwd=REPO,
+                env=full_env,
+                start_new_session=True,
+            )
         self._procs.append((proc, out, err))
         return proc
 
