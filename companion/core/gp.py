@@ -372,8 +372,7 @@ class SlidingWindowGP:
         """Empty the window (hyperparameters are kept)."""
         self._x = np.empty((0, self._d))
         self._y = np.empty((0, N_OUTPUTS))
-        self._z = np.empty((0, self._d))
-        self._hsq = np.empty(0)
+        self._zaug = np.empty((0, self._d + 2))  # [z | −½‖z‖² | −½] per point, see predict
         self._h = np.empty((N_OUTPUTS, 0))
         self._beta = np.empty((0, N_OUTPUTS))
         self._updates = 0
@@ -403,7 +402,7 @@ class SlidingWindowGP:
         z = (x - self._hyp.input_center) * self._inv
         h_old = self._h
         f = h_old[N_OUTPUTS:]
-        c = np.exp(-0.5 * np.sum((self._z - z) ** 2, axis=1))
+        c = np.exp(-0.5 * np.sum((self._zaug[:, : self._d] - z) ** 2, axis=1))
         l_vec = f @ c
         d2 = 1.0 + self._rho2 - float(l_vec @ l_vec)
         if not d2 > 0.0:
@@ -423,8 +422,7 @@ class SlidingWindowGP:
         self._beta = np.vstack([self._beta, beta_row])
         self._x = np.vstack([self._x, x])
         self._y = np.vstack([self._y, y6])
-        self._z = np.vstack([self._z, z])
-        self._hsq = np.append(self._hsq, 0.5 * float(z @ z))
+        self._zaug = np.vstack([self._zaug, np.concatenate([z, [-0.5 * float(z @ z), -0.5]])])
         self._logdet += math.log(d2)
 
     def _drop_oldest(self) -> None:
@@ -449,7 +447,7 @@ class SlidingWindowGP:
         h[:N_OUTPUTS] = beta.T @ new_f
         self._h = h
         self._beta = beta
-        self._x, self._y, self._z, self._hsq = self._x[1:], self._y[1:], self._z[1:], self._hsq[1:]
+        self._x, self._y, self._zaug = self._x[1:], self._y[1:], self._zaug[1:]
         self._logdet += math.log(nf2)
 
     def _set_factor(self, f: np.ndarray, beta: np.ndarray) -> None:
@@ -465,13 +463,13 @@ class SlidingWindowGP:
         self._cache_hyp()
         self._updates = 0
         m = self.n_points
-        self._z = (self._x - self._hyp.input_center) * self._inv
-        self._hsq = 0.5 * np.sum(self._z**2, axis=1)
+        z = (self._x - self._hyp.input_center) * self._inv
+        self._zaug = np.hstack([z, -0.5 * np.sum(z**2, axis=1)[:, None], np.full((m, 1), -0.5)])
         self._logdet = 0.0
         if m == 0:
             self._set_factor(np.empty((0, 0)), np.empty((0, N_OUTPUTS)))
             return
-        c = np.exp(-0.5 * cdist(self._z, self._z, "sqeuclidean")) + self._rho2 * np.eye(m)
+        c = np.exp(-0.5 * cdist(z, z, "sqeuclidean")) + self._rho2 * np.eye(m)
         try:
             lc = cholesky(c, lower=True)
         except np.linalg.LinAlgError as exc:
@@ -492,11 +490,14 @@ class SlidingWindowGP:
         x = np.asarray(x, dtype=float)
         if x.shape != self._xshape:
             raise GPInputError(f"x must have shape {self._xshape}, got {x.shape}")
-        z = x * self._inv
+        d = self._d
+        za = np.empty(d + 2)
+        z = za[:d]
+        np.multiply(x, self._inv, out=z)
         z -= self._shift
-        t = self._z @ z
-        t -= self._hsq
-        t -= 0.5 * float(z @ z)
+        za[d] = 1.0
+        za[d + 1] = z @ z
+        t = self._zaug @ za  # z_iᵀz − ½‖z_i‖² − ½‖z‖² = −½‖z_i − z‖²
         np.exp(t, out=t)
         r = self._h @ t
         v = r[N_OUTPUTS:]
@@ -509,7 +510,7 @@ class SlidingWindowGP:
         if x.ndim != 2 or x.shape[1] != self._d or not np.all(np.isfinite(x)):
             raise GPInputError(f"x must be finite with shape (k, {self._d}), got {x.shape}")
         z = (x - self._hyp.input_center) * self._inv
-        kc = np.exp(-0.5 * cdist(z, self._z, "sqeuclidean"))
+        kc = np.exp(-0.5 * cdist(z, self._zaug[:, : self._d], "sqeuclidean"))
         r = kc @ self._h.T
         s = np.clip(1.0 - np.sum(r[:, N_OUTPUTS:] ** 2, axis=1), 0.0, None)
         return r[:, :N_OUTPUTS], s[:, None] * self._amp2

@@ -19,6 +19,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, WhiteKernel
 from sklearn.gaussian_process.kernels import ConstantKernel as Const
+from threadpoolctl import threadpool_limits
 
 from companion.core.gp import (
     GPConfig,
@@ -177,8 +178,9 @@ def test_fitted_lml_at_least_sklearn_optimizer(ard: bool) -> None:
     kernel = Const(1.0, (1e-4, 1e4)) * RBF(np.ones(12) if ard else 1.0, cfg.length_scale_bounds) \
         + WhiteKernel(0.01, (1e-6, 1e2))
     ref = GaussianProcessRegressor(kernel, n_restarts_optimizer=3, random_state=0)
-    with warnings.catch_warnings():
-        # sklearn's own optimizer may stop at its iteration cap; that is its result.
+    with warnings.catch_warnings(), threadpool_limits(limits=1):
+        # sklearn's own optimizer may stop at its iteration cap; that is its result. One BLAS
+        # thread: numpy's and scipy's OpenBLAS copies oversubscribe two cores (PAPER_NOTES).
         warnings.simplefilter("ignore", ConvergenceWarning)
         ref.fit(x_std, y)
     a2 = hyp.signal_std[0] ** 2

@@ -1,0 +1,162 @@
+"""GP speed and bound figures, side by side in one run, single-threaded BLAS.
+
+Prints, for n = 250 points, 12-D inputs, 6 outputs:
+- one predict (mean + variance) of companion.core.gp against scikit-learn's
+  ``predict(return_std=True)`` on the same data and kernel, and against a plain Cholesky
+  predictor (two triangular solves per call) for context;
+- a window update (drop oldest + append, O(n²)) against a full refit of the window
+  (kernel + Cholesky + inverse factor, O(n³)) and scikit-learn's ``fit`` with optimizer=None;
+- the hyperparameter fit (isotropic and ARD), ``embed_state``;
+- Lemma 1's β and Δ̄ at N = 250, as printed (Srinivas) and Chowdhury–Gopalan.
+
+BLAS is pinned to one thread with threadpoolctl (numpy and scipy ship two OpenBLAS
+copies; on two cores they oversubscribe, PAPER_NOTES "numbers for performance work").
+Times are the median of ``--repeats`` timing blocks.
+
+Run: python bench/bench_gp.py [--repeats 7] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Callable
+
+import numpy as np
+from scipy.linalg import cho_solve, cholesky, solve_triangular
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF
+from sklearn.gaussian_process.kernels import ConstantKernel as Const
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from companion.core.gp import GPConfig, SlidingWindowGP, embed_state
+
+N, D = 250, 12
+
+
+def _time_us(fn: Callable[[], object], number: int, repeats: int) -> float:
+    """Median over ``repeats`` blocks of the mean time per call [µs]."""
+    blocks = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        blocks.append((time.perf_counter() - t0) / number * 1e6)
+    return statistics.median(blocks)
+
+
+def _window(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A smooth random walk through input space (like a flown trajectory), smooth outputs
+    with angular/linear scales 2 and 0.5, noise 0.05."""
+    x = np.cumsum(rng.normal(scale=0.15, size=(n, D)), axis=0)
+    w = rng.normal(size=(D, 6))
+    y = np.sin(x @ w / np.sqrt(D)) * np.array([2.0, 2.0, 2.0, 0.5, 0.5, 0.5])
+    return x, y + 0.05 * rng.normal(size=y.shape)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    rng = np.random.default_rng(args.seed)
+    x_all, y_all = _window(rng, N + 400)
+    x, y = x_all[:N], y_all[:N]
+    xq = x[rng.integers(N)] + 0.1 * rng.normal(size=D)
+
+    with threadpool_limits(limits=1):
+        blas = ", ".join(f"{i['internal_api']} {i['version']} x{i['num_threads']}" for i in threadpool_info())
+        print(f"BLAS (pinned): {blas}")
+        print(f"n = {N}, d = {D}, 6 outputs, median of {args.repeats} blocks\n")
+
+        # Shared amplitude so that one scikit-learn model is exactly our model.
+        gp = SlidingWindowGP(GPConfig(per_output_amplitude=False))
+        for xi, yi in zip(x, y):
+            gp.add(xi, yi)
+        t0 = time.perf_counter()
+        fit = gp.fit_hyperparameters()
+        fit_iso_ms = (time.perf_counter() - t0) * 1e3
+        h = gp.hyperparameters
+        a2 = float(h.signal_std[0] ** 2)
+        x_std = (x - h.input_center) / h.input_scale
+        xq_std = ((xq - h.input_center) / h.input_scale)[None]
+        kernel = Const(a2, "fixed") * RBF(float(h.length_scale[0]), "fixed")
+        sk = GaussianProcessRegressor(kernel, alpha=a2 * h.noise_ratio**2, optimizer=None).fit(x_std, y)
+
+        # Plain Cholesky predictor: kernel vector + two triangular solves per call.
+        zs = x_std / h.length_scale
+        lc = cholesky(np.exp(-0.5 * ((zs[:, None] - zs[None]) ** 2).sum(-1)) + h.noise_ratio**2 * np.eye(N),
+                      lower=True)
+        alpha = cho_solve((lc, True), y)
+
+        def plain() -> tuple[np.ndarray, np.ndarray]:
+            z = (xq - h.input_center) / h.input_scale / h.length_scale
+            k = np.exp(-0.5 * np.sum((zs - z) ** 2, axis=1))
+            v = solve_triangular(lc, k, lower=True)
+            return k @ alpha, a2 * (1.0 - v @ v)
+
+        m_ours, v_ours = gp.predict(xq)
+        m_sk, s_sk = sk.predict(xq_std, return_std=True)
+        m_pl, v_pl = plain()
+        err = max(np.abs(m_ours - m_sk[0]).max(), np.abs(v_ours - s_sk[0] ** 2).max())
+        t_ours = _time_us(lambda: gp.predict(xq), 5000, args.repeats)
+        t_sk = _time_us(lambda: sk.predict(xq_std, return_std=True), 300, args.repeats)
+        t_plain = _time_us(plain, 2000, args.repeats)
+        print("predict, one point, mean + variance of 6 outputs")
+        print(f"  companion.core.gp.predict          {t_ours:9.1f} us")
+        print(f"  plain Cholesky (2 tri-solves)      {t_plain:9.1f} us")
+        print(f"  sklearn predict(return_std=True)   {t_sk:9.1f} us   ({t_sk / t_ours:.1f}x ours)")
+        print(f"  max |ours - sklearn| (mean, var)   {err:9.1e}")
+        print(f"  embed_state (log R)                {_time_us(lambda: embed_state(np.eye(3), xq[:3], xq[6:9], xq[9:]), 5000, args.repeats):9.1f} us\n")
+
+        # Window updates: every add drops the oldest and appends (window full).
+        upd = SlidingWindowGP(GPConfig(per_output_amplitude=False, refactor_every=10**9))
+        upd.set_hyperparameters(h)
+        for xi, yi in zip(x, y):
+            upd.add(xi, yi)
+        stream = iter(zip(x_all[N:], y_all[N:]))
+        n_upd = 300
+        t0 = time.perf_counter()
+        for _ in range(n_upd):
+            upd.add(*next(stream))
+        t_upd = (time.perf_counter() - t0) / n_upd * 1e6
+        t_refit = _time_us(upd.refactor, 20, args.repeats)
+        t_skfit = _time_us(lambda: GaussianProcessRegressor(kernel, alpha=a2 * h.noise_ratio**2,
+                                                            optimizer=None).fit(x_std, y), 10, args.repeats)
+        print("window update (full window: drop oldest + append)")
+        print(f"  incremental add (O(n^2))           {t_upd:9.1f} us")
+        print(f"  full refit of the window (O(n^3))  {t_refit:9.1f} us   ({t_refit / t_upd:.1f}x)")
+        print(f"  sklearn fit, optimizer=None        {t_skfit:9.1f} us\n")
+
+        ard = SlidingWindowGP(GPConfig(ard=True))
+        for xi, yi in zip(x, y):
+            ard.add(xi, yi)
+        t0 = time.perf_counter()
+        fit_ard = ard.fit_hyperparameters()
+        fit_ard_ms = (time.perf_counter() - t0) * 1e3
+        print("hyperparameter fit (L-BFGS-B, analytic gradient, 2 + 4 starts)")
+        print(f"  isotropic  {fit_iso_ms:8.1f} ms  ({fit.n_evaluations} LML evaluations, "
+              f"{fit_iso_ms / fit.n_evaluations:.2f} ms each), LML {fit.log_marginal_likelihood:.3f}")
+        print(f"  ARD        {fit_ard_ms:8.1f} ms  ({fit_ard.n_evaluations} LML evaluations, "
+              f"{fit_ard_ms / fit_ard.n_evaluations:.2f} ms each), LML {fit_ard.log_marginal_likelihood:.3f}\n")
+
+        per = SlidingWindowGP(GPConfig())
+        for xi, yi in zip(x, y):
+            per.add(xi, yi)
+        per.fit_hyperparameters()
+        for delta in (0.95, 0.99):
+            rep = per.bound(delta, xq)
+            print(f"Lemma 1 at N = {rep.n_points}, delta = {delta} (per-output failure "
+                  f"{rep.failure_prob_per_output:.4f}), gamma = {rep.information_gain_nats:.1f} nats, "
+                  f"rho = {per.hyperparameters.noise_ratio:.3f}")
+            print(f"  B (plug-in |mu|_k)   {np.array2string(rep.rkhs_norm_bound, precision=2)}")
+            print(f"  beta printed         {np.array2string(rep.beta_printed, precision=0)}")
+            print(f"  beta Chowdhury-Gop.  {np.array2string(rep.beta_cg, precision=2)}")
+            print(f"  sigma(x)             {np.array2string(rep.std_at_x, precision=4)}")
+            print(f"  Delta_bar(x) printed {rep.delta_bar_printed:10.3f}   CG {rep.delta_bar_cg:8.3f}"
+                  f"   (plotted: {rep.plotted})")
+
+
+if __name__ == "__main__":
+    main()
