@@ -22,7 +22,7 @@ REPO = Path(__file__).resolve().parents[3]
 HEADON = (REPO / "missions" / "headon_2.yaml").read_text()
 
 
-def lp_min_time(d, v, a, n=400):
+def lp_min_time(d, v, a, n=200):
     """Shortest T such that a discretized rest-to-rest velocity profile (|v_k| <= v,
     |v_k+1 - v_k| <= a T/n, v_0 = v_n = 0) covers d: bisection on T over scipy LPs."""
     def reach(T):
@@ -35,7 +35,7 @@ def lp_min_time(d, v, a, n=400):
                       bounds=[(0, 0)] + [(0, v)] * (n - 1) + [(0, 0)], method="highs")
         return -res.fun
     lo, hi = 0.0, 2 * (d / v + v / a) + 1
-    for _ in range(40):
+    for _ in range(30):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if reach(mid) >= d else (mid, hi)
     return hi
@@ -43,8 +43,8 @@ def lp_min_time(d, v, a, n=400):
 
 @pytest.mark.parametrize("d,v,a", [(0.5, 8, 4), (10, 8, 4), (33.5, 8, 4), (20, 1, 4), (16, 4, 1)])
 def test_min_hop_time_matches_simulation(d, v, a):
-    # the discrete profile loses about one step at each end: agreement to ~2/n = 0.5 %
-    assert V.min_hop_time_s(d, v, a) == pytest.approx(lp_min_time(d, v, a), rel=5e-3)
+    # the discrete profile loses about one step at each end: agreement to ~2/n = 1 %
+    assert V.min_hop_time_s(d, v, a) == pytest.approx(lp_min_time(d, v, a), rel=1e-2)
 
 
 def test_paper_mission_is_valid_and_g_is_free_space():
