@@ -108,7 +108,8 @@ def main() -> None:
         print(f"  plain Cholesky (2 tri-solves)      {t_plain:9.1f} us")
         print(f"  sklearn predict(return_std=True)   {t_sk:9.1f} us   ({t_sk / t_ours:.1f}x ours)")
         print(f"  max |ours - sklearn| (mean, var)   {err:9.1e}")
-        print(f"  embed_state (log R)                {_time_us(lambda: embed_state(np.eye(3), xq[:3], xq[6:9], xq[9:]), 5000, args.repeats):9.1f} us\n")
+        t_embed = _time_us(lambda: embed_state(np.eye(3), xq[:3], xq[6:9], xq[9:]), 5000, args.repeats)
+        print(f"  embed_state (log R)                {t_embed:9.1f} us\n")
 
         # Window updates: every add drops the oldest and appends (window full).
         upd = SlidingWindowGP(GPConfig(per_output_amplitude=False, refactor_every=10**9))

@@ -57,8 +57,9 @@ Hyperparameters
 Public API
     ``GPConfig`` (frozen), ``GPHyperparameters`` (frozen), ``FitResult`` (frozen),
     ``embed_state(R_ned_frd, pos_ned_m, omega_frd_rad_s, vel_frd_m_s, rotation="log")``,
-    ``input_dim(rotation)``, ``log_marginal_likelihood(theta, x_std, y, ard=...,
-    per_output_amplitude=...) -> (lml, grad)``,
+    ``input_dim(rotation)``, ``block_index(rotation)``,
+    ``log_marginal_likelihood(theta, x_std, y, ard=..., per_output_amplitude=...) ->
+    (lml, grad)`` (defined in companion.core.gp_bound, with ``maximize_lml``),
     ``SlidingWindowGP(config)`` with ``.add(x, y6)``, ``.predict(x) -> (mean (6,),
     var (6,))``, ``.predict_many(X) -> (mean (k, 6), var (k, 6))``,
     ``.fit_hyperparameters(rng=None) -> FitResult``, ``.set_hyperparameters(h)``,
@@ -74,21 +75,19 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cholesky, cho_solve
+from scipy.linalg import cholesky
 from scipy.linalg.blas import dger as _dger
 from scipy.linalg.lapack import dtrtri as _dtrtri
-from scipy.optimize import minimize
 from scipy.spatial.distance import cdist
 from scipy.stats import qmc
 from threadpoolctl import threadpool_limits
 
 from companion.core.se3 import so3_log
-from companion.core.gp_bound import N_OUTPUTS, BoundReport, make_bound_report
+from companion.core.gp_bound import N_OUTPUTS, BoundReport, make_bound_report, maximize_lml
+from companion.core.gp_bound import log_marginal_likelihood as log_marginal_likelihood  # re-export
 
 ROTATION_EMBEDDINGS = ("log", "vec")
 _LOG_2PI = math.log(2.0 * math.pi)
-_AMPLITUDE2_FLOOR = 1e-24
-"""Smallest a_j² [output unit²]: keeps the LML finite when an output is identically zero."""
 
 
 class GPError(Exception):
@@ -115,46 +114,32 @@ class GPNumericalError(GPError):
 class GPConfig:
     """GP settings; units in brackets, sources in the comments."""
 
-    window_size: int = 250
-    """n, points kept in the sliding window (paper §V: n = 250)."""
-    rotation_embedding: str = "log"
-    """"log" (rotation vector, 12-D inputs) or "vec" (vec R, 18-D); PAPER_NOTES 15."""
-    ard: bool = False
-    """One length-scale per input (ARD) instead of the paper's isotropic one."""
-    per_output_amplitude: bool = True
-    """Amplitude a_j per output (True) or one for all six (the paper's identical kernels)."""
-    init_length_scale: float = 1.0
-    """ℓ before the first fit [standardized units, i.e. block standard deviations]."""
+    window_size: int = 250  # n, points in the sliding window (paper §V: n = 250)
+    rotation_embedding: str = "log"  # "log" (rotation vector, 12-D) or "vec" (vec R, 18-D); PAPER_NOTES 15
+    ard: bool = False  # one length-scale per input instead of the paper's isotropic one
+    per_output_amplitude: bool = True  # a_j per output, or one for all six (paper: identical kernels)
+    init_length_scale: float = 1.0  # ℓ before the first fit [standardized units = block stds]
+    # a_j before the first fit [rad/s² ×3, m/s² ×3]: order of a 0.02 N m / 0.65 N wrench on the
+    # paper's airframe (J ≈ 0.02 kg m², m ≈ 1.3 kg, paper §V)
     init_signal_std: tuple[float, ...] = (1.0, 1.0, 1.0, 0.5, 0.5, 0.5)
-    """a_j before the first fit [rad/s² ×3, m/s² ×3]; order of a 0.02 N·m / 0.65 N wrench on
-    the paper's airframe (J ≈ 0.02 kg m², m ≈ 1.3 kg)."""
-    init_noise_ratio: float = 0.1
-    """ρ = σ_n/a before the first fit [dimensionless]."""
+    init_noise_ratio: float = 0.1  # ρ = σ_n/a_j before the first fit [-]
+    # block scales before the first fit: position [m], rotation [rad], Ω [rad/s], v [m/s]
     init_block_std: tuple[float, float, float, float] = (2.0, 0.3, 0.5, 1.0)
-    """Block scales before the first fit: position [m], rotation [rad], Ω [rad/s], v [m/s]."""
+    # smallest block scale when standardizing [m, rad, rad/s, m/s]: a block that barely varies
+    # (hover) must not be blown up into noise; rotation ~ the 0.5° attitude noise (paper §V)
     block_std_floor: tuple[float, float, float, float] = (0.05, 0.01, 0.01, 0.02)
-    """Smallest block scale used when standardizing [m, rad, rad/s, m/s]: a block that
-    barely varies (hover) must not be blown up into noise."""
-    length_scale_bounds: tuple[float, float] = (0.05, 100.0)
-    """Search box for ℓ [standardized units]."""
-    noise_ratio_bounds: tuple[float, float] = (1e-3, 10.0)
-    """Search box for ρ; the lower end bounds cond(C) by about 1 + n/ρ² ≈ 2.5e8."""
-    n_restarts: int = 4
-    """Extra optimizer starts beyond the current/initial hyperparameters."""
-    max_optimizer_iter: int = 200
-    """L-BFGS-B iteration cap per start."""
-    min_points_for_fit: int = 10
-    """Fewer points than this: fit_hyperparameters raises GPNotEnoughDataError."""
+    length_scale_bounds: tuple[float, float] = (0.05, 100.0)  # search box for ℓ [standardized]
+    noise_ratio_bounds: tuple[float, float] = (1e-3, 10.0)  # search box for ρ; cond(C) ≤ 1 + n/ρ²
+    n_restarts: int = 4  # optimizer starts beyond the current and the initial hyperparameters
+    max_optimizer_iter: int = 200  # L-BFGS-B iteration cap per start
+    min_points_for_fit: int = 10  # fewer: fit_hyperparameters raises GPNotEnoughDataError
+    # BLAS threads while fitting (threadpoolctl; None = leave the process setting). One: numpy's
+    # and scipy's two OpenBLAS copies on two cores made a 0.7 ms fit 8 ms (PAPER_NOTES,
+    # performance numbers); here an ARD evaluation took 53 ms instead of 4 ms
     fit_blas_threads: int | None = 1
-    """BLAS threads while fitting (threadpoolctl; None leaves the process setting). One,
-    because numpy's and scipy's two OpenBLAS copies on two cores made a 0.7 ms fit 8 ms
-    (PAPER_NOTES, numbers for performance work), and an ARD evaluation here 53 ms vs 4 ms."""
-    refactor_every: int = 1000
-    """Incremental updates between full refactorizations (round-off guard)."""
-    rkhs_norm_bound: float | None = None
-    """B of Lemma 1 [dimensionless]; None = plug-in ‖μ_j‖_k, flagged as an estimate."""
-    noise_subgaussian_ratio: float = 1.0
-    """R of the Chowdhury–Gopalan β, in units of the GP's noise std [dimensionless]."""
+    refactor_every: int = 1000  # incremental updates between full refactorizations (round-off)
+    rkhs_norm_bound: float | None = None  # B of Lemma 1 [-]; None = plug-in ‖μ_j‖_k (an estimate)
+    noise_subgaussian_ratio: float = 1.0  # R of the Chowdhury–Gopalan β, in units of σ_n [-]
 
     def __post_init__(self) -> None:
         if self.window_size < 2:
@@ -273,64 +258,6 @@ class FitResult:
     n_evaluations: int
     converged: bool
     """Whether the best start's L-BFGS-B run reported success."""
-
-
-def log_marginal_likelihood(
-    theta: np.ndarray,
-    x_std: np.ndarray,
-    y: np.ndarray,
-    *,
-    ard: bool,
-    per_output_amplitude: bool,
-    sq_diff: np.ndarray | None = None,
-) -> tuple[float, np.ndarray]:
-    """Profiled LML and its gradient w.r.t. theta = [log ℓ (1 or d), log ρ].
-
-    ``x_std`` (n, d) standardized inputs, ``y`` (n, 6). Amplitudes are at their exact
-    maximizer (a_j² = y_jᵀC⁻¹y_j/n, or the pooled value), so by the envelope theorem the
-    gradient is ½ tr((Σ_j α_jα_jᵀ/a_j² − 6 C⁻¹) ∂C). ``sq_diff`` optionally passes the
-    precomputed squared differences (d, n, n) (ARD) or (n, n) (isotropic).
-    Raises GPNumericalError if C is not positive definite.
-    """
-    n, d = x_std.shape
-    m = y.shape[1]
-    ell = np.exp(theta[:-1])
-    rho2 = math.exp(2.0 * theta[-1])
-    if sq_diff is None:
-        sq_diff = _sq_diff(x_std, ard)
-    scaled = np.tensordot(1.0 / ell**2, sq_diff, axes=1) if ard else sq_diff / ell[0] ** 2
-    kc = np.exp(-0.5 * scaled)
-    c = kc + rho2 * np.eye(n)
-    try:
-        lc = cholesky(c, lower=True)
-    except np.linalg.LinAlgError as exc:
-        raise GPNumericalError("Gram matrix not positive definite") from exc
-    alpha = cho_solve((lc, True), y)
-    q = np.einsum("ij,ij->j", y, alpha)
-    logdet = 2.0 * float(np.sum(np.log(np.diag(lc))))
-    a2 = _profile_amplitude2(q, n, per_output_amplitude)
-    lml = float(np.sum(-0.5 * q / a2 - 0.5 * logdet - 0.5 * n * np.log(a2) - 0.5 * n * _LOG_2PI))
-    w = (alpha / a2) @ alpha.T - m * cho_solve((lc, True), np.eye(n))
-    wk = w * kc
-    if ard:
-        g_ell = 0.5 * np.tensordot(sq_diff, wk, axes=([1, 2], [0, 1])) / ell**2
-    else:
-        g_ell = np.array([0.5 * float(np.sum(wk * scaled))])
-    g_rho = rho2 * float(np.trace(w))
-    return lml, np.concatenate([g_ell, [g_rho]])
-
-
-def _profile_amplitude2(q: np.ndarray, n: int, per_output: bool) -> np.ndarray:
-    """Maximizing a_j² = y_jᵀC⁻¹y_j/n (or pooled), floored so an all-zero output stays finite."""
-    a2 = q / n if per_output else np.full(q.shape[0], q.sum() / (n * q.shape[0]))
-    return np.maximum(a2, _AMPLITUDE2_FLOOR)
-
-
-def _sq_diff(x_std: np.ndarray, ard: bool) -> np.ndarray:
-    if ard:
-        diff = x_std[:, None, :] - x_std[None, :, :]
-        return np.ascontiguousarray(np.moveaxis(diff**2, 2, 0))
-    return cdist(x_std, x_std, "sqeuclidean")
 
 
 class SlidingWindowGP:
@@ -555,38 +482,19 @@ class SlidingWindowGP:
         scale = block_std[self._blocks]
         x_std = (self._x - center) / scale
         n_ell = self._d if cfg.ard else 1
-        sq = _sq_diff(x_std, cfg.ard)
         lo = np.log([cfg.length_scale_bounds[0]] * n_ell + [cfg.noise_ratio_bounds[0]])
         hi = np.log([cfg.length_scale_bounds[1]] * n_ell + [cfg.noise_ratio_bounds[1]])
         starts = self._starts(n_ell, lo, hi, rng)
-        counter = [0]
-
-        def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
-            counter[0] += 1
-            try:
-                lml, grad = log_marginal_likelihood(
-                    theta, x_std, self._y, ard=cfg.ard,
-                    per_output_amplitude=cfg.per_output_amplitude, sq_diff=sq,
-                )
-            except GPNumericalError:
-                return 1e300, np.zeros_like(theta)
-            return -lml, -grad
-
-        best = None
         with threadpool_limits(limits=cfg.fit_blas_threads):
-            for th0 in starts:
-                res = minimize(objective, np.clip(th0, lo, hi), jac=True, method="L-BFGS-B",
-                               bounds=list(zip(lo, hi)), options={"maxiter": cfg.max_optimizer_iter})
-                if best is None or res.fun < best.fun:
-                    best = res
-        assert best is not None
-        theta = best.x
-        hyp = self._hyp_from_theta(theta, center, scale, x_std)
+            res = maximize_lml(x_std, self._y, starts, lo, hi, ard=cfg.ard,
+                               per_output_amplitude=cfg.per_output_amplitude,
+                               max_iter=cfg.max_optimizer_iter)
+        hyp = GPHyperparameters(input_center=center, input_scale=scale,
+                                length_scale=np.exp(res.theta[:-1]), noise_ratio=math.exp(res.theta[-1]),
+                                signal_std=np.sqrt(res.amplitude2))
         self.set_hyperparameters(hyp)
-        return FitResult(
-            log_marginal_likelihood=-float(best.fun), hyperparameters=hyp,
-            n_starts=len(starts), n_evaluations=counter[0], converged=bool(best.success),
-        )
+        return FitResult(log_marginal_likelihood=res.lml, hyperparameters=hyp, n_starts=len(starts),
+                         n_evaluations=res.n_evaluations, converged=res.converged)
 
     def log_marginal_likelihood(self) -> float:
         """LML of the window under the installed hyperparameters [nats]."""
@@ -658,15 +566,3 @@ class SlidingWindowGP:
                 u = rng.uniform(size=(k, n_ell + 1))
             starts += list(lo + u * (hi - lo))
         return starts
-
-    def _hyp_from_theta(self, theta: np.ndarray, center: np.ndarray, scale: np.ndarray,
-                        x_std: np.ndarray) -> GPHyperparameters:
-        ell = np.exp(theta[:-1])
-        rho = math.exp(theta[-1])
-        z = x_std / ell
-        c = np.exp(-0.5 * cdist(z, z, "sqeuclidean")) + rho**2 * np.eye(len(z))
-        lc = cholesky(c, lower=True)
-        q = np.einsum("ij,ij->j", self._y, cho_solve((lc, True), self._y))
-        a2 = _profile_amplitude2(q, len(z), self._cfg.per_output_amplitude)
-        return GPHyperparameters(input_center=center, input_scale=scale, length_scale=ell,
-                                 noise_ratio=rho, signal_std=np.sqrt(a2))

@@ -1,4 +1,14 @@
-"""The model-error bound of Lemma 1 (paper §IV), in two forms.
+"""Statistics of the GP window: the evidence that picks the hyperparameters, and the
+model-error bound of Lemma 1 (paper §IV) in two forms. Pure functions, no state.
+
+Log marginal likelihood (Rasmussen & Williams 2006, eq. 2.30), for output j ~ GP(0, a_j² c)
+with noise a_j² ρ², C = K_c + ρ² I shared by the six outputs::
+
+    LML = Σ_j [ −½ y_jᵀC⁻¹y_j / a_j² − ½ log det C − n log a_j − (n/2) log 2π ]
+
+:func:`log_marginal_likelihood` profiles the amplitudes out (a_j² = y_jᵀC⁻¹y_j / n, or the
+pooled value for one shared amplitude) and returns the analytic gradient in
+theta = [log ℓ (1 or d), log ρ]; :func:`maximize_lml` runs L-BFGS-B from several starts.
 
 Lemma 1 bounds the GP's model error per agent as
 
@@ -53,12 +63,117 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import cho_solve, cholesky
+from scipy.optimize import minimize
+from scipy.spatial.distance import cdist
 
 N_OUTPUTS = 6
 """Outputs of the learned residual: angular rad/s² (3), then linear m/s² (3), se(3) order."""
 
+_LOG_2PI = math.log(2.0 * math.pi)
+_AMPLITUDE2_FLOOR = 1e-24  # smallest a_j² [output unit²]: keeps the LML finite for y_j ≡ 0
+
 SRINIVAS_CONSTANT = 300.0
 """The constant of Srinivas et al. (2012), Theorem 6, as the paper's Lemma 1 prints it."""
+
+
+def log_marginal_likelihood(
+    theta: np.ndarray,
+    x_std: np.ndarray,
+    y: np.ndarray,
+    *,
+    ard: bool,
+    per_output_amplitude: bool,
+    sq_diff: np.ndarray | None = None,
+) -> tuple[float, np.ndarray]:
+    """Profiled LML and its gradient w.r.t. theta = [log ℓ (1 or d), log ρ].
+
+    ``x_std`` (n, d) standardized inputs, ``y`` (n, 6). Amplitudes are at their exact
+    maximizer (a_j² = y_jᵀC⁻¹y_j/n, or the pooled value), so by the envelope theorem the
+    gradient is ½ tr((Σ_j α_jα_jᵀ/a_j² − 6 C⁻¹) ∂C). ``sq_diff`` optionally passes the
+    precomputed squared differences (d, n, n) (ARD) or (n, n) (isotropic).
+    Raises numpy.linalg.LinAlgError if C is not positive definite.
+    """
+    n, d = x_std.shape
+    m = y.shape[1]
+    ell = np.exp(theta[:-1])
+    rho2 = math.exp(2.0 * theta[-1])
+    if sq_diff is None:
+        sq_diff = _sq_diff(x_std, ard)
+    scaled = np.tensordot(1.0 / ell**2, sq_diff, axes=1) if ard else sq_diff / ell[0] ** 2
+    kc = np.exp(-0.5 * scaled)
+    c = kc + rho2 * np.eye(n)
+    lc = cholesky(c, lower=True)
+    alpha = cho_solve((lc, True), y)
+    q = np.einsum("ij,ij->j", y, alpha)
+    logdet = 2.0 * float(np.sum(np.log(np.diag(lc))))
+    a2 = profile_amplitude2(q, n, per_output_amplitude)
+    lml = float(np.sum(-0.5 * q / a2 - 0.5 * logdet - 0.5 * n * np.log(a2) - 0.5 * n * _LOG_2PI))
+    w = (alpha / a2) @ alpha.T - m * cho_solve((lc, True), np.eye(n))
+    wk = w * kc
+    if ard:
+        g_ell = 0.5 * np.tensordot(sq_diff, wk, axes=([1, 2], [0, 1])) / ell**2
+    else:
+        g_ell = np.array([0.5 * float(np.sum(wk * scaled))])
+    g_rho = rho2 * float(np.trace(w))
+    return lml, np.concatenate([g_ell, [g_rho]])
+
+
+def profile_amplitude2(q: np.ndarray, n: int, per_output: bool) -> np.ndarray:
+    """Maximizing a_j² = q_j/n, q_j = y_jᵀC⁻¹y_j (or pooled), floored so that an all-zero
+    output keeps the LML finite."""
+    a2 = q / n if per_output else np.full(q.shape[0], q.sum() / (n * q.shape[0]))
+    return np.maximum(a2, _AMPLITUDE2_FLOOR)
+
+
+def _sq_diff(x_std: np.ndarray, ard: bool) -> np.ndarray:
+    if ard:
+        diff = x_std[:, None, :] - x_std[None, :, :]
+        return np.ascontiguousarray(np.moveaxis(diff**2, 2, 0))
+    return cdist(x_std, x_std, "sqeuclidean")
+
+
+@dataclass(frozen=True)
+class LmlFit:
+    """Best start of :func:`maximize_lml`."""
+
+    theta: np.ndarray  # [log ℓ (1 or d), log ρ]
+    lml: float  # profiled LML at theta [nats]
+    amplitude2: np.ndarray  # (6,) a_j² at theta [output unit²]
+    n_evaluations: int
+    converged: bool  # L-BFGS-B success flag of the best start
+
+
+def maximize_lml(x_std: np.ndarray, y: np.ndarray, starts: list[np.ndarray], lo: np.ndarray,
+                 hi: np.ndarray, *, ard: bool, per_output_amplitude: bool, max_iter: int) -> LmlFit:
+    """Maximize the profiled LML over theta in the box [lo, hi] with L-BFGS-B from each start
+    (analytic gradient); an evaluation whose C is not positive definite counts as −∞."""
+    sq = _sq_diff(x_std, ard)
+    count = [0]
+
+    def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        count[0] += 1
+        try:
+            lml, grad = log_marginal_likelihood(theta, x_std, y, ard=ard,
+                                                per_output_amplitude=per_output_amplitude, sq_diff=sq)
+        except np.linalg.LinAlgError:
+            return 1e300, np.zeros_like(theta)
+        return -lml, -grad
+
+    best = None
+    for th0 in starts:
+        res = minimize(objective, np.clip(th0, lo, hi), jac=True, method="L-BFGS-B",
+                       bounds=list(zip(lo, hi)), options={"maxiter": max_iter})
+        if best is None or res.fun < best.fun:
+            best = res
+    if best is None:
+        raise ValueError("maximize_lml needs at least one start")
+    ell = np.exp(best.x[:-1])
+    scaled = np.tensordot(1.0 / ell**2, sq, axes=1) if ard else sq / ell[0] ** 2
+    c = np.exp(-0.5 * scaled) + math.exp(2.0 * best.x[-1]) * np.eye(len(y))
+    q = np.einsum("ij,ij->j", y, cho_solve((cholesky(c, lower=True), True), y))
+    return LmlFit(theta=best.x, lml=-float(best.fun), amplitude2=profile_amplitude2(q, len(y), per_output_amplitude),
+                  n_evaluations=count[0], converged=bool(best.success))
 
 
 def per_output_failure_prob(delta: float) -> float:
