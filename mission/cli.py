@@ -128,9 +128,10 @@ def items_to_yaml(sysid: int, items: Sequence[MissionItemInt]) -> str:
 
 def cmd_download(args: argparse.Namespace) -> int:
     from mission.transfer import download
+    config = _config(args)
     conn = _connect(args, [args.vehicle])
     try:
-        items = download(conn, args.vehicle, _config(args))
+        items = download(conn, args.vehicle, config)
     finally:
         conn.close()
     text = items_to_yaml(args.vehicle, items)

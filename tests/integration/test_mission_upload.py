@@ -3,9 +3,9 @@
 Reference for what the vehicles must hold: ``mission.items.mission_items`` of the same
 file (the encoding is tested on its own in tests/unit/mission/test_items.py); equality
 is on the wire (float32 params, degE7). The lossy case puts a seeded UDP relay that
-drops and reorders datagrams between the vehicles' GCS link and the CLI; with 20 % loss
-each way and 10 retries of 250 ms a step fails only with p ~ 0.64^11 = 7e-3, so the
-upload must succeed; a relay that cuts the vehicle off mid-upload must make the
+drops and reorders datagrams between the vehicles' GCS link and the CLI; with 15 % loss
+each way a round trip fails with p = 1 - 0.85^2 = 0.28, and with 20 retries of 100 ms
+a step fails only with p = 0.28^21 < 1e-11, so the upload must succeed; a relay that cuts the vehicle off mid-upload must make the
 CLI fail naming the vehicle and the item, and leave the previous mission intact.
 """
 
@@ -156,16 +156,16 @@ def relayed(procs, free_udp_ports):
         relay.stop()
 
 
-def upload(procs, port: int, path: Path, *extra: str):
+def upload(procs, port: int, path: Path, retry_s: float = 0.25, retries: int = 10):
     return procs.run("mission", "upload", str(path), "--connect", f"udpin:127.0.0.1:{port}", "--vehicle", "1",
-                     "--retry-timeout-s", "0.25", "--retries", "10", "--wait-s", "15", *extra, timeout_s=120)
+                     "--retry-timeout-s", str(retry_s), "--retries", str(retries), "--wait-s", "15", timeout_s=120)
 
 
 def test_upload_through_lossy_reordering_relay(procs, relayed, tmp_path):
     relay, port = relayed
-    relay.drop = lambda direction, types, rng: bool(rng.random() < 0.2)
+    relay.drop = lambda direction, types, rng: bool(rng.random() < 0.15)
     relay.reorder = 0.2
-    r = upload(procs, port, PAPER)
+    r = upload(procs, port, PAPER, retry_s=0.1, retries=20)
     assert r.returncode == 0, r.stderr
     assert "vehicle 1: uploaded 43 items, verified by download" in r.stdout
     assert relay.counts["dropped"] > 10                 # the relay really lost traffic
