@@ -147,7 +147,8 @@ def cmd_download(args: argparse.Namespace) -> int:
 
 
 def _link_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--connect", default=DEFAULT_GCS_URL, help=f"pymavlink connection string (default {DEFAULT_GCS_URL})")
+    p.add_argument("--connect", default=DEFAULT_GCS_URL,
+                   help=f"pymavlink connection string (default {DEFAULT_GCS_URL})")
     p.add_argument("--wait-s", type=float, default=10.0, help="how long to wait for the vehicles' heartbeats")
     p.add_argument("--retry-timeout-s", type=float, default=1.5,
                    help="resend after this long without an answer (MAVLink default 1.5 s; PX4 uses 0.25 s)")

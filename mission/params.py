@@ -272,7 +272,8 @@ def read_disturbances(node: Node) -> Disturbances:
         sysids: tuple[int, ...] = ()
         if "sysids" in w and not (w["sysids"].node.tag.endswith(":str") and w["sysids"].as_str(
                 "all", choices=("all",)) == "all"):
-            sysids = tuple(s.as_int("sysid", min_value=1, max_value=254) for s in w["sysids"].as_list("sysids", min_len=1))
+            sysids = tuple(s.as_int("sysid", min_value=1, max_value=254)
+                           for s in w["sysids"].as_list("sysids", min_len=1))
         force = _vector_in(w, "force_enu_n", "force_ned_n", "newtons", (0.0, 0.0, 0.0))
         torque = w["torque_frd_nm"].as_vector(3, "N m") if "torque_frd_nm" in w else (0.0, 0.0, 0.0)
         assert force is not None

@@ -119,7 +119,8 @@ def _check_ids(mission: Mission, issues: list[Issue]) -> None:
     seen: dict[int, int] = {}
     for i, v in enumerate(mission.vehicles):
         if v.sysid in seen:
-            issues.append(mission.issue(_vpath(i, "sysid"), f"duplicate sysid {v.sysid} (also vehicles[{seen[v.sysid]}])",
+            issues.append(mission.issue(_vpath(i, "sysid"),
+                                        f"duplicate sysid {v.sysid} (also vehicles[{seen[v.sysid]}])",
                                         "a sysid no other vehicle uses"))
         else:
             seen[v.sysid] = i

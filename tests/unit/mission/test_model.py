@@ -129,3 +129,13 @@ def test_no_such_file():
 def test_hop_distance_property(paper):
     hop = paper.vehicle(6).hops[0]                       # q6 -> q7, the landing
     assert hop.distance_m == pytest.approx(math.sqrt(30**2 + 15**2), abs=1e-12)
+
+
+def test_documented_example_is_a_valid_mission():
+    """The full example in mission/README_SECTION.md loads and validates (the docs stay true)."""
+    from mission.validate import validate
+    doc = (REPO / "mission" / "README_SECTION.md").read_text()
+    block = doc.split("```yaml\n", 1)[1].split("```", 1)[0]
+    m = parse_mission(block, "README example")
+    assert m.name == "headon_2" and len(m.vehicles) == 2
+    assert validate(m).ok
