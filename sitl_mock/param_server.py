@@ -91,9 +91,10 @@ class ParamOverrideError(ParamError, ValueError):
 class ParamServerConfig:
     """Streaming pace of PARAM_REQUEST_LIST.
 
-    PX4 streams parameters from its MAVLink send loop limited by link bandwidth; a
-    batch of 8 every 5 ms (1600 PARAM_VALUE/s, ~60 kB/s) keeps a UDP loopback link far
-    from its socket buffer while a full list of ~55 parameters takes ~35 ms.
+    PX4 streams parameters from its MAVLink send loop limited by link bandwidth. At
+    most 8 PARAM_VALUE (~300 bytes) per poll and one batch per 5 ms keep a UDP link far
+    from its socket buffer; polled once per 20 ms control tick that is 400 PARAM_VALUE/s,
+    so the ~55 parameters take ~140 ms (MAVSDK's get_all_params measured 0.12 s).
     """
 
     stream_batch: int = 8            # PARAM_VALUE messages per poll
