@@ -19,7 +19,8 @@ from typing import Sequence
 from companion.link.wire import API_LOCAL_PORT_BASE, API_PORT_BASE, GCS_LOCAL_PORT_BASE, GCS_PORT
 from sitl_mock.clock import ClockError
 from sitl_mock.param_server import ParamError, parse_param_overrides
-from sitl_mock.world import NoiseConfig, WorldConfig, WorldError
+from sitl_mock.sensors import SensorNoise
+from sitl_mock.world import WorldConfig, WorldError
 
 EXIT_BAD_ARGS = 2
 EXIT_IO = 3
@@ -57,9 +58,8 @@ class RunConfig:
 
 def _parser() -> _Parser:
     p = _Parser(prog="sitl-mock", description="PX4-like MAVLink mock of N quadrotors.")
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--vehicles", type=int, default=None, help="number of vehicles (default 1)")
-    src.add_argument("--mission", type=Path, default=None, help="mission YAML: vehicles, starts, wind")
+    p.add_argument("--vehicles", type=int, default=None, help="number of vehicles (default 1)")
+    p.add_argument("--mission", type=Path, default=None, help="mission YAML: vehicles, starts, wind")
     p.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime")
     p.add_argument("--speed", type=float, default=1.0, help="sim speed x wall time without lockstep clients")
     p.add_argument("--seed", type=int, default=0)
@@ -132,12 +132,16 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
     except ParamError as exc:
         raise CliError(str(exc)) from None
     world_kwargs: dict = {}
-    if mission is not None and not starts:
-        starts, yaws, world_kwargs = _mission_world(mission)
+    if mission is not None:
+        m_starts, m_yaws, world_kwargs = _mission_world(mission)
+        if len(m_starts) != n:
+            raise CliError(f"--vehicles {n} but the mission has {len(m_starts)} vehicles")
+        if not starts:
+            starts, yaws = m_starts, m_yaws
     try:
         world = WorldConfig(
             n_vehicles=n, start_ned=tuple(starts), start_yaw_deg=tuple(yaws),
-            physics_hz=a.physics_hz, seed=a.seed, noise=NoiseConfig(enabled=a.noise == "on"),
+            physics_hz=a.physics_hz, seed=a.seed, noise=SensorNoise(enabled=a.noise == "on"),
             **world_kwargs)
     except (WorldError, ClockError) as exc:
         raise CliError(str(exc)) from None
@@ -162,16 +166,44 @@ def _load_mission(path: Path) -> object:
 
 
 def _mission_world(mission: object) -> tuple[list, list, dict]:
-    """Start poses and origin from a loaded mission (mission.model.Mission)."""
-    starts, yaws = [], []
-    for v in getattr(mission, "vehicles"):
-        pos = tuple(float(x) for x in getattr(v, "start_ned"))
-        starts.append(pos)
-        yaws.append(float(getattr(v, "start_yaw_deg", 0.0)))
-    kwargs = {}
-    origin = getattr(mission, "origin", None)
-    if origin is not None:
-        kwargs["origin_lla"] = (float(origin.lat_deg), float(origin.lon_deg), float(origin.alt_m))
+    """Start poses, origin, contact distance, wind and wrenches of a mission.Mission.
+
+    Vehicle i of the world is the mission vehicle with sysid i + 1 (sysids must be 1..N).
+    Turbulence: the mission's ``intensity_m_s`` is the vertical sigma (MIL-F-8785C:
+    sigma_w = 0.1 W20, so W20 = 10 x intensity) and ``length_scale_m`` the height that
+    sets the Dryden scales (L_w = h at low altitude).
+    """
+    from sitl_mock.disturbance import DisturbanceEvent
+    from sitl_mock.wind import DrydenTurbulence, Gust, WindConfig
+
+    vehicles = sorted(getattr(mission, "vehicles"), key=lambda v: v.sysid)
+    sysids = [v.sysid for v in vehicles]
+    if sysids != list(range(1, len(vehicles) + 1)):
+        raise CliError(f"mission sysids {sysids}: sitl-mock needs sysids 1..{len(vehicles)}")
+    starts = [tuple(float(x) for x in v.start_ned) for v in vehicles]
+    yaws = [float(v.start_yaw_deg) for v in vehicles]
+    for pos in starts:
+        if pos[2] > 0.0:
+            raise CliError(f"mission start {pos} is below ground (NED z > 0)")
+    o = mission.origin  # type: ignore[attr-defined]
+    dist = mission.disturbances  # type: ignore[attr-defined]
+    w = dist.wind
+    turb = None
+    if w.turbulence is not None:
+        turb = DrydenTurbulence(wind_speed_20ft_m_s=10.0 * w.turbulence.intensity_m_s,
+                                altitude_m=w.turbulence.length_scale_m)
+    gusts = tuple(Gust(start_s=g.start_s, build_up_s=g.build_up_s, peak_m_s=g.peak_m_s,
+                       direction_ned=tuple(g.direction_ned), hold_s=g.hold_s) for g in w.gusts)
+    events = tuple(
+        DisturbanceEvent(start_s=r.start_s, force_ned_n=tuple(r.force_ned_n),
+                         torque_frd_nm=tuple(r.torque_frd_nm),
+                         end_s=math.inf if r.duration_s is None else r.start_s + r.duration_s,
+                         vehicles=tuple(s - 1 for s in r.sysids) if r.sysids else None)
+        for r in dist.wrenches)
+    kwargs = dict(origin_lla=(float(o.lat_deg), float(o.lon_deg), float(o.alt_m)),
+                  contact_distance_m=float(mission.contact_distance_m),  # type: ignore[attr-defined]
+                  wind=WindConfig(mean_ned_m_s=tuple(w.mean_ned_m_s), gusts=gusts, turbulence=turb),
+                  disturbances=events)
     return starts, yaws, kwargs
 
 

@@ -19,8 +19,12 @@ from typing import Sequence
 import numpy as np
 import pymap3d
 
+from sitl_mock import collision
 from sitl_mock import flight_control as fcl
 from sitl_mock import physics
+from sitl_mock.disturbance import DisturbanceEvent, DisturbanceSchedule
+from sitl_mock.sensors import SensorNoise, SensorSuite
+from sitl_mock.wind import WindConfig, WindField
 from sitl_mock.autopilot import ControlCommand, ControlKind
 from sitl_mock.clock import TICK_US, TickPlan
 from sitl_mock.params import PhysicsConfig
@@ -45,29 +49,6 @@ class WorldError(ValueError):
 
 
 @dataclass(frozen=True)
-class NoiseConfig:
-    """Published-sensor noise (COMMON.md "Sensors published"); ``enabled`` False = truth."""
-
-    enabled: bool = True
-    pos_sigma_m: float = 1.0
-    """LOCAL_POSITION_NED position white noise per axis [m] (paper's figure)."""
-    vel_sigma_m_s: float = 0.1
-    """LOCAL_POSITION_NED velocity white noise per axis [m/s] (COMMON.md)."""
-    att_sigma_deg: float = 0.5
-    """ATTITUDE_QUATERNION attitude noise, a random rotation vector per axis [deg] (paper)."""
-    gyro_noise_density: float = 1.8665e-4
-    """Gyro noise density [rad/s/sqrt(Hz)] (PX4 SITL iris, PX4_NOTES)."""
-    gyro_bias_walk: float = 3.8785e-5
-    """Gyro bias random walk [rad/s^2/sqrt(Hz)] (PX4 SITL iris, PX4_NOTES)."""
-    accel_noise_density: float = 1.86e-3
-    """Accelerometer noise density [m/s^2/sqrt(Hz)] (PX4 SITL iris, PX4_NOTES)."""
-    accel_bias_walk: float = 0.006
-    """Accelerometer bias random walk [m/s^3/sqrt(Hz)] (PX4 SITL iris, PX4_NOTES)."""
-    imu_rate_hz: float = 250.0
-    """IMU sample rate the densities are integrated over [Hz] (PX4 SITL IMU 250 Hz)."""
-
-
-@dataclass(frozen=True)
 class WorldConfig:
     """Vehicles, start poses, rates and seeds of one world."""
 
@@ -76,10 +57,12 @@ class WorldConfig:
     start_yaw_deg: tuple[float, ...] = ()
     physics_hz: int = 500
     seed: int = 0
-    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    noise: SensorNoise = field(default_factory=SensorNoise)
     origin_lla: tuple[float, float, float] = DEFAULT_ORIGIN_LLA
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     contact_distance_m: float = CONTACT_DISTANCE_M
+    wind: WindConfig = field(default_factory=WindConfig)
+    disturbances: tuple[DisturbanceEvent, ...] = ()
     flight_control: fcl.FlightControlConfig = field(default_factory=fcl.FlightControlConfig)
 
     def __post_init__(self) -> None:
@@ -121,17 +104,31 @@ class World:
         self.states = physics.BodyStates.at_rest(pos, yaw)
         self.specific_force_frd = np.tile([0.0, 0.0, -cfg.physics.gravity_m_s2], (self.n, 1))
         self.t_us = 0
-        self.rng = np.random.default_rng(cfg.seed)
-        self._noise_rng = np.random.default_rng([cfg.seed, 1])
+        self.sensors = SensorSuite(self.n, cfg.noise, np.random.default_rng([cfg.seed, 1]))
+        self.wind = WindField(cfg.wind, np.random.default_rng([cfg.seed, 2]))
+        self.schedule = DisturbanceSchedule(cfg.disturbances, self.n)
+        self.collision_cfg = collision.CollisionConfig(cfg.contact_distance_m)
+        self.collisions = collision.CollisionState.initial(self.n)
         self.control = _FlightControl(cfg.physics, self.n, cfg.flight_control, TICK_US / 1e6)
         self.hover_thrust = np.asarray(hover_thrust, dtype=float)
         self.fdist_ned_n = np.zeros((self.n, 3))
         self.tdist_frd_nm = np.zeros((self.n, 3))
-        self.wind_ned_m_s = np.zeros((self.n, 3))
-        self._gyro_bias = np.zeros((self.n, 3))
-        self._accel_bias = np.zeros((self.n, 3))
-        self.contacts: list[tuple[float, int, int, float]] = []
-        self._in_contact: set[tuple[int, int]] = set()
+        self.wind_ned_m_s = np.zeros(3)
+        self._environment()
+        self.collisions, _ = collision.update(self.collisions, self.states.pos_ned_m, 0.0,
+                                              self.collision_cfg)
+
+    @property
+    def contacts(self) -> tuple[collision.ContactEvent, ...]:
+        """Truth contacts so far (pairs entering the contact distance)."""
+        return self.collisions.contacts
+
+    def _environment(self) -> None:
+        """Wind and disturbance wrench for the interval starting now (held over the tick;
+        the turbulence updates at 50 Hz and gusts build up over seconds)."""
+        t_s = self.t_us / 1e6
+        self.wind_ned_m_s = self.wind.at(t_s)
+        self.fdist_ned_n, self.tdist_frd_nm = self.schedule.at(t_s)
 
     # ------------------------------------------------------------------ stepping
     def tick(self, commands: Sequence[ControlCommand], landed: np.ndarray | None = None) -> None:
@@ -150,27 +147,10 @@ class World:
                 self.states, motor_cmd, self.wind_ned_m_s, self.fdist_ned_n, self.tdist_frd_nm,
                 cfg, dt)
         self.t_us += TICK_US
-        self._bias_walk()
-        self._detect_contacts()
-
-    def _bias_walk(self) -> None:
-        nz = self.cfg.noise
-        if not nz.enabled:
-            return
-        sq = math.sqrt(TICK_US / 1e6)
-        self._gyro_bias += self._noise_rng.standard_normal((self.n, 3)) * (nz.gyro_bias_walk * sq)
-        self._accel_bias += self._noise_rng.standard_normal((self.n, 3)) * (nz.accel_bias_walk * sq)
-
-    def _detect_contacts(self) -> None:
-        if self.n < 2:
-            return
-        p = self.states.pos_ned_m
-        d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
-        close = np.argwhere(np.triu(d < self.cfg.contact_distance_m, 1))
-        now = {(int(i), int(j)) for i, j in close}
-        for pair in now - self._in_contact:
-            self.contacts.append((self.t_us / 1e6, pair[0] + 1, pair[1] + 1, float(d[pair])))
-        self._in_contact = now
+        if self.n > 1:
+            self.collisions, _ = collision.update(self.collisions, self.states.pos_ned_m,
+                                                  self.t_us / 1e6, self.collision_cfg)
+        self._environment()
 
     # ------------------------------------------------------------------ outputs
     def samples(self, home_alt_amsl_m: Sequence[float] | None = None) -> list[TelemetrySample]:
@@ -180,29 +160,25 @@ class World:
         """
         s = self.states
         n = self.n
-        pos, vel, q, omega = s.pos_ned_m, s.vel_ned_m_s, s.quat_wxyz, s.omega_frd_rad_s
-        acc = self.specific_force_frd
-        gyro = omega
-        nz = self.cfg.noise
-        if nz.enabled:
-            r = self._noise_rng
-            pos = pos + r.standard_normal((n, 3)) * nz.pos_sigma_m
-            vel = vel + r.standard_normal((n, 3)) * nz.vel_sigma_m_s
-            dq = physics.quat_exp(r.standard_normal((n, 3)) * math.radians(nz.att_sigma_deg))
-            q = physics.quat_mul(q, dq)
-            sq_rate = math.sqrt(nz.imu_rate_hz)
-            gyro = omega + self._gyro_bias + r.standard_normal((n, 3)) * (nz.gyro_noise_density * sq_rate)
-            acc = acc + self._accel_bias + r.standard_normal((n, 3)) * (nz.accel_noise_density * sq_rate)
+        dt = TICK_US / 1e6
+        sens = self.sensors
+        imu = sens.imu(s.omega_frd_rad_s, self.specific_force_frd, dt)
+        pos = sens.position(s.pos_ned_m)
+        vel = sens.velocity(s.vel_ned_m_s)
+        q = sens.attitude(s.quat_wxyz)
+        rates = sens.rates(s.omega_frd_rad_s, dt)
+        gyro, acc = imu.gyro_frd_rad_s, imu.accel_frd_m_s2
         lat0, lon0, h0 = self.cfg.origin_lla
         lat, lon, alt = pymap3d.ned2geodetic(pos[:, 0], pos[:, 1], pos[:, 2], lat0, lon0, h0)
         lat, lon, alt = np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(alt)
         home = np.full(n, h0) if home_alt_amsl_m is None else np.asarray(home_alt_amsl_m)
         rel = (alt - home).tolist()
         out = []
-        pl, vl, ql, gl, al = pos.tolist(), vel.tolist(), q.tolist(), gyro.tolist(), acc.tolist()
+        pl, vl, ql, rl = pos.tolist(), vel.tolist(), q.tolist(), rates.tolist()
+        gl, al = gyro.tolist(), acc.tolist()
         for i in range(n):
             out.append(TelemetrySample(
-                self.t_us, tuple(pl[i]), tuple(vl[i]), tuple(ql[i]), tuple(gl[i]), tuple(al[i]),
+                self.t_us, tuple(pl[i]), tuple(vl[i]), tuple(ql[i]), tuple(rl[i]), tuple(al[i]),
                 tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), rel[i]))
         return out
 
