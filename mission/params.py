@@ -149,7 +149,7 @@ _CONTROLLER = {
     "damping_angular_1_s": "angular damping in 1/s", "theta_floor": "a number in (0, 1]",
     "camera": "a mapping with half_angle_deg, range_m, enabled", "gp": "the GP settings",
 }
-_CAMERA = {"half_angle_deg": "cone half-angle in degrees (0, 90]", "range_m": "range in metres",
+_CAMERA = {"half_angle_deg": "cone half-angle in degrees (0, 90)", "range_m": "range in metres",
            "enabled": "true or false"}
 _GP = {"enabled": "true or false", "switch_on_s": "mission time in seconds, or null for never",
        "window_n": "an integer >= 2", "sample_hz": "Hz", "kernel": "se_iso or se_ard",
@@ -183,7 +183,8 @@ def read_controller(node: Node) -> ControllerParams:
             "weights are not distinct", "three distinct weights (isolated critical points on SO(3), PAPER_NOTES 1)")
     cam = m["camera"].as_mapping(_CAMERA, required=("half_angle_deg", "range_m"))
     camera = CameraParams(
-        half_angle_deg=cam["half_angle_deg"].as_float("degrees", min_value=0, max_value=90, min_inclusive=False),
+        half_angle_deg=cam["half_angle_deg"].as_float("degrees", min_value=0, max_value=90, min_inclusive=False,
+                                                      max_inclusive=False),
         range_m=_pos(cam["range_m"], "metres"),
         enabled=cam["enabled"].as_bool("camera term") if "enabled" in cam else True,
     )
@@ -193,7 +194,8 @@ def read_controller(node: Node) -> ControllerParams:
         sigma=_pos(m["sigma"], "dimensionless units"),
         safety_distance_m=_pos(m["safety_distance_m"], "metres"),
         sensing_radius_m=_pos(m["sensing_radius_m"], "metres"),
-        max_neighbours=m["max_neighbours"].as_int("neighbours", min_value=1),
+        max_neighbours=m["max_neighbours"].as_int("neighbours taking part in the relations (2^m - 1 of them)",
+                                                  min_value=1, max_value=10),
         attitude_weight=m["attitude_weight"].as_float("dimensionless units", min_value=0),
         attitude_axis_weights=(axis[0], axis[1], axis[2]),
         position_scale_m=_pos(m["position_scale_m"], "metres"),

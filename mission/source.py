@@ -50,6 +50,23 @@ class MissionError(Exception):
     def first(self) -> Issue:
         return self.issues[0]
 
+    @property
+    def file(self) -> str:
+        return self.first.file
+
+    @property
+    def line(self) -> int:
+        return self.first.line
+
+    @property
+    def column(self) -> int:
+        return self.first.column
+
+    @property
+    def field(self) -> str:
+        """Field path of the first issue, e.g. ``vehicles[2].route[0]``."""
+        return self.first.field
+
 
 @dataclass(frozen=True)
 class SourceMap:
@@ -120,9 +137,9 @@ class Node:
         return self._scalar("null")
 
     def as_float(self, unit: str, *, min_value: float | None = None, max_value: float | None = None,
-                 min_inclusive: bool = True, example: str | None = None) -> float:
+                 min_inclusive: bool = True, max_inclusive: bool = True, example: str | None = None) -> float:
         """A finite number; ``unit`` says in words what the key's unit is (for messages)."""
-        ok_range = _range_text(min_value, max_value, min_inclusive)
+        ok_range = _range_text(min_value, max_value, min_inclusive, max_inclusive)
         expected = f"a number{ok_range} in {unit}" + (f" (e.g. {example})" if example else "")
         if not (self._scalar("int") or self._scalar("float")):
             hint = ""
@@ -135,7 +152,7 @@ class Node:
             raise self.error(f"value {self.node.value} is not finite", expected)
         if min_value is not None and (value < min_value or (not min_inclusive and value == min_value)):
             raise self.error(f"value {value:g} out of range", expected)
-        if max_value is not None and value > max_value:
+        if max_value is not None and (value > max_value or (not max_inclusive and value == max_value)):
             raise self.error(f"value {value:g} out of range", expected)
         return value
 
@@ -253,13 +270,13 @@ def _unknown_key(name: str, allowed: dict[str, str]) -> tuple[str, str]:
     return f"unknown key '{name}'{hint}", f"one of {', '.join(allowed)}"
 
 
-def _range_text(lo: float | None, hi: float | None, lo_inclusive: bool) -> str:
+def _range_text(lo: float | None, hi: float | None, lo_inclusive: bool, hi_inclusive: bool = True) -> str:
     if lo is not None and hi is not None:
-        return f" in [{lo:g}, {hi:g}]" if lo_inclusive else f" in ({lo:g}, {hi:g}]"
+        return f" in {'[' if lo_inclusive else '('}{lo:g}, {hi:g}{']' if hi_inclusive else ')'}"
     if lo is not None:
         return f" >= {lo:g}" if lo_inclusive else f" > {lo:g}"
     if hi is not None:
-        return f" <= {hi:g}"
+        return f" <= {hi:g}" if hi_inclusive else f" < {hi:g}"
     return ""
 
 

@@ -29,6 +29,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from mission.model import Mission, Pose, Vehicle
+from mission.params import ControllerParams
 from mission.source import Issue
 
 GFunction = Callable[[int, Sequence[Pose], Mission], float]
@@ -63,18 +64,34 @@ def yaw_rotation_ned(yaw_deg: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def navfn_params(controller: ControllerParams, camera: bool = True):  # type: ignore[no-untyped-def]
+    """companion.core.navfn.NavParams from a mission's controller parameters.
+
+    The camera term gets the mission's half-angle and range (navfn's defaults for the
+    rest); ``camera=False`` or ``controller.camera.enabled`` false leaves it out.
+    """
+    from companion.core import navfn
+    from companion.core.camera import CameraParams
+    cam = None
+    if camera and controller.camera.enabled:
+        defaults = CameraParams()
+        cam = CameraParams(half_angle_rad=math.radians(controller.camera.half_angle_deg),
+                           range_m=controller.camera.range_m,
+                           fade_start_m=defaults.fade_start_m if defaults.fade_start_m < controller.camera.range_m
+                           else 0.5 * controller.camera.range_m)
+    return navfn.NavParams(
+        k=controller.k, x_threshold=controller.X, a0=controller.a0, lambda_rvf=controller.lambda_,
+        sigma_rvf=controller.sigma, radius_m=controller.radius_m, sensing_radius_m=controller.sensing_radius_m,
+        max_neighbours=controller.max_neighbours, w_rot=controller.attitude_weight,
+        g_hat=controller.attitude_axis_weights, length_m=controller.position_scale_m, camera=cam,
+    )
+
+
 def navfn_g_function(mission: Mission) -> GFunction:
     """G_i from companion.core.navfn with the mission's controller parameters (no camera term)."""
     try:
         from companion.core import navfn
-        params = navfn.NavParams(
-            k=mission.controller.k, x_threshold=mission.controller.X, a0=mission.controller.a0,
-            lambda_rvf=mission.controller.lambda_, sigma_rvf=mission.controller.sigma,
-            radius_m=mission.controller.radius_m, sensing_radius_m=mission.controller.sensing_radius_m,
-            max_neighbours=min(mission.controller.max_neighbours, 10),
-            w_rot=mission.controller.attitude_weight, g_hat=mission.controller.attitude_axis_weights,
-            length_m=mission.controller.position_scale_m, camera=None,
-        )
+        params = navfn_params(mission.controller, camera=False)
         g_value = navfn.G_value
     except (ImportError, AttributeError, TypeError) as exc:
         raise GCheckUnavailable(f"companion.core.navfn cannot evaluate G ({exc})") from exc

@@ -97,3 +97,14 @@ def test_missing_navfn_is_reported_as_a_note(monkeypatch):
 def test_yaw_rotation_is_body_to_ned():
     R = V.yaw_rotation_ned(90.0)
     assert R @ np.array([1.0, 0.0, 0.0]) == pytest.approx([0.0, 1.0, 0.0])   # camera (body +x) points east
+
+
+def test_navfn_params_carry_the_mission_values():
+    m = load_mission(REPO / "missions" / "aerial_filming.yaml")
+    p = V.navfn_params(m.controller)
+    c = m.controller
+    assert (p.k, p.x_threshold, p.a0, p.lambda_rvf, p.sigma_rvf) == (c.k, c.X, c.a0, c.lambda_, c.sigma)
+    assert (p.radius_m, p.sensing_radius_m, p.max_neighbours) == (0.75, c.sensing_radius_m, c.max_neighbours)
+    assert (p.w_rot, p.g_hat, p.length_m) == (c.attitude_weight, c.attitude_axis_weights, c.position_scale_m)
+    assert p.camera.half_angle_rad == pytest.approx(np.radians(45.0)) and p.camera.range_m == 15.0
+    assert V.navfn_params(m.controller, camera=False).camera is None
