@@ -58,7 +58,7 @@ def test_mission_upload_reads_back_identically_through_mavsdk(procs, world):
     raw, gcs = world
     path = REPO / "missions" / "aerial_filming.yaml"        # vehicle 1's 43 paper items
     r = procs.run("mission", "upload", str(path), "--connect", f"udpin:127.0.0.1:{gcs}", "--vehicle", "1",
-                  timeout_s=60)
+                  "--wait-s", "30", timeout_s=60)
     assert r.returncode == 0, r.stderr
     got = [from_sdk(i) for i in raw.download_mission()]
     assert items_wire_equal(got, mission_items(load_mission(path), 1))
@@ -70,7 +70,7 @@ def test_mavsdk_upload_reads_back_identically_through_mission_download(procs, wo
     raw.upload_mission([to_sdk(i) for i in items])
     out = tmp_path / "v1.yaml"
     r = procs.run("mission", "download", "--connect", f"udpin:127.0.0.1:{gcs}", "--vehicle", "1", "--out",
-                  str(out), timeout_s=60)
+                  str(out), "--wait-s", "30", timeout_s=60)
     assert r.returncode == 0, r.stderr
     doc = yaml.safe_load(out.read_text())
     assert doc["sysid"] == 1

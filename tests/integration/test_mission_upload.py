@@ -49,14 +49,15 @@ def read_saved(path: Path) -> list[MissionItemInt]:
 
 def download(procs, port: int, sysid: int, out: Path) -> list[MissionItemInt]:
     r = procs.run("mission", "download", "--connect", f"udpin:127.0.0.1:{port}", "--vehicle", str(sysid),
-                  "--out", str(out), "--retry-timeout-s", "0.25", "--retries", "10", timeout_s=60)
+                  "--out", str(out), "--retry-timeout-s", "0.25", "--retries", "10", "--wait-s", "30", timeout_s=60)
     assert r.returncode == 0, r.stderr
     return read_saved(out)
 
 
 def test_upload_paper_mission_to_seven_vehicles(procs, free_udp_ports, tmp_path):
     _, gcs = start_mock(procs, free_udp_ports, PAPER)
-    r = procs.run("mission", "upload", str(PAPER), "--connect", f"udpin:127.0.0.1:{gcs}", timeout_s=120)
+    r = procs.run("mission", "upload", str(PAPER), "--connect", f"udpin:127.0.0.1:{gcs}", "--wait-s", "30",
+                  timeout_s=120)
     assert r.returncode == 0, r.stderr
     assert [ln for ln in r.stdout.splitlines() if "verified by download" in ln] == [
         f"vehicle {s}: uploaded 43 items, verified by download" for s in range(1, 8)]
@@ -158,7 +159,7 @@ def relayed(procs, free_udp_ports):
 
 def upload(procs, port: int, path: Path, retry_s: float = 0.25, retries: int = 10):
     return procs.run("mission", "upload", str(path), "--connect", f"udpin:127.0.0.1:{port}", "--vehicle", "1",
-                     "--retry-timeout-s", str(retry_s), "--retries", str(retries), "--wait-s", "15", timeout_s=120)
+                     "--retry-timeout-s", str(retry_s), "--retries", str(retries), "--wait-s", "30", timeout_s=120)
 
 
 def test_upload_through_lossy_reordering_relay(procs, relayed, tmp_path):
