@@ -120,6 +120,7 @@ class ControlLoop:
         self._writer = None
         self._log_file = None
         self._accel_frd: np.ndarray | None = None
+        self._hold_ref: Reference | None = None
         self._R_ned_frd: np.ndarray | None = None
 
     def run(self, stop_event: threading.Event) -> int:
@@ -238,6 +239,15 @@ class ControlLoop:
         return max(self.cfg.altitude_m / self.cfg.climb_rate_m_s, 1.0)
 
     def _reference(self, t_s: float) -> Reference:
+        assert self.takeoff_from is not None and self.seq.flying_since_s is not None
+        if self.seq.phase is Phase.LANDING:
+            if self._hold_ref is None:  # freeze where the reference is when the stop comes
+                last = self._reference_flying(t_s)
+                self._hold_ref = Reference(pos_ned_m=last.pos_ned_m, yaw_rad=last.yaw_rad)
+            return self._hold_ref
+        return self._reference_flying(t_s)
+
+    def _reference_flying(self, t_s: float) -> Reference:
         assert self.takeoff_from is not None and self.seq.flying_since_s is not None
         start = self.takeoff_from
         goal = start.copy()

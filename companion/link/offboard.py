@@ -167,5 +167,7 @@ class FlightSequence:
 
     @property
     def commanding(self) -> bool:
-        """True while our setpoints drive the vehicle (vs. the vehicle's own modes)."""
-        return self.phase is Phase.FLYING
+        """True while our setpoints fly the vehicle: in flight, and while a landing is
+        being requested (until the vehicle's own AUTO.LAND takes over, the companion must
+        keep holding position, never fall back to idle setpoints)."""
+        return self.phase in (Phase.FLYING, Phase.LANDING)

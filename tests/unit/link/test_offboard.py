@@ -99,6 +99,7 @@ def test_stop_lands_then_done_when_disarmed():
     seq.request_stop()
     cmds = seq.step(4.0, VehicleStatus(MODE_OFFBOARD, True))
     assert cmds and int(cmds[0].params[1]) == 4 and int(cmds[0].params[2]) == 6  # AUTO.LAND
+    assert seq.commanding  # keeps flying the vehicle until AUTO.LAND takes over
     assert seq.step(4.5, VehicleStatus(MODE_LAND, True)) == []
     seq.step(9.0, VehicleStatus(MODE_LAND, False))
     assert seq.phase is Phase.DONE
