@@ -32,12 +32,15 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from companion.units import G0_M_S2, RAD_PER_DEG
-from sitl_mock.physics import quat_conj, quat_mul, quat_to_dcm, rotation_to_quat_wxyz
+from sitl_mock.physics import DCM_COEFFS, quat_mul, rotation_to_quat_wxyz
 from sitl_mock.params import Airframe
 
 _P1 = np.array([1, 2, 0])
 _P2 = np.array([2, 0, 1])
 _ONES3 = np.ones(3)
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+_EZ_COEFFS = DCM_COEFFS[:, [2, 5, 8]]      # third column of R: body z in the outer frame
+_EZ_ROW_COEFFS = DCM_COEFFS[:, [6, 7, 8]]  # third row of R: outer z in body axes
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -123,45 +126,68 @@ def attitude_control(
 ) -> np.ndarray:
     """(N, 3) body-rate setpoint [rad/s] from current and desired attitude (body -> NED).
 
-    PX4's AttitudeControl::update: q_red rotates the current thrust axis onto the
-    desired one (shortest arc); the remaining yaw is blended in with weight
-    yaw_p / roll_p; rate = 2 P sign(qe_w) qe_xyz with qe = q^-1 (x) q_d; then the body-rate
-    feed-forward ``rate_ff_frd_rad_s`` (SET_ATTITUDE_TARGET body rates) and a world yaw-rate
-    feed-forward are added, and each axis is limited to its MC_*RATE_MAX.
+    PX4's AttitudeControl::update: the shortest arc q_red turns the current thrust axis
+    onto the desired one; the remaining yaw is blended in with weight w = yaw_p / roll_p
+    (q_mix = q_red^-1 q_d, q_yaw = (cos(w acos(q_mix.w)), 0, 0, sin(w asin(q_mix.z))));
+    rate = 2 roll_p sign(qe_w) qe_xyz with qe = q^-1 q_red q_yaw; then the body-rate
+    feed-forward ``rate_ff_frd_rad_s`` (SET_ATTITUDE_TARGET body rates) and a world
+    yaw-rate feed-forward are added, and each axis is limited to MC_*RATE_MAX. When the
+    thrust axes are opposite (no unique shortest arc) the full error q^-1 q_d is used,
+    as PX4 does.
+
+    Computed in the body frame: with q_full = q^-1 q_d and b = R(q_full) e_z the desired
+    thrust axis in body axes, q^-1 q_red q = normalize(1 + b_z, -b_y, b_x, 0).
     """
     roll_p = gains.roll_p_1_s
     yaw_w = min(max(gains.yaw_p_1_s / roll_p, 0.0), 1.0)
-    dcm = quat_to_dcm(quat_wxyz)
-    dcm_sp = quat_to_dcm(quat_sp_wxyz)
-    e_z = dcm[:, :, 2]
-    e_z_d = dcm_sp[:, :, 2]
-    # shortest-arc quaternion e_z -> e_z_d, in NED
-    q_red = np.empty_like(quat_wxyz)
-    q_red[:, 0] = 1.0 + (e_z * e_z_d) @ _ONES3
-    q_red[:, 1:] = _cross(e_z, e_z_d)
-    norm = np.sqrt((q_red * q_red) @ np.ones(4))
-    degenerate = norm < 1e-6
-    q_red = q_red / np.where(degenerate, 1.0, norm)[:, None]
-    q_red = quat_mul(q_red, quat_wxyz)
-    flip = degenerate | (np.abs(q_red[:, 1]) > 1.0 - 1e-5) | (np.abs(q_red[:, 2]) > 1.0 - 1e-5)
+    q_full = quat_mul(quat_wxyz * _CONJ, quat_sp_wxyz)
+    b = (q_full[:, :, None] * q_full[:, None, :]).reshape(-1, 16) @ _EZ_COEFFS
+    red_w2 = 1.0 + b[:, 2]
+    red = np.empty_like(q_full)
+    red[:, 0] = red_w2
+    red[:, 1] = -b[:, 1]
+    red[:, 2] = b[:, 0]
+    red[:, 3] = 0.0
+    norm = np.sqrt(red_w2 * red_w2 + b[:, 0] * b[:, 0] + b[:, 1] * b[:, 1])
+    red /= np.maximum(norm, 1e-300)[:, None]
+    q_mix = quat_mul(red * _CONJ, q_full)
+    mix_sign = np.where(q_mix[:, 0] < 0.0, -1.0, 1.0)
+    # PX4 takes acos(w) for the cosine part and asin(z) for the sine part
+    yaw_c = np.cos(yaw_w * np.arccos(np.minimum(q_mix[:, 0] * mix_sign, 1.0)))
+    yaw_s = np.sin(yaw_w * np.arcsin(np.minimum(np.maximum(q_mix[:, 3] * mix_sign, -1.0), 1.0)))
+    # q_e = red (x) (yaw_c, 0, 0, yaw_s), red having no z part
+    e_w = red[:, 0] * yaw_c
+    rate_sp = np.empty((q_full.shape[0], 3))
+    rate_sp[:, 0] = red[:, 1] * yaw_c + red[:, 2] * yaw_s
+    rate_sp[:, 1] = red[:, 2] * yaw_c - red[:, 1] * yaw_s
+    rate_sp[:, 2] = red[:, 0] * yaw_s
+    flip = red_w2 < 2e-5  # thrust axes (nearly) opposite: PX4 falls back to the full error
     if flip.any():
-        q_red[flip] = quat_sp_wxyz[flip]
-    q_mix = quat_mul(quat_conj(q_red), quat_sp_wxyz)
-    q_mix *= np.where(q_mix[:, 0] < 0.0, -1.0, 1.0)[:, None]
-    mix_w = np.clip(q_mix[:, 0], -1.0, 1.0)
-    mix_z = np.clip(q_mix[:, 3], -1.0, 1.0)
-    q_yaw = np.zeros_like(quat_wxyz)
-    q_yaw[:, 0] = np.cos(yaw_w * np.arccos(mix_w))
-    q_yaw[:, 3] = np.sin(yaw_w * np.arcsin(mix_z))
-    q_d = quat_mul(q_red, q_yaw)
-    q_e = quat_mul(quat_conj(quat_wxyz), q_d)
-    rate_sp = (2.0 * roll_p) * q_e[:, 1:] * np.where(q_e[:, 0] < 0.0, -1.0, 1.0)[:, None]
+        e_w = np.where(flip, q_full[:, 0], e_w)
+        rate_sp[flip] = q_full[flip, 1:]
+    rate_sp *= ((2.0 * roll_p) * np.where(e_w < 0.0, -1.0, 1.0))[:, None]
     if yawrate_ff_rad_s is not None:
-        rate_sp += dcm[:, 2, :] * np.asarray(yawrate_ff_rad_s)[:, None]  # (R^T e_z) * yawrate
+        # world z in body axes = third row of R(q)
+        ez_body = (quat_wxyz[:, :, None] * quat_wxyz[:, None, :]).reshape(-1, 16) @ _EZ_ROW_COEFFS
+        rate_sp += ez_body * np.asarray(yawrate_ff_rad_s)[:, None]
     if rate_ff_frd_rad_s is not None:
         rate_sp += rate_ff_frd_rad_s
+    lim = _rate_limits(gains)
+    return np.minimum(np.maximum(rate_sp, -lim), lim)
+
+
+def _rate_limits(gains: AttitudeGains) -> np.ndarray:
+    hit = _LIM_CACHE.get(id(gains))
+    if hit is not None and hit[0] is gains:
+        return hit[1]
     lim = np.array([gains.rollrate_max_rad_s, gains.pitchrate_max_rad_s, gains.yawrate_max_rad_s])
-    return np.clip(rate_sp, -lim, lim)
+    if len(_LIM_CACHE) > 64:
+        _LIM_CACHE.clear()
+    _LIM_CACHE[id(gains)] = (gains, lim)
+    return lim
+
+
+_LIM_CACHE: dict[int, tuple[AttitudeGains, np.ndarray]] = {}
 
 
 # ---------------------------------------------------------------- rate
@@ -353,7 +379,34 @@ def body_z_to_quat(body_z_ned: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
     """(N, 4) attitude whose FRD z axis is ``body_z_ned`` (unit, (N, 3)) with heading yaw.
 
     PX4 bodyzToAttitude: x = y_C x z with y_C = (-sin yaw, cos yaw, 0), negated when
-    upside down, y = z x x."""
+    upside down, y = z x x. For z_NED > 0 this x is perpendicular to y_C, i.e. the ZYX
+    Euler attitude (yaw, pitch, roll) with pitch = atan2(b'_x, b'_z), roll = -asin(b'_y),
+    b' = Rz(-yaw) b, and the quaternion is qz(yaw) qy(pitch) qx(roll) in closed form.
+    Upside-down or horizontal thrust axes take the matrix construction (scipy)."""
+    body_z_ned = np.asarray(body_z_ned, dtype=float)
+    yaw_rad = np.asarray(yaw_rad, dtype=float).reshape(-1)
+    cy, sy = np.cos(yaw_rad), np.sin(yaw_rad)
+    bx = cy * body_z_ned[:, 0] + sy * body_z_ned[:, 1]
+    by = cy * body_z_ned[:, 1] - sy * body_z_ned[:, 0]
+    bz = body_z_ned[:, 2]
+    roll = -np.arcsin(np.minimum(np.maximum(by, -1.0), 1.0))
+    pitch = np.arctan2(bx, bz)
+    cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+    cp, sp = np.cos(0.5 * pitch), np.sin(0.5 * pitch)
+    ch, sh = np.cos(0.5 * yaw_rad), np.sin(0.5 * yaw_rad)
+    q = np.empty((body_z_ned.shape[0], 4))
+    q[:, 0] = cr * cp * ch + sr * sp * sh
+    q[:, 1] = sr * cp * ch - cr * sp * sh
+    q[:, 2] = cr * sp * ch + sr * cp * sh
+    q[:, 3] = cr * cp * sh - sr * sp * ch
+    q *= np.where(q[:, :1] < 0.0, -1.0, 1.0)
+    odd = bz < 1e-6
+    if odd.any():
+        q[odd] = _body_z_to_quat_matrix(body_z_ned[odd], yaw_rad[odd])
+    return q
+
+
+def _body_z_to_quat_matrix(body_z_ned: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
     y_c = np.zeros_like(body_z_ned)
     y_c[:, 0] = -np.sin(yaw_rad)
     y_c[:, 1] = np.cos(yaw_rad)

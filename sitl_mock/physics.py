@@ -26,12 +26,14 @@ Quaternion helpers (quat_mul, quat_to_dcm, ...) live here too; scipy's Rotation 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from sitl_mock import aero, rotors
+from sitl_mock import aero, kernels, rotors
+from sitl_mock._jit import HAVE_JIT
 from sitl_mock.params import PhysicsConfig
 
 
@@ -79,6 +81,8 @@ def _hamilton_coeffs() -> np.ndarray:
 
 
 _DCM_C = _dcm_coeffs()
+DCM_COEFFS = _DCM_C
+"""(16, 9): R(q).flat = (q q^T).flat @ DCM_COEFFS (row-major R, homogeneous form)."""
 _HAM_H = _hamilton_coeffs()
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 _ONES3 = np.ones(3)
@@ -206,7 +210,7 @@ class _Compiled:
     alloc_t: np.ndarray
     inv_mass: float
     inv_inertia: np.ndarray
-    gyro_coeff: np.ndarray
+    gyro_matrix: np.ndarray
     gain_up: float
     gain_down: float
     rotor_max_thrust_n: float
@@ -214,6 +218,7 @@ class _Compiled:
     rotor_drag_coeff: np.ndarray
     parasitic_coeff: float
     gravity_ned: np.ndarray
+    kernel: tuple = ()
 
 
 _CACHE: dict[tuple[int, float], _Compiled] = {}
@@ -233,29 +238,35 @@ def _compiled(config: PhysicsConfig, dt_s: float) -> _Compiled:
         config=config, dt_s=dt_s, alloc_t=af.allocation_matrix.T.copy(),
         inv_mass=1.0 / af.mass_kg, inv_inertia=1.0 / j,
         # Euler: J1 w1' = (J2 - J3) w2 w3 + tau1, cyclic
-        gyro_coeff=np.array([(j[1] - j[2]) / j[0], (j[2] - j[0]) / j[1], (j[0] - j[1]) / j[2]]),
+        gyro_matrix=_gyro_matrix(np.array([(j[1] - j[2]) / j[0], (j[2] - j[0]) / j[1], (j[0] - j[1]) / j[2]])),
         gain_up=up, gain_down=down, rotor_max_thrust_n=af.rotor_max_thrust_n,
         hover_rotor_thrust_n=af.weight_n / 4.0,
         rotor_drag_coeff=aero.rotor_drag_coeff_n_s_m(af, config.aero),
         parasitic_coeff=aero.parasitic_coeff_kg_m(config.aero),
         gravity_ned=np.array([0.0, 0.0, config.gravity_m_s2]),
     )
+    comp = dataclasses.replace(comp, kernel=_kernel_consts(comp))
     if len(_CACHE) > 64:
         _CACHE.clear()
     _CACHE[key] = comp
     return comp
 
 
-_P1 = np.array([1, 2, 0])
-_P2 = np.array([2, 0, 1])
+def _gyro_matrix(gyro_coeff: np.ndarray) -> np.ndarray:
+    """(9, 3) G with (w w^T).flat @ G = (c_0 w_1 w_2, c_1 w_2 w_0, c_2 w_0 w_1)."""
+    g = np.zeros((3, 3, 3))
+    g[1, 2, 0] = gyro_coeff[0]
+    g[2, 0, 1] = gyro_coeff[1]
+    g[0, 1, 2] = gyro_coeff[2]
+    return g.reshape(9, 3)
 
 
-def _omega_dot(omega: np.ndarray, alpha_ext: np.ndarray, gyro_coeff: np.ndarray) -> np.ndarray:
+def _omega_dot(omega: np.ndarray, alpha_ext: np.ndarray, gyro_matrix: np.ndarray) -> np.ndarray:
     """Euler's equations for diagonal J: w_i' = alpha_i + c_i w_{i+1} w_{i+2}."""
-    return alpha_ext + gyro_coeff * omega.take(_P1, axis=1) * omega.take(_P2, axis=1)
+    return alpha_ext + (omega[:, :, None] * omega[:, None, :]).reshape(-1, 9) @ gyro_matrix
 
 
-def step(
+def step_numpy(
     states: BodyStates,
     motor_cmd: np.ndarray,
     wind_ned_m_s: np.ndarray,
@@ -264,12 +275,7 @@ def step(
     config: PhysicsConfig,
     dt_s: float,
 ) -> tuple[BodyStates, np.ndarray]:
-    """Advance N vehicles by ``dt_s`` with inputs held over the step.
-
-    motor_cmd (N, 4) normalized rotor commands (clipped to [0, 1]); wind_ned_m_s (N, 3)
-    or (3,) air velocity; fdist_ned_n (N, 3) external force (NED); tdist_frd_nm (N, 3)
-    external torque (FRD). Returns (new states, specific force (N, 3) FRD [m/s^2]).
-    """
+    """``step`` in vectorized numpy (the reference the compiled kernel is tested against)."""
     c = _compiled(config, dt_s)
     dt = dt_s
     pos, vel, quat, omega = states.pos_ned_m, states.vel_ned_m_s, states.quat_wxyz, states.omega_frd_rad_s
@@ -294,11 +300,10 @@ def step(
     vel_new = vel + acc * dt
 
     alpha_ext = (wrench[:, 1:] + tdist_frd_nm) * c.inv_inertia
-    k1 = _omega_dot(omega, alpha_ext, c.gyro_coeff)
-    k2 = _omega_dot(omega + k1 * dt, alpha_ext, c.gyro_coeff)
+    k1 = _omega_dot(omega, alpha_ext, c.gyro_matrix)
+    k2 = _omega_dot(omega + k1 * dt, alpha_ext, c.gyro_matrix)
     omega_new = omega + (k1 + k2) * (0.5 * dt)
-    # |q (x) exp| = 1 to rounding (~1e-16 per step), so no renormalization in the loop
-    quat_new = quat_mul(quat, quat_exp((omega + omega_new) * (0.5 * dt)))
+    quat_new = quat_normalize(quat_mul(quat, quat_exp((omega + omega_new) * (0.5 * dt))))
 
     sf_ned = acc
     sf_ned -= c.gravity_ned  # a - g e_z (acc no longer needed)
@@ -314,3 +319,67 @@ def step(
         dcm[contact] = quat_to_dcm(quat_new[contact])
     specific_force_frd = (sf_ned[:, None, :] @ dcm)[:, 0, :]
     return BodyStates(pos_new, vel_new, quat_new, omega_new, thrust, contact), specific_force_frd
+
+
+# ---------------------------------------------------------------- compiled kernel
+
+
+def _kernel_consts(c: _Compiled) -> tuple:
+    cfg = c.config
+    af, ae = cfg.airframe, cfg.aero
+    return (c.alloc_t.T.copy(), c.inv_inertia, np.array([c.gyro_matrix[5, 0], c.gyro_matrix[6, 1],
+                                                        c.gyro_matrix[1, 2]]),
+            c.rotor_drag_coeff, c.rotor_max_thrust_n, c.gain_up, c.gain_down, c.inv_mass,
+            cfg.gravity_m_s2, c.parasitic_coeff, 0.25 / np.sqrt(c.hover_rotor_thrust_n),
+            1.0 if ae.ground_effect else 0.0, af.rotor_height_m, 1.0 / af.rotor_radius_m,
+            ae.ground_effect_min_height_over_radius)
+
+
+def _as_n3(a: np.ndarray, n: int) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if a.shape == (n, 3) and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(np.broadcast_to(a, (n, 3)))
+
+
+def step_compiled(
+    states: BodyStates,
+    motor_cmd: np.ndarray,
+    wind_ned_m_s: np.ndarray,
+    fdist_ned_n: np.ndarray,
+    tdist_frd_nm: np.ndarray,
+    config: PhysicsConfig,
+    dt_s: float,
+) -> tuple[BodyStates, np.ndarray]:
+    """``step`` through ``kernels.physics_kernel`` (compiled when numba is installed)."""
+    c = _compiled(config, dt_s)
+    n = states.n
+    out = (np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)),
+           np.empty((n, 4)), np.empty(n, dtype=np.bool_), np.empty((n, 3)))
+    kernels.physics_kernel(states.pos_ned_m, states.vel_ned_m_s, states.quat_wxyz, states.omega_frd_rad_s,
+                   states.rotor_thrust_n, np.ascontiguousarray(motor_cmd, dtype=float),
+                   _as_n3(wind_ned_m_s, n), _as_n3(fdist_ned_n, n), _as_n3(tdist_frd_nm, n),
+                   *c.kernel, dt_s, *out)
+    return BodyStates(*out[:6]), out[6]
+
+
+def step(
+    states: BodyStates,
+    motor_cmd: np.ndarray,
+    wind_ned_m_s: np.ndarray,
+    fdist_ned_n: np.ndarray,
+    tdist_frd_nm: np.ndarray,
+    config: PhysicsConfig,
+    dt_s: float,
+) -> tuple[BodyStates, np.ndarray]:
+    """Advance N vehicles by ``dt_s`` with inputs held over the step.
+
+    motor_cmd (N, 4) normalized rotor commands (clipped to [0, 1]); wind_ned_m_s (N, 3)
+    or (3,) air velocity; fdist_ned_n (N, 3) or (3,) external force (NED); tdist_frd_nm
+    (N, 3) or (3,) external torque (FRD). Returns (new states, specific force (N, 3) FRD
+    [m/s^2]). Runs the compiled kernel when numba is available, else vectorized numpy;
+    both compute the same step (tested to 1e-12).
+    """
+    if HAVE_JIT:
+        return step_compiled(states, motor_cmd, wind_ned_m_s, fdist_ned_n, tdist_frd_nm, config, dt_s)
+    return step_numpy(states, motor_cmd, wind_ned_m_s, fdist_ned_n, tdist_frd_nm, config, dt_s)

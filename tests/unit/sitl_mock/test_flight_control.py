@@ -211,6 +211,18 @@ def test_body_z_to_quat_matches_scipy_frame() -> None:
     assert abs(m[1, 1, 0] / m[1, 0, 0] - math.tan(-2.5)) < 1e-9  # level: x axis at yaw
 
 
+def test_body_z_to_quat_closed_form_equals_px4_matrix_construction() -> None:
+    """The ZYX closed form equals PX4's cross-product construction (built with scipy's
+    from_matrix) for random upright thrust axes and headings, to rounding."""
+    rng = np.random.default_rng(4)
+    bz = rng.normal(size=(200, 3)) * [0.6, 0.6, 0.0] + [0.0, 0.0, 1.0]
+    bz /= np.linalg.norm(bz, axis=1)[:, None]
+    yaw = rng.uniform(-math.pi, math.pi, 200)
+    np.testing.assert_allclose(fc.body_z_to_quat(bz, yaw), fc._body_z_to_quat_matrix(bz, yaw), atol=1e-12)
+    down = np.array([[0.0, 0.3, -1.0]]) / math.hypot(0.3, 1.0)  # upside down: matrix branch
+    np.testing.assert_allclose(ph.quat_to_dcm(fc.body_z_to_quat(down, np.zeros(1)))[0, :, 2], down[0], atol=1e-12)
+
+
 def test_rate_control_p_term_and_integral_limit() -> None:
     """First step from rest: torque = J P e (no integral yet is I e dt, D zero for a constant
     rate); a long saturated error drives the integral to its limit exactly."""

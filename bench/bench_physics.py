@@ -1,0 +1,100 @@
+"""Real-time factor of the mock vehicle's physics, alone and with its inner flight control.
+
+Figures for 1 and 7 hovering vehicles (struct-of-arrays, one call for all vehicles):
+- ``physics``: physics.step only (compiled kernel, and the vectorized numpy reference),
+  rotor commands held at the hover throttle;
+- ``inner``: the vehicle's whole inner loop per 20 ms control tick: position loop at
+  50 Hz (numpy), then inner_loop.run_inner_loop (attitude every step, rate loop, mixer and
+  physics every step) compiled, and the numpy reference with the attitude loop at 250 Hz.
+Real-time factor = simulated seconds / seconds; both wall time and this process's CPU
+time are shown (the CPU figure is less disturbed by other load on the machine).
+
+Run: python bench/bench_physics.py [--sim-s 20] [--hz 500 250]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from sitl_mock import flight_control as fc
+from sitl_mock import inner_loop, physics
+from sitl_mock.params import PhysicsConfig
+
+
+def _hovering(n: int) -> physics.BodyStates:
+    cfg = PhysicsConfig()
+    af = cfg.airframe
+    s = physics.BodyStates.at_rest(np.c_[np.arange(n) * 5.0, np.zeros(n), np.full(n, -5.0)])
+    return physics.BodyStates(s.pos_ned_m, s.vel_ned_m_s, s.quat_wxyz, s.omega_frd_rad_s,
+                              np.full((n, 4), af.hover_throttle * af.rotor_max_thrust_n), s.on_ground)
+
+
+def bench_physics(n: int, hz: float, sim_s: float, compiled: bool) -> tuple[float, float]:
+    """(wall RTF, CPU RTF) of one physics step per call."""
+    cfg = PhysicsConfig(physics_hz=hz)
+    dt = cfg.dt_s
+    s = _hovering(n)
+    cmd = np.full((n, 4), cfg.airframe.hover_throttle)
+    z = np.zeros((n, 3))
+    stepper = physics.step_compiled if compiled else physics.step_numpy
+    stepper(s, cmd, z, z, z, cfg, dt)  # compile / warm up
+    steps = int(round(sim_s * hz))
+    w0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(steps):
+        s, _sf = stepper(s, cmd, z, z, z, cfg, dt)
+    return sim_s / (time.perf_counter() - w0), sim_s / (time.process_time() - c0)
+
+
+def bench_inner(n: int, hz: float, sim_s: float, compiled: bool) -> tuple[float, float]:
+    """(wall RTF, CPU RTF) of position control per tick + the tick's inner loop."""
+    cfg = PhysicsConfig(physics_hz=hz)
+    af = cfg.airframe
+    gains = fc.FlightControlConfig()
+    dt = cfg.dt_s
+    per_tick = int(round(hz / 50.0))
+    att_every = 1 if compiled else max(1, int(round(hz / 250.0)))
+    s = _hovering(n)
+    sp = fc.PositionSetpoint.hold(s.pos_ned_m, np.zeros(n))
+    rs, ps = fc.RateControlState.zeros(n), fc.PositionControlState.zeros(n)
+    z = np.zeros((n, 3))
+    ticks = int(round(sim_s * 50.0))
+    w0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(ticks):
+        q_sp, thr, ps = fc.position_control(ps, s.pos_ned_m, s.vel_ned_m_s, sp,
+                                            af.hover_throttle, gains.position, 0.02)
+        cmd = inner_loop.InnerLoopCommand.attitude(q_sp, fc.thrust_norm_to_n(thr, af))
+        res = inner_loop.run_inner_loop(s, rs, cmd, z, z, z, cfg, gains, dt, per_tick, att_every,
+                                        compiled=compiled)
+        s, rs = res.states, res.rate_state
+    if np.abs(s.pos_ned_m - sp.pos_ned_m).max() > 0.05:
+        raise RuntimeError("hover drifted: the benchmark flew something else than a hover")
+    return sim_s / (time.perf_counter() - w0), sim_s / (time.process_time() - c0)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sim-s", type=float, default=20.0)
+    p.add_argument("--hz", type=float, nargs="+", default=[500.0, 250.0])
+    p.add_argument("--vehicles", type=int, nargs="+", default=[1, 7])
+    a = p.parse_args()
+    print(f"numba kernels: {'compiled' if physics.HAVE_JIT else 'not available (numpy only)'}")
+    for hz in a.hz:
+        for n in a.vehicles:
+            figs = []
+            for label, fn, comp in (("physics compiled", bench_physics, True),
+                                    ("physics numpy", bench_physics, False),
+                                    ("inner compiled", bench_inner, True),
+                                    ("inner numpy", bench_inner, False)):
+                if comp and not physics.HAVE_JIT:
+                    continue
+                sim = a.sim_s if comp else min(a.sim_s, 5.0)
+                wall, cpu = fn(n, hz, sim, comp)
+                figs.append(f"{label} {wall:7.1f}x (cpu {cpu:7.1f}x)")
+            print(f"{hz:5.0f} Hz, {n} vehicle(s): " + " | ".join(figs))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,294 @@
+"""Compiled hot loops of the mock: one physics step, the inner flight control, and both
+fused over the physics steps of a control tick.
+
+Scalar code over vehicles, compiled by numba when it is installed (``sitl_mock._jit``);
+without numba the same functions run as plain Python (used by the tests, never in the
+hot path). Each kernel computes exactly what its vectorized numpy reference computes:
+``physics.step_numpy`` and the functions of ``flight_control`` (tested to 1e-12).
+Arrays are float64, C-contiguous, shaped (N, ...).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sitl_mock._jit import njit
+
+
+@njit(cache=True)
+def physics_kernel(pos, vel, quat, omega, thrust, cmd, wind, fdist, tdist,
+                   alloc, inv_j, gyro_c, drag_c, t_max, gain_up, gain_down, inv_mass, grav,
+                   par_k, ratio_c, ge_on, rotor_h, inv_r, zr_min, dt,
+                   pos_o, vel_o, quat_o, omega_o, thrust_o, ground_o, sf_o):  # pragma: no cover - compiled
+    """The same step as ``step_numpy``, one vehicle at a time in compiled code; writes the
+    new state into the ``*_o`` arrays (which may be the inputs themselves)."""
+    n = pos.shape[0]
+    for i in range(n):
+        # motors: exact first-order lag towards the saturated command
+        f_tot = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        root_sum = 0.0
+        for r in range(4):
+            u = cmd[i, r]
+            if u < 0.0:
+                u = 0.0
+            elif u > 1.0:
+                u = 1.0
+            d = u * t_max - thrust[i, r]
+            t_new = thrust[i, r] + (gain_up * d if d > 0.0 else gain_down * d)
+            thrust_o[i, r] = t_new
+            f_tot += alloc[0, r] * t_new
+            tx += alloc[1, r] * t_new
+            ty += alloc[2, r] * t_new
+            tz += alloc[3, r] * t_new
+            root_sum += np.sqrt(t_new)
+        k_ge = 1.0
+        if ge_on > 0.0:
+            zr = (rotor_h - pos[i, 2]) * inv_r
+            if zr < zr_min:
+                zr = zr_min
+            ratio = 0.25 / zr
+            k_ge = 1.0 / (1.0 - ratio * ratio)
+        f_tot *= k_ge
+        tx *= k_ge
+        ty *= k_ge
+        tz *= k_ge
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        r00 = w * w + x * x - y * y - z * z
+        r11 = w * w - x * x + y * y - z * z
+        r22 = w * w - x * x - y * y + z * z
+        r01 = 2.0 * (x * y - w * z)
+        r02 = 2.0 * (x * z + w * y)
+        r10 = 2.0 * (x * y + w * z)
+        r12 = 2.0 * (y * z - w * x)
+        r20 = 2.0 * (x * z - w * y)
+        r21 = 2.0 * (y * z + w * x)
+        ax = vel[i, 0] - wind[i, 0]
+        ay = vel[i, 1] - wind[i, 1]
+        az = vel[i, 2] - wind[i, 2]
+        bx = r00 * ax + r10 * ay + r20 * az
+        by = r01 * ax + r11 * ay + r21 * az
+        bz = r02 * ax + r12 * ay + r22 * az
+        s_rot = root_sum * ratio_c
+        fbx = -drag_c[0] * s_rot * bx
+        fby = -drag_c[1] * s_rot * by
+        fbz = -drag_c[2] * s_rot * bz - f_tot
+        speed = np.sqrt(ax * ax + ay * ay + az * az)
+        fx = r00 * fbx + r01 * fby + r02 * fbz - par_k * speed * ax + fdist[i, 0]
+        fy = r10 * fbx + r11 * fby + r12 * fbz - par_k * speed * ay + fdist[i, 1]
+        fz = r20 * fbx + r21 * fby + r22 * fbz - par_k * speed * az + fdist[i, 2]
+        acx = fx * inv_mass
+        acy = fy * inv_mass
+        acz = fz * inv_mass + grav
+        px = pos[i, 0] + (vel[i, 0] + acx * (0.5 * dt)) * dt
+        py = pos[i, 1] + (vel[i, 1] + acy * (0.5 * dt)) * dt
+        pz = pos[i, 2] + (vel[i, 2] + acz * (0.5 * dt)) * dt
+        vx = vel[i, 0] + acx * dt
+        vy = vel[i, 1] + acy * dt
+        vz = vel[i, 2] + acz * dt
+        # rotation: Heun on Euler's equations, exponential map of the mean rate
+        alx = (tx + tdist[i, 0]) * inv_j[0]
+        aly = (ty + tdist[i, 1]) * inv_j[1]
+        alz = (tz + tdist[i, 2]) * inv_j[2]
+        w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
+        k1x = alx + gyro_c[0] * w1 * w2
+        k1y = aly + gyro_c[1] * w2 * w0
+        k1z = alz + gyro_c[2] * w0 * w1
+        u0 = w0 + k1x * dt
+        u1 = w1 + k1y * dt
+        u2 = w2 + k1z * dt
+        k2x = alx + gyro_c[0] * u1 * u2
+        k2y = aly + gyro_c[1] * u2 * u0
+        k2z = alz + gyro_c[2] * u0 * u1
+        n0 = w0 + (k1x + k2x) * (0.5 * dt)
+        n1 = w1 + (k1y + k2y) * (0.5 * dt)
+        n2 = w2 + (k1z + k2z) * (0.5 * dt)
+        th0 = (w0 + n0) * (0.5 * dt)
+        th1 = (w1 + n1) * (0.5 * dt)
+        th2 = (w2 + n2) * (0.5 * dt)
+        ang = np.sqrt(th0 * th0 + th1 * th1 + th2 * th2)
+        dw = np.cos(0.5 * ang)
+        sc = np.sin(0.5 * ang) / (ang + 1e-300)
+        dx, dy, dz = th0 * sc, th1 * sc, th2 * sc
+        qw = w * dw - x * dx - y * dy - z * dz
+        qx = w * dx + x * dw + y * dz - z * dy
+        qy = w * dy - x * dz + y * dw + z * dx
+        qz = w * dz + x * dy - y * dx + z * dw
+        qn = 1.0 / np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qw *= qn
+        qx *= qn
+        qy *= qn
+        qz *= qn
+        sfx = acx
+        sfy = acy
+        sfz = acz - grav
+        if pz >= 0.0:  # ground contact: stick, level, the normal force cancels gravity
+            px = pos[i, 0]
+            py = pos[i, 1]
+            pz = 0.0
+            vx = vy = vz = 0.0
+            n0 = n1 = n2 = 0.0
+            yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            qw = np.cos(0.5 * yaw)
+            qx = 0.0
+            qy = 0.0
+            qz = np.sin(0.5 * yaw)
+            sfx = 0.0
+            sfy = 0.0
+            sfz = -grav
+            r00 = qw * qw - qz * qz
+            r11 = r00
+            r22 = qw * qw + qz * qz
+            r01 = -2.0 * qw * qz
+            r10 = -r01
+            r02 = r12 = r20 = r21 = 0.0
+            ground_o[i] = True
+        else:
+            ground_o[i] = False
+        sf_o[i, 0] = r00 * sfx + r10 * sfy + r20 * sfz
+        sf_o[i, 1] = r01 * sfx + r11 * sfy + r21 * sfz
+        sf_o[i, 2] = r02 * sfx + r12 * sfy + r22 * sfz
+        pos_o[i, 0] = px
+        pos_o[i, 1] = py
+        pos_o[i, 2] = pz
+        vel_o[i, 0] = vx
+        vel_o[i, 1] = vy
+        vel_o[i, 2] = vz
+        omega_o[i, 0] = n0
+        omega_o[i, 1] = n1
+        omega_o[i, 2] = n2
+        quat_o[i, 0] = qw
+        quat_o[i, 1] = qx
+        quat_o[i, 2] = qy
+        quat_o[i, 3] = qz
+
+
+@njit(cache=True)
+def attitude_kernel(quat, quat_sp, rate_ff, roll_p, yaw_w, rate_lim, rate_o):  # pragma: no cover - compiled
+    """flight_control.attitude_control (without the world yaw-rate feed-forward)."""
+    n = quat.shape[0]
+    for i in range(n):
+        w, x, y, z = quat[i, 0], -quat[i, 1], -quat[i, 2], -quat[i, 3]  # q^-1
+        sw, sx, sy, sz = quat_sp[i, 0], quat_sp[i, 1], quat_sp[i, 2], quat_sp[i, 3]
+        fw = w * sw - x * sx - y * sy - z * sz
+        fx = w * sx + x * sw + y * sz - z * sy
+        fy = w * sy - x * sz + y * sw + z * sx
+        fz = w * sz + x * sy - y * sx + z * sw
+        bx = 2.0 * (fx * fz + fw * fy)
+        by = 2.0 * (fy * fz - fw * fx)
+        bz = fw * fw - fx * fx - fy * fy + fz * fz
+        red_w2 = 1.0 + bz
+        norm = np.sqrt(red_w2 * red_w2 + bx * bx + by * by)
+        if norm < 1e-300:
+            norm = 1e-300
+        rw = red_w2 / norm
+        rx = -by / norm
+        ry = bx / norm
+        mix_w = rw * fw + rx * fx + ry * fy
+        mix_z = rw * fz - rx * fy + ry * fx
+        if mix_w < 0.0:
+            mix_w = -mix_w
+            mix_z = -mix_z
+        if mix_w > 1.0:
+            mix_w = 1.0
+        if mix_z > 1.0:
+            mix_z = 1.0
+        elif mix_z < -1.0:
+            mix_z = -1.0
+        yc = np.cos(yaw_w * np.arccos(mix_w))
+        ys = np.sin(yaw_w * np.arcsin(mix_z))
+        ew = rw * yc
+        ex = rx * yc + ry * ys
+        ey = ry * yc - rx * ys
+        ez = rw * ys
+        if red_w2 < 2e-5:  # opposite thrust axes: full error, as PX4
+            ew, ex, ey, ez = fw, fx, fy, fz
+        gain = 2.0 * roll_p if ew >= 0.0 else -2.0 * roll_p
+        r0 = gain * ex + rate_ff[i, 0]
+        r1 = gain * ey + rate_ff[i, 1]
+        r2 = gain * ez + rate_ff[i, 2]
+        rate_o[i, 0] = min(max(r0, -rate_lim[0]), rate_lim[0])
+        rate_o[i, 1] = min(max(r1, -rate_lim[1]), rate_lim[1])
+        rate_o[i, 2] = min(max(r2, -rate_lim[2]), rate_lim[2])
+
+
+@njit(cache=True)
+def rate_mix_kernel(omega, rate_sp, integral, omega_prev, thrust_n, override, override_cmd,
+                    p, i_dt, d_dt, ff, lim, inertia, b_inv, t_max, cmd_o):  # pragma: no cover - compiled
+    """flight_control.rate_control then flight_control.mix; updates integral and
+    omega_prev in place; vehicles with ``override`` get ``override_cmd`` on every rotor."""
+    n = omega.shape[0]
+    tq = np.empty(3)
+    base = np.empty(4)
+    rp = np.empty(4)
+    yw = np.empty(4)
+    out = np.empty(4)
+    for i in range(n):
+        for a in range(3):
+            err = rate_sp[i, a] - omega[i, a]
+            integ = integral[i, a] + err * i_dt[a]
+            integ = min(max(integ, -lim[a]), lim[a])
+            integral[i, a] = integ
+            alpha = err * p[a] + integ - (omega[i, a] - omega_prev[i, a]) * d_dt[a] + rate_sp[i, a] * ff[a]
+            tq[a] = alpha * inertia[a]
+            omega_prev[i, a] = omega[i, a]
+        if override[i]:
+            for r in range(4):
+                cmd_o[i, r] = override_cmd[i]
+            continue
+        thr = thrust_n[i]
+        saturated = False
+        for r in range(4):
+            base[r] = thr * b_inv[r, 0]
+            rp[r] = tq[0] * b_inv[r, 1] + tq[1] * b_inv[r, 2]
+            yw[r] = tq[2] * b_inv[r, 3]
+            out[r] = (base[r] + rp[r] + yw[r]) / t_max
+            if out[r] < 0.0 or out[r] > 1.0:
+                saturated = True
+        if not saturated:
+            for r in range(4):
+                cmd_o[i, r] = out[r]
+            continue
+        rp_max = max(rp[0], rp[1], rp[2], rp[3])
+        rp_min = min(rp[0], rp[1], rp[2], rp[3])
+        coll = min(base[0], base[1], base[2], base[3])
+        k = min(1.0, coll / max(-rp_min, 1e-12), t_max / max(rp_max - rp_min, 1e-12))
+        k = max(k, 0.0)
+        shift = min(t_max - k * rp_max - max(base[0], base[1], base[2], base[3]), 0.0)
+        k_yaw = 1.0
+        for r in range(4):
+            out[r] = base[r] + shift + k * rp[r]
+            head = t_max - out[r] if yw[r] > 0.0 else out[r]
+            k_yaw = min(k_yaw, max(head, 0.0) / max(abs(yw[r]), 1e-12))
+        for r in range(4):
+            cmd_o[i, r] = min(max((out[r] + k_yaw * yw[r]) / t_max, 0.0), 1.0)
+
+
+@njit(cache=True)
+def inner_loop_kernel(substeps, att_every,
+                      pos, vel, quat, omega, thrust, ground, sf,
+                      wind, fdist, tdist,
+                      quat_sp, rate_ff, rate_direct, use_direct, thrust_n, override, override_cmd,
+                      integral, omega_prev, rate_sp,
+                      roll_p, yaw_w, rate_lim, p, i_dt, d_dt, ff, lim, inertia, b_inv, t_max_mix,
+                      alloc, inv_j, gyro_c, drag_c, t_max, gain_up, gain_down, inv_mass, grav,
+                      par_k, ratio_c, ge_on, rotor_h, inv_r, zr_min, dt):  # pragma: no cover - compiled
+    """``substeps`` physics steps with the attitude loop every ``att_every`` steps (from
+    the first) and rate loop + mixer every step; all state arrays updated in place."""
+    n = pos.shape[0]
+    cmd = np.empty((n, 4))
+    for k in range(substeps):
+        if k % att_every == 0:
+            attitude_kernel(quat, quat_sp, rate_ff, roll_p, yaw_w, rate_lim, rate_sp)
+            for i in range(n):
+                if use_direct[i]:
+                    for a in range(3):
+                        rate_sp[i, a] = rate_direct[i, a]
+        rate_mix_kernel(omega, rate_sp, integral, omega_prev, thrust_n, override, override_cmd,
+                        p, i_dt, d_dt, ff, lim, inertia, b_inv, t_max_mix, cmd)
+        physics_kernel(pos, vel, quat, omega, thrust, cmd, wind, fdist, tdist,
+                       alloc, inv_j, gyro_c, drag_c, t_max, gain_up, gain_down, inv_mass, grav,
+                       par_k, ratio_c, ge_on, rotor_h, inv_r, zr_min, dt,
+                       pos, vel, quat, omega, thrust, ground, sf)
