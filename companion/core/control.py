@@ -21,16 +21,18 @@ Law, per agent i (Theorem 2 with our regularizations):
   - xi_ref: zero in set-point mode (the theorems). In moving-reference mode
     (companion.core.reference) xi_ref = s (0, R^T v_ref) and xi_ref_dot = s (0, R^T a_ref -
     Omega x R^T v_ref), the body-frame derivative of R^T v_ref along the motion, so that
-    the agent flies the reference with feed-forward. s = S(G/X) (C^1 smoothstep, 1 in free
-    space) makes the reference yield to the barrier near neighbours: there the law is the
-    theorems' set-point law again. Also in this mode the target of gamma is the carrot
+    the agent flies the reference with feed-forward. s = S((G_rel - X)/(1 - X)) (C^1
+    smoothstep of the relations part of G, without camera factors) is 1 in free space and
+    0 at G_rel <= X: the reference yields as soon as a neighbour is inside the sensing
+    radius, and near neighbours the law is the theorems' set-point law again (absolute
+    damping, no feed-forward), which is what stops two fast agents in time. Also in this mode the target of gamma is the carrot
     q_d' = q + sat(q_d - q, ``carrot_m``) (the point of the reference at most carrot_m away),
     so that an agent held back by its neighbours is still pulled with the near-goal
     stiffness rather than the weak far-field one (PAPER_NOTES 4: stalls).
   - a_tb: deliberate tie-break for symmetric encounters (PAPER_NOTES 7: the collinear
     head-on sits on a saddle; a crowd can also deadlock), a "keep right" lateral
     acceleration on the translational block,
-        a_tb = kappa (1 - G) R^T (e_down x n),   n = (q_d - q)/|q_d - q|,
+        a_tb = kappa (1 - G_rel) R^T (e_down x n),   n = (q_d - q)/|q_d - q|,
     kappa = ``tiebreak_m_s2``: each agent slides to its own right of the line to its target
     (seen from above, NED down), so a head-on pair passes right-to-right and a jam turns
     into a roundabout. It vanishes in free space (G = 1) and when the target is straight
@@ -75,17 +77,17 @@ class ControlParams:
 
     mass_kg: float = 1.3  # paper section V
     inertia_kg_m2: tuple[float, float, float] = (0.02, 0.02, 0.04)  # paper section V, diagonal J
-    gain_K: float = 30.0  # K_i [J per unit psi]; near-goal translational w_n^2 = 2K/(l^2 m)
-    theta_c: float = 36.0  # c > max K_i (paper Theorem 1)
+    gain_K: float = 80.0  # K_i [J per unit psi]: barrier height > 1/2 m v^2 at the paper's 7.9 m/s hop (40 J)
+    theta_c: float = 100.0  # c > max K_i (paper Theorem 1)
     theta_floor: float = 0.05  # eps: floor of tanh(<<xi, xi>>) (PAPER_NOTES 8)
     theta_max_rad_s2: float = 5.0  # saturation of the rotational block of xi theta
     theta_max_m_s2: float = 3.0  # saturation of the translational block of xi theta
-    damping_rot_1_s: float = 15.0  # d_rot of D (F_d = -D), ~critical for the attitude loop
-    damping_lin_1_s: float = 3.0  # d_lin of D, ~critical for w_n ~ 1.7 rad/s
+    damping_rot_1_s: float = 15.0  # d_rot of D (F_d = -D), ~critical for attitude w_n ~ 7.3 rad/s
+    damping_lin_1_s: float = 2.5  # d_lin of D: zeta ~ 0.7 for w_n ~ 1.85 rad/s
     max_ang_accel_rad_s2: float = 60.0  # actuator limit, rotational
     max_lin_accel_m_s2: float = 20.0  # actuator limit incl. gravity (~2 g thrust-to-weight)
     gravity_m_s2: float = G0_M_S2  # known dynamics, compensated (0 disables)
-    tiebreak_m_s2: float = 2.0  # kappa of the keep-right tie-break (PAPER_NOTES 7); 0 = off
+    tiebreak_m_s2: float = 4.0  # kappa of the keep-right tie-break (PAPER_NOTES 7); 0 = off
     carrot_m: float = 4.0  # reference mode: gamma's target at most this far (~ length_m)
 
     def __post_init__(self) -> None:
@@ -198,7 +200,8 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     xi_ref = np.zeros_like(xi)
     ff = np.zeros_like(xi)
     if ref_vel_ned is not None:
-        s = _smoothstep(ev.G / nav.x_threshold)[:, None]
+        G_rel = np.exp(ev.log_G_rel)
+        s = _smoothstep((G_rel - nav.x_threshold) / (1.0 - nav.x_threshold))[:, None]
         vb = np.einsum("nij,nj->ni", Rt, ref_vel_ned)
         xi_ref[:, 3:] = s * vb
         acc = np.zeros_like(vb) if ref_acc_ned is None else np.einsum("nij,nj->ni", Rt, ref_acc_ned)
@@ -206,7 +209,7 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     D = np.array([ctrl.damping_rot_1_s] * 3 + [ctrl.damping_lin_1_s] * 3)
     a = a - D * (xi - xi_ref) + ff - coriolis(omega, v, ctrl)
     if ctrl.tiebreak_m_s2 > 0.0:
-        w_tb = np.clip(1.0 - ev.G, 0.0, 1.0)[:, None]
+        w_tb = np.clip(1.0 - np.exp(ev.log_G_rel), 0.0, 1.0)[:, None]
         e = np.asarray(q_d, dtype=float) - np.asarray(q, dtype=float)
         n = e / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-9)
         lateral = np.cross(np.array([0.0, 0.0, 1.0]), n)

@@ -79,18 +79,18 @@ class NavParams:
     lambda_rvf: float = 0.1  # lambda of the RVF (paper section III), dimensionless (b normalized)
     sigma_rvf: float = 2.0  # sigma of the RVF (paper section III)
     radius_m: float = 0.75  # r_i: r_i + r_j = 1.5 m safety distance (PAPER_NOTES 6)
-    sensing_radius_m: float = 6.0  # d_c: b saturates to 1 here; sized for ~7.5 m/s closing (PAPER_NOTES 6)
+    sensing_radius_m: float = 8.0  # d_c: b = 1 beyond; sized for the paper's 7.9 m/s q6->q7 hop (PAPER_NOTES 6)
     knee_x0: float = 0.5  # start of the C^1 saturation knee in normalized x
     contact_floor: float = 1e-3  # y_eps of the positive extension inside r
     max_neighbours: int = 6  # m relation slots -> 2^m - 1 relations (63; PAPER_NOTES 3 cap)
-    w_rot: float = 0.02  # w_R, weight of the attitude distance (PAPER_NOTES 1)
+    w_rot: float = 0.0075  # w_R: attitude w_n^2 = K w_R (g_a + g_b)/J ~ 54 rad^2/s^2 with K = 80 (PAPER_NOTES 1)
     g_hat: tuple[float, float, float] = (1.0, 0.9, 0.8)  # Ghat diagonal, distinct (PAPER_NOTES 1)
-    length_m: float = 4.0  # l, length scale of gamma (PAPER_NOTES 4)
+    length_m: float = 6.0  # l: translational w_n^2 = 2 K/(l^2 m) ~ 3.4 s^-2 with K = 80, m = 1.3 (PAPER_NOTES 4)
     camera: CameraParams | None = field(default_factory=CameraParams)  # None disables the term
 
     def __post_init__(self) -> None:
-        if self.k <= 0 or self.x_threshold <= 0 or self.a0 < 0:
-            raise NavParamsError("need k > 0, x_threshold > 0, a0 >= 0")
+        if self.k <= 0 or not 0 < self.x_threshold < 1 or self.a0 < 0:
+            raise NavParamsError("need k > 0, 0 < x_threshold < 1, a0 >= 0")
         if self.lambda_rvf < 0 or self.sigma_rvf <= 0:
             raise NavParamsError("need lambda_rvf >= 0 and sigma_rvf > 0")
         if self.sensing_radius_m <= 2 * self.radius_m:
@@ -114,6 +114,7 @@ class NavEval:
     f: np.ndarray  # (N,)
     G: np.ndarray  # (N,) normalized, 1 in free space
     log_G: np.ndarray  # (N,)
+    log_G_rel: np.ndarray  # (N,) relations part only (no camera factors)
     dlogG: np.ndarray  # (N,6) se(3)*
     dlogG_dnbr: np.ndarray  # (N,n,3)
     n_in_range: np.ndarray  # (N,) neighbours inside d_c taking part (<= max_neighbours)
@@ -260,8 +261,9 @@ def _select_slots(q: np.ndarray, nbr_pos: np.ndarray, valid: np.ndarray, m: int)
 
 def log_G_batch(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, p: NavParams,
                 nbr_valid: np.ndarray | None = None, nbr_radius_m: np.ndarray | None = None,
-                include_camera: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """log G_i (N,), its se(3)* gradient (N,6), d log G/d q_j (N,n,3), neighbours in range (N,)."""
+                include_camera: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """log G_i (N,), its se(3)* gradient (N,6), d log G/d q_j (N,n,3), neighbours in range (N,)
+    and the relations-only part of log G_i (N,)."""
     N, n = nbr_pos.shape[0], nbr_pos.shape[1]
     valid = np.ones((N, n), dtype=bool) if nbr_valid is None else np.asarray(nbr_valid, dtype=bool)
     rj = np.full((N, n), p.radius_m) if nbr_radius_m is None else np.asarray(nbr_radius_m, dtype=float)
@@ -296,6 +298,7 @@ def log_G_batch(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, p: NavParams,
             coef = (dlog_db * db_dd2)[..., None] * 2.0 * diff  # d log G / d q_own per slot
             dq_own += coef.sum(axis=1)
             np.add.at(dnbr, (np.broadcast_to(rows, idx.shape), idx), -coef)
+    log_rel = logG.copy()
     if include_camera and p.camera is not None and n > 0:
         lphi, dphi_rot, dphi_q = camera_log_factor(R, q, nbr_pos, valid, p.camera)
         logG += lphi.sum(axis=1)
@@ -303,7 +306,7 @@ def log_G_batch(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, p: NavParams,
         dq_own += dphi_q.sum(axis=1)
         dnbr -= dphi_q
     lin = np.einsum("nji,nj->ni", R, dq_own)
-    return logG, np.concatenate([drot, lin], axis=-1), dnbr, n_in
+    return logG, np.concatenate([drot, lin], axis=-1), dnbr, n_in, log_rel
 
 
 def evaluate(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, q_d: np.ndarray, nbr_pos: np.ndarray,
@@ -317,13 +320,13 @@ def evaluate(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, q_d: np.ndarray, nbr
     q = np.asarray(q, dtype=float)
     nbr_pos = np.asarray(nbr_pos, dtype=float)
     gam, dgam = gamma_and_grad(R, q, np.asarray(R_d, dtype=float), np.asarray(q_d, dtype=float), params)
-    logG, dlogG, dlogG_nbr, n_in = log_G_batch(R, q, nbr_pos, params, nbr_valid, nbr_radius_m)
+    logG, dlogG, dlogG_nbr, n_in, log_rel = log_G_batch(R, q, nbr_pos, params, nbr_valid, nbr_radius_m)
     G = np.exp(logG)
     psi, P, Q, f = psi_from(gam, G, params)
     QG = Q * G
     dpsi = P[:, None] * dgam + QG[:, None] * dlogG
     dnbr = QG[:, None, None] * dlogG_nbr
-    return NavEval(psi=psi, dpsi=dpsi, dpsi_dnbr=dnbr, gamma=gam, f=f, G=G, log_G=logG, dlogG=dlogG,
+    return NavEval(psi=psi, dpsi=dpsi, dpsi_dnbr=dnbr, gamma=gam, f=f, G=G, log_G=logG, log_G_rel=log_rel, dlogG=dlogG,
                    dlogG_dnbr=dlogG_nbr, n_in_range=n_in, n_relations=2 ** n_in - 1)
 
 
