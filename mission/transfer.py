@@ -12,6 +12,7 @@ API::
     res = run(conn, Upload(items, config), sysid=1)       # -> TransferResult
     items = upload_verified(conn, 1, items, config)       # upload + download back, or TransferError
     items = download(conn, 1, config)
+    schedule = download_schedule(conn, 1, mission.origin, config)   # for a companion
 """
 
 from __future__ import annotations
@@ -150,6 +151,16 @@ def download(conn: Any, sysid: int, config: ProtocolConfig) -> list[MissionItemI
     if not res.ok:
         raise TransferError(sysid, _failure_text(res), res)
     return list(res.items)
+
+
+def download_schedule(conn: Any, sysid: int, origin: Any, config: ProtocolConfig) -> Any:
+    """Download vehicle ``sysid``'s mission and decode it (:func:`mission.items.items_to_schedule`).
+
+    For a companion reading its own vehicle's mission; ``origin`` is the mission origin
+    (:class:`mission.geodesy.Origin`). Raises TransferError or mission.items.ItemsError.
+    """
+    from mission.items import items_to_schedule
+    return items_to_schedule(download(conn, sysid, config), origin)
 
 
 def upload_verified(conn: Any, sysid: int, items: list[MissionItemInt], config: ProtocolConfig,

@@ -113,3 +113,41 @@ def test_decoding_errors_name_the_item():
 def test_non_global_frame_refused():
     with pytest.raises(ValueError, match="global"):
         mission_items(MISSIONS[1], 1, frame=1)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_coord = st.floats(min_value=-3000.0, max_value=3000.0, allow_nan=False)
+_up = st.one_of(st.just(0.0), st.floats(min_value=0.5, max_value=120.0))
+_pose = st.builds(lambda n, e, u, yaw: Pose((n, e, -u if u else 0.0), yaw), _coord, _coord, _up,
+                  st.floats(min_value=-360.0, max_value=360.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(start=_pose, targets=st.lists(_pose, min_size=1, max_size=6),
+       durations=st.lists(st.floats(min_value=0.5, max_value=300.0), min_size=6, max_size=6),
+       holds=st.lists(st.one_of(st.just(0.0), st.floats(min_value=0.001, max_value=60.0)), min_size=6, max_size=6),
+       frame=st.sampled_from([MavFrame.GLOBAL_INT, MavFrame.GLOBAL_RELATIVE_ALT_INT]))
+def test_roundtrip_property(start, targets, durations, holds, frame):
+    """Any schedule of distinct consecutive poses within a few km comes back: positions to
+    1 cm (degE7), times given on the 1 ms grid exactly (float32 speed errors stay far below
+    the 0.5 ms that rounding absorbs), yaw mod 360."""
+    o = MISSIONS[0].origin
+    hops, t, here = [], 2.0, start
+    for k, target in enumerate(targets):
+        if math.dist(here.pos_ned_m, target.pos_ned_m) < 1.0:
+            continue
+        d, h = round(durations[k], 3), round(holds[k], 3)
+        hops.append(Hop(len(hops), t, t + d, here, target, h, f"h{k}"))
+        t, here = t + d + h, target
+    items = schedule_to_items(o, Schedule(start, tuple(hops)), 0.1, frame)
+    assert [i.current for i in items].count(1) == 1
+    back = items_to_schedule(items, o)
+    assert len(back.hops) == len(hops)
+    for a, b in zip(hops, back.hops):
+        assert math.dist(a.target.pos_ned_m, b.target.pos_ned_m) < 0.01
+        assert b.depart_s == pytest.approx(a.depart_s, abs=1e-6) and b.arrive_s == pytest.approx(a.arrive_s, abs=1e-6)
+        assert b.hold_s == pytest.approx(a.hold_s, abs=1e-6)
+        assert (b.target.yaw_deg - a.target.yaw_deg) % 360.0 == pytest.approx(0.0, abs=1e-4) or \
+            (b.target.yaw_deg - a.target.yaw_deg) % 360.0 == pytest.approx(360.0, abs=1e-4)
