@@ -1,9 +1,10 @@
 """GP-compensated control on a fully actuated SE(3) agent with an unknown wrench.
 
 Reference: the paper's §IV claim (GP compensation removes the disturbance's effect) and
-DESIGN §4's learning loop, checked in closed loop. The plant is written here, apart from
-companion.core.control, with its own Newton–Euler terms, so a sign error cannot hide on
-both sides: body frame FRD, NED world, J Ω̇ = JΩ × Ω + τ, m v̇ = m v × Ω + f, Ṙ = RΩ̂,
+DESIGN §4's learning loop, checked in closed loop on two plants: companion.core.agent_sim
+(the project's RKMK4 simulator of the paper's plant), and a plant written here apart from
+companion.core.control, with its own Newton–Euler terms, so that a sign error cannot hide
+on both sides: body frame FRD, NED world, J Ω̇ = JΩ × Ω + τ, m v̇ = m v × Ω + f, Ṙ = RΩ̂,
 q̇ = Rv, gravity along +z (down). The unknown wrench is a drag in a steady wind (depends on
 R and v) plus the torque of a centre-of-gravity offset (depends on R) and a constant yaw
 torque. The law is companion.core.control.control_law; the GP learns its target
@@ -17,8 +18,9 @@ import math
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
-from companion.core import control, navfn
+from companion.core import agent_sim, control, navfn
 from companion.core.gp import GPConfig, SlidingWindowGP, embed_state
 from companion.units import G0_M_S2
 
@@ -34,8 +36,8 @@ DT_S = 0.02  # 50 Hz control tick (DESIGN §2)
 SUBSTEPS = 4  # plant integration substeps per tick (5 ms, ≪ the 1/15 s attitude time constant)
 SAMPLE_EVERY = 5  # ticks per GP sample: 10 Hz (PAPER_NOTES 14)
 T_ON_S = 30.0  # compensation on (window full at 25 s)
-T_END_S = 60.0
-T_EVAL_S = 40.0  # RMS over [T_EVAL_S, T_END_S]: after the switch-on transient
+T_END_S = 50.0
+T_EVAL_S = 38.0  # RMS over [T_EVAL_S, T_END_S]: after the switch-on transient
 REFIT_EVERY_S = 10.0
 
 
@@ -117,13 +119,7 @@ def fly(compensate: bool, seed: int) -> dict[str, np.ndarray]:
             "covered": np.array(covered)}
 
 
-@pytest.mark.slow
-def test_gp_compensation_halves_tracking_error_and_covers_truth() -> None:
-    """Same seed, with and without μ_GP: RMS position and attitude error over [40, 60] s
-    drop by ≥ 50% (the issue's criterion); the true f_uk lies inside μ ± 2σ for ≥ 90% of
-    the samples (all six components pooled) once the window is full."""
-    base = fly(compensate=False, seed=0)
-    comp = fly(compensate=True, seed=0)
+def _check(base: dict[str, np.ndarray], comp: dict[str, np.ndarray]) -> None:
     sel = base["t"] >= T_EVAL_S
     # The disturbance really hurts without compensation (so the test can fail).
     assert np.sqrt(np.mean(base["pos"][sel] ** 2)) > 0.2
@@ -133,3 +129,71 @@ def test_gp_compensation_halves_tracking_error_and_covers_truth() -> None:
         assert rms_comp <= 0.5 * rms_base, (key, rms_base, rms_comp)
     coverage = comp["covered"].mean()
     assert coverage >= 0.90, (coverage, comp["covered"].mean(axis=0))
+
+
+def _unknown_accel_batch(t_s: float, R: np.ndarray, q: np.ndarray, omega: np.ndarray,
+                         v: np.ndarray) -> np.ndarray:
+    """agent_sim's disturbance callback: :func:`unknown_accel` for each agent (N, 6)."""
+    return np.stack([unknown_accel(R[i], v[i]) for i in range(R.shape[0])])
+
+
+def fly_agent_sim(seed: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Two worlds of one agent in one agent_sim batch: world 0 never compensates, world 1
+    compensates from T_ON_S. Each has its own GP fed with the same noise sequence (same
+    seed); ξ̇ is agent_sim's exact plant acceleration plus that noise."""
+    nav, ctrl = navfn.NavParams(camera=None), control.ControlParams()
+    sim = agent_sim.SwarmSim(nav, ctrl, n_worlds=2, n_agents=1, disturbance=_unknown_accel_batch)
+    q0 = reference(0.0)[0]
+    state = agent_sim.rest_state(np.stack([q0, q0]))
+    gps = [SlidingWindowGP(GPConfig()) for _ in range(2)]
+    rngs = [np.random.default_rng(seed) for _ in range(2)]
+    logs = [{"t": [], "pos": [], "att": [], "covered": []} for _ in range(2)]
+    last_fit = [-math.inf, -math.inf]
+    eye2 = np.stack([np.eye(3), np.eye(3)])
+    for k in range(int(round(T_END_S / DT_S))):
+        t = state.t_s
+        q_ref, v_ref, a_ref = reference(t)
+        targets = agent_sim.Targets(eye2, np.stack([q_ref, q_ref]), np.stack([v_ref, v_ref]),
+                                    np.stack([a_ref, a_ref]))
+        xs = [embed_state(state.R[i], state.q_ned[i], state.omega_frd[i], state.v_frd[i]) for i in range(2)]
+        preds = [gps[i].predict(xs[i]) for i in range(2)]
+        mu_gp = np.zeros((2, 6))
+        if t >= T_ON_S:
+            mu_gp[1] = preds[1][0]
+        new_state, out = sim.step(state, targets, DT_S, mu_gp)
+        xi_dot = sim.xi_dot(state, out.u)
+        for i in range(2):
+            R, om, v = state.R[i], state.omega_frd[i], state.v_frd[i]
+            gp, log = gps[i], logs[i]
+            if gp.n_points == gp.config.window_size:
+                log["covered"].append(np.abs(unknown_accel(R, v) - preds[i][0]) <= 2.0 * np.sqrt(preds[i][1]))
+            if k % SAMPLE_EVERY == 0:
+                meas = xi_dot[i] + XI_DOT_NOISE * rngs[i].normal(size=6)
+                gp.add(xs[i], control.gp_target(R[None], om[None], v[None], meas[None], out.u[i][None], ctrl)[0])
+                if gp.n_points == gp.config.window_size and t - last_fit[i] >= REFIT_EVERY_S:
+                    gp.fit_hyperparameters()
+                    last_fit[i] = t
+            log["t"].append(t)
+            log["pos"].append(float(np.linalg.norm(state.q_ned[i] - q_ref)))
+            log["att"].append(math.acos(min(1.0, max(-1.0, 0.5 * (np.trace(R) - 1.0)))))
+        state = new_state
+    base, comp = ({key: np.array(val) for key, val in log.items()} for log in logs)
+    return base, comp
+
+
+@pytest.mark.slow
+def test_gp_compensation_with_agent_sim() -> None:
+    """companion.core.agent_sim plant, same seed, with and without μ_GP: RMS position and
+    attitude error over [38, 50] s drop by ≥ 50% (the issue's criterion); the true f_uk lies
+    inside μ ± 2σ for ≥ 90% of the samples (six components pooled) once the window is full.
+    BLAS is pinned to one thread as in the companion's loop (PAPER_NOTES: two OpenBLAS
+    copies on two cores oversubscribe; an O(n²) window update then took 10 ms, not 0.2 ms)."""
+    with threadpool_limits(limits=1):
+        _check(*fly_agent_sim(seed=0))
+
+
+@pytest.mark.slow
+def test_gp_compensation_with_independent_plant() -> None:
+    """The same criteria on the plant of this file (independent of control.py's terms)."""
+    with threadpool_limits(limits=1):
+        _check(fly(compensate=False, seed=0), fly(compensate=True, seed=0))
