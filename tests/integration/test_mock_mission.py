@@ -19,12 +19,7 @@ from mavsdk.plugins.mission import MissionItem as PlanItem
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
 from pymavlink import mavutil
 
-pytestmark = [
-    pytest.mark.integration,
-    # tests/conftest.py's Procs.start leaves its log files to the garbage collector; the
-    # ResourceWarning would otherwise become an unrelated setup error (filterwarnings=error).
-    pytest.mark.filterwarnings("ignore::ResourceWarning"),
-]
+pytestmark = pytest.mark.integration
 
 DISCOVERY_TIMEOUT_S = 15.0
 FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2",

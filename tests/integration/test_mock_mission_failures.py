@@ -16,12 +16,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-pytestmark = [
-    pytest.mark.integration,
-    # tests/conftest.py's Procs.start leaves its log files to the garbage collector; the
-    # ResourceWarning would otherwise become an unrelated setup error (filterwarnings=error).
-    pytest.mark.filterwarnings("ignore::ResourceWarning"),
-]
+pytestmark = pytest.mark.integration
 
 M = mavutil.mavlink
 LAT, LON = 473977420, 85455940

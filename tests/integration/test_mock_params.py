@@ -20,13 +20,7 @@ from pymavlink import mavutil
 
 from sitl_mock.px4_params import PX4_PARAMS
 
-pytestmark = [
-    pytest.mark.integration,
-    # tests/conftest.py's Procs.start hands Popen log files it never closes; CPython
-    # finalizes them at once with a ResourceWarning, which filterwarnings=error would
-    # turn into a setup error that says nothing about this test's subject.
-    pytest.mark.filterwarnings("ignore::ResourceWarning"),
-]
+pytestmark = pytest.mark.integration
 
 DISCOVERY_TIMEOUT_S = 15.0
 HOVER_OVERRIDE = 0.42
