@@ -197,3 +197,26 @@ def test_cut_link_mid_upload_fails_clearly_and_keeps_old_mission(procs, relayed,
     assert lines[0].endswith("the vehicle keeps its previous mission")
     relay.drop = lambda direction, types, rng: False
     assert items_wire_equal(download(procs, port, 1, tmp_path / "after.yaml"), old)
+
+
+def test_companion_downloads_its_schedule_on_the_api_link(procs, free_udp_ports):
+    """As the companion will: its own identity (vehicle sysid, compid 191) on the vehicle's
+    API link, the protocol state machine over pymavlink, items decoded into the schedule."""
+    from mission.protocol import PX4_TIMING
+    from mission.transfer import download_schedule, open_gcs, wait_vehicles
+
+    api, gcs = start_mock(procs, free_udp_ports, HEADON)
+    r = procs.run("mission", "upload", str(HEADON), "--connect", f"udpin:127.0.0.1:{gcs}", "--wait-s", "30",
+                  timeout_s=60)
+    assert r.returncode == 0, r.stderr
+    conn = open_gcs(f"udpin:127.0.0.1:{api}", sysid=1, compid=191)     # vehicle 1's API link
+    try:
+        assert wait_vehicles(conn, {1}, timeout_s=30) == {1}
+        sched = download_schedule(conn, 1, load_mission(HEADON).origin, PX4_TIMING)
+    finally:
+        conn.close()
+    want = load_mission(HEADON).vehicle(1)
+    assert len(sched.hops) == len(want.hops) == 2
+    for a, b in zip(want.hops, sched.hops):
+        assert (b.depart_s, b.arrive_s, b.hold_s) == (a.depart_s, a.arrive_s, a.hold_s)
+        assert max(abs(x - y) for x, y in zip(a.target.pos_ned_m, b.target.pos_ned_m)) < 0.01   # degE7
