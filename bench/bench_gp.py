@@ -7,7 +7,8 @@ Prints, for n = 250 points, 12-D inputs, 6 outputs:
 - a window update (drop oldest + append, O(n²)) against a full refit of the window
   (kernel + Cholesky + inverse factor, O(n³)) and scikit-learn's ``fit`` with optimizer=None;
 - the hyperparameter fit (isotropic and ARD), ``embed_state``;
-- Lemma 1's β and Δ̄ at N = 250, as printed (Srinivas) and Chowdhury–Gopalan.
+- Lemma 1's β and Δ̄ at N = 250, as printed (Srinivas) and Chowdhury–Gopalan, on a 12-D
+  random-walk window and on a window flown along a circle (like the closed-loop test).
 
 BLAS is pinned to one thread with threadpoolctl (numpy and scipy ship two OpenBLAS
 copies; on two cores they oversubscribe, PAPER_NOTES "numbers for performance work").
@@ -142,21 +143,39 @@ def main() -> None:
         print(f"  ARD        {fit_ard_ms:8.1f} ms  ({fit_ard.n_evaluations} LML evaluations, "
               f"{fit_ard_ms / fit_ard.n_evaluations:.2f} ms each), LML {fit_ard.log_marginal_likelihood:.3f}\n")
 
-        per = SlidingWindowGP(GPConfig())
-        for xi, yi in zip(x, y):
-            per.add(xi, yi)
-        per.fit_hyperparameters()
-        for delta in (0.95, 0.99):
-            rep = per.bound(delta, xq)
-            print(f"Lemma 1 at N = {rep.n_points}, delta = {delta} (per-output failure "
-                  f"{rep.failure_prob_per_output:.4f}), gamma = {rep.information_gain_nats:.1f} nats, "
-                  f"rho = {per.hyperparameters.noise_ratio:.3f}")
-            print(f"  B (plug-in |mu|_k)   {np.array2string(rep.rkhs_norm_bound, precision=2)}")
-            print(f"  beta printed         {np.array2string(rep.beta_printed, precision=0)}")
-            print(f"  beta Chowdhury-Gop.  {np.array2string(rep.beta_cg, precision=2)}")
-            print(f"  sigma(x)             {np.array2string(rep.std_at_x, precision=4)}")
-            print(f"  Delta_bar(x) printed {rep.delta_bar_printed:10.3f}   CG {rep.delta_bar_cg:8.3f}"
-                  f"   (plotted: {rep.plotted})")
+        for name, (xw, yw) in (("12-D random walk", (x, y)), ("flown circle, 10 Hz", _circle_window(rng))):
+            per = SlidingWindowGP(GPConfig())
+            for xi, yi in zip(xw, yw):
+                per.add(xi, yi)
+            per.fit_hyperparameters()
+            for delta in (0.95, 0.99):
+                rep = per.bound(delta, xw[-1])
+                print(f"Lemma 1, {name} window: N = {rep.n_points}, delta = {delta} (per-output failure "
+                      f"{rep.failure_prob_per_output:.4f}), gamma = {rep.information_gain_nats:.1f} nats, "
+                      f"rho = {per.hyperparameters.noise_ratio:.3f}")
+                print(f"  B (plug-in |mu|_k)   {np.array2string(rep.rkhs_norm_bound, precision=2)}")
+                print(f"  beta printed         {np.array2string(rep.beta_printed, precision=0)}")
+                print(f"  beta Chowdhury-Gop.  {np.array2string(rep.beta_cg, precision=2)}")
+                print(f"  sigma(x_last)        {np.array2string(rep.std_at_x, precision=4)}")
+                print(f"  Delta_bar printed {rep.delta_bar_printed:10.3f}   CG {rep.delta_bar_cg:8.3f}"
+                      f"   (plotted: {rep.plotted})")
+
+
+def _circle_window(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """250 states sampled at 10 Hz on a 3 m circle (20 s period) with small attitude and rate
+    wobble, embedded as embed_state does; outputs: drag in a 3 m/s wind and a CG-offset
+    torque as accelerations, plus IMU-like noise (the closed-loop test's disturbance)."""
+    t = np.arange(250) * 0.1
+    w = 2 * np.pi / 20.0
+    pos = np.stack([3 * np.cos(w * t), 3 * np.sin(w * t), -5 + 0.5 * np.sin(2 * w * t)], axis=1)
+    vel = np.stack([-3 * w * np.sin(w * t), 3 * w * np.cos(w * t), w * np.cos(2 * w * t)], axis=1)
+    rot = 0.06 + 0.01 * rng.normal(size=(250, 3))
+    om = 0.02 * rng.normal(size=(250, 3))
+    x = np.hstack([pos, rot, om, vel])
+    drag = 0.4 * (np.array([3.0, -1.5, 0.0]) - vel) / 1.3
+    torque = np.stack([-0.04 * np.cos(rot[:, 1]), 0.05 * np.cos(rot[:, 0]), np.full(250, 0.5)], axis=1)
+    y = np.hstack([torque * 3.0, drag])
+    return x, y + np.array([0.3, 0.3, 0.3, 0.1, 0.1, 0.1]) * rng.normal(size=y.shape)
 
 
 if __name__ == "__main__":
