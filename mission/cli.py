@@ -126,9 +126,26 @@ def items_to_yaml(sysid: int, items: Sequence[MissionItemInt]) -> str:
     return yaml.safe_dump({"sysid": sysid, "items": rows}, sort_keys=False, default_flow_style=None, width=200)
 
 
+def compare_with_mission(mission: Mission, sysid: int, items: Sequence[MissionItemInt]) -> str:
+    """One line saying whether ``items`` are what ``mission`` gives vehicle ``sysid``."""
+    from mission.items import ItemsError, items_to_schedule, mission_items
+    from mission.messages import items_wire_equal
+    if sysid not in mission.sysids:
+        return f"vehicle {sysid} is not in mission '{mission.name}'"
+    if items_wire_equal(list(items), mission_items(mission, sysid)):
+        return f"vehicle {sysid} holds its schedule of mission '{mission.name}' ({len(mission.vehicle(sysid).hops)} hops)"
+    try:
+        sched = items_to_schedule(items, mission.origin)
+    except ItemsError as exc:
+        return f"vehicle {sysid} holds a mission that is not a schedule: {exc}"
+    return (f"vehicle {sysid} holds a different schedule than mission '{mission.name}' gives it "
+            f"({len(sched.hops)} hops instead of {len(mission.vehicle(sysid).hops)}, or other poses or times)")
+
+
 def cmd_download(args: argparse.Namespace) -> int:
     from mission.transfer import download
     config = _config(args)
+    reference = load_mission(args.mission) if args.mission else None
     conn = _connect(args, [args.vehicle])
     try:
         items = download(conn, args.vehicle, config)
@@ -143,6 +160,8 @@ def cmd_download(args: argparse.Namespace) -> int:
         _out(f"vehicle {args.vehicle}: {len(items)} items saved to {args.out}")
     else:
         sys.stdout.write(text)
+    if reference is not None:
+        _out(compare_with_mission(reference, args.vehicle, items))
     return EXIT_OK
 
 
@@ -172,6 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("download", help="print or save the mission a vehicle holds")
     d.add_argument("--vehicle", type=int, required=True, help="sysid of the vehicle")
     d.add_argument("--out", help="write the items to this YAML file instead of printing them")
+    d.add_argument("--mission", help="also say whether the vehicle holds its schedule of this mission file")
     _link_options(d)
     d.set_defaults(func=cmd_download)
     # `mission fly FILE --sitl ...` (the SITL runner) registers here when it exists.

@@ -64,6 +64,10 @@ def test_upload_paper_mission_to_seven_vehicles(procs, free_udp_ports, tmp_path)
     m = load_mission(PAPER)
     for sysid in (1, 7):                     # an independent download per vehicle
         assert items_wire_equal(download(procs, gcs, sysid, tmp_path / f"v{sysid}.yaml"), mission_items(m, sysid))
+    r = procs.run("mission", "download", "--connect", f"udpin:127.0.0.1:{gcs}", "--vehicle", "4", "--mission",
+                  str(PAPER), "--out", str(tmp_path / "v4.yaml"), "--wait-s", "30", timeout_s=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == "vehicle 4 holds its schedule of mission 'aerial_filming' (21 hops)"
 
 
 def test_upload_without_vehicle_fails_in_one_line(procs, free_udp_ports):

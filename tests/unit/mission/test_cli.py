@@ -70,3 +70,15 @@ def test_saved_download_format_roundtrips():
     doc = yaml.safe_load(items_to_yaml(1, items))
     assert doc["sysid"] == 1
     assert items_wire_equal([MissionItemInt(**row) for row in doc["items"]], items)
+
+
+def test_compare_with_mission_lines():
+    from mission.cli import compare_with_mission
+    from dataclasses import replace
+    m = load_mission(HEADON)
+    items = mission_items(m, 2)
+    assert compare_with_mission(m, 2, items) == "vehicle 2 holds its schedule of mission 'headon_2' (2 hops)"
+    assert compare_with_mission(m, 7, items) == "vehicle 7 is not in mission 'headon_2'"
+    moved = [replace(items[0], x=items[0].x + 1000), *items[1:]]
+    assert compare_with_mission(m, 2, moved).startswith("vehicle 2 holds a different schedule")
+    assert "not a schedule: item 0" in compare_with_mission(m, 2, [replace(items[0], command=22)])
