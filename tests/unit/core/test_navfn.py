@@ -1,0 +1,293 @@
+"""Navigation function psi_i: every gradient against central differences, invariants.
+
+Reference for gradients: central differences of the same scalar function along the
+six group directions g exp(h e_k) (left-trivialized differential, DESIGN section 4) and
+along the Euclidean axes of each neighbour position. Step h = 1e-6: truncation
+~h^2 |f'''| ~ 1e-12 and round-off ~eps |f| / h ~ 2e-10 for |f| ~ 1; so we assert
+|analytic - fd| <= 1e-6 (1 + |analytic|) which is far below any sign, factor or
+missing-term error (those are O(|gradient|)). Configurations keep every neighbour at
+least 1.7 m away (outside the 1.5 m safety distance) and, for the piecewise parts
+(saturation knee at x0 and at d_c, f at X), a test that its pieces join C^1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from companion.core import navfn, se3
+from companion.core.camera import CameraParams
+
+H = 1e-6
+P = navfn.NavParams()
+P_NOCAM = navfn.NavParams(camera=None)
+P_K3 = navfn.NavParams(k=3.0)
+
+
+def _config(seed: int, n: int, spread_m: tuple[float, float] = (1.7, 9.0)):
+    rng = np.random.default_rng(seed)
+    R = se3.so3_exp(rng.normal(size=3))
+    q = rng.normal(size=3) * 5.0
+    dirs = rng.normal(size=(n, 3))
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    nbr = q + dirs * rng.uniform(*spread_m, size=(n, 1))
+    # put one neighbour into the camera cone so the camera factor is active
+    if n > 0:
+        nbr[0] = q + R @ np.array([1.0, 0.1, -0.05]) * rng.uniform(2.0, 12.0)
+    R_d = se3.so3_exp(rng.normal(size=3))
+    q_d = q + rng.normal(size=3) * 3.0
+    return R, q, R_d, q_d, nbr
+
+
+def _group_fd(fun, R, q):
+    out = np.zeros(6)
+    for k in range(6):
+        e = np.zeros(6)
+        e[k] = H
+        Rp, qp = se3.right_perturb(R, q, e)
+        Rm, qm = se3.right_perturb(R, q, -e)
+        out[k] = (fun(Rp, qp) - fun(Rm, qm)) / (2 * H)
+    return out
+
+
+def _nbr_fd(fun, nbr):
+    out = np.zeros_like(nbr)
+    for j in range(nbr.shape[0]):
+        for a in range(3):
+            p, m = nbr.copy(), nbr.copy()
+            p[j, a] += H
+            m[j, a] -= H
+            out[j, a] = (fun(p) - fun(m)) / (2 * H)
+    return out
+
+
+def _close(analytic, fd):
+    np.testing.assert_allclose(analytic, fd, rtol=0, atol=1e-6 * (1.0 + np.abs(analytic).max()))
+
+
+seeds = st.integers(min_value=0, max_value=2**31 - 1)
+
+
+@given(seeds)
+@settings(max_examples=40, deadline=None)
+def test_gamma_gradient(seed):
+    """gamma's se(3)* gradient (PAPER_NOTES 1 formula) vs group central differences."""
+    R, q, R_d, q_d, _ = _config(seed, 0)
+    _, g = navfn.gamma_and_grad(R[None], q[None], R_d[None], q_d[None], P)
+    fd = _group_fd(lambda R_, q_: navfn.gamma_and_grad(R_[None], q_[None], R_d[None], q_d[None], P)[0][0], R, q)
+    _close(g[0], fd)
+
+
+def test_gamma_erratum_sign_and_unique_zero():
+    """gamma >= 0 with gamma = 0 only at g_d (the paper's printed tr(R R_d^T - I) is <= 0)."""
+    rng = np.random.default_rng(7)
+    R_d = se3.so3_exp(rng.normal(size=3))
+    q_d = rng.normal(size=3)
+    g0, d0 = navfn.gamma_and_grad(R_d[None], q_d[None], R_d[None], q_d[None], P)
+    assert abs(g0[0]) < 1e-14 and np.abs(d0).max() < 1e-14
+    for _ in range(500):
+        R = se3.so3_exp(rng.normal(size=3) * 2)
+        q = q_d + rng.normal(size=3) * 0.1
+        g, _ = navfn.gamma_and_grad(R[None], q[None], R_d[None], q_d[None], P)
+        assert g[0] > 0.0
+    # the four rotations R_d diag(+-1) are the attitude critical points; distinct Ghat makes their values differ
+    vals = []
+    for s in ([1, -1, -1], [-1, 1, -1], [-1, -1, 1]):
+        R = R_d @ np.diag(s)
+        vals.append(navfn.gamma_and_grad(R[None], q_d[None], R_d[None], q_d[None], P)[0][0])
+    assert len({round(v, 12) for v in vals}) == 3
+
+
+@given(st.floats(min_value=0.3, max_value=90.0), st.floats(min_value=1.0, max_value=2.0))
+@settings(max_examples=200, deadline=None)
+def test_rpf_derivative(d2, r_sum):
+    """db/d(d^2) of the normalized, saturated RPF vs central differences in d^2."""
+    b, db = navfn.rpf(np.array([d2]), np.array([r_sum]), P)
+    bp, _ = navfn.rpf(np.array([d2 + H]), np.array([r_sum]), P)
+    bm, _ = navfn.rpf(np.array([d2 - H]), np.array([r_sum]), P)
+    assert 0.0 < b[0] <= 1.0
+    assert abs(db[0] - (bp[0] - bm[0]) / (2 * H)) <= 1e-6 * (1 + abs(db[0]))
+
+
+def test_rpf_is_c1_at_every_joint_and_one_beyond_dc():
+    """Value and slope continuous at the contact floor, the knee start x0 and at d_c."""
+    r = np.array([1.5])
+    dc2, r2 = P.sensing_radius_m**2, 2.25
+    a = 2 / (1 + P.knee_x0)
+    joints_x = [P.contact_floor / a, P.knee_x0, 1.0]
+    for x in joints_x:
+        d2 = r2 + x * (dc2 - r2)
+        e = 1e-9
+        bl, dl = navfn.rpf(np.array([d2 - e]), r, P)
+        br, dr = navfn.rpf(np.array([d2 + e]), r, P)
+        assert abs(bl[0] - br[0]) < 1e-9
+        assert abs(dl[0] - dr[0]) < 1e-6 * (1 + abs(dl[0]))
+    b, db = navfn.rpf(np.array([dc2, dc2 * 4]), np.array([1.5, 1.5]), P)
+    assert np.all(b == 1.0) and np.all(db == 0.0)
+
+
+@given(seeds, st.integers(min_value=1, max_value=6))
+@settings(max_examples=40, deadline=None)
+def test_rvf_gradient_wrt_slot_rpfs(seed, m):
+    """d(sum log h_R)/d b_j (all relations and levels) vs central differences in b_j."""
+    rng = np.random.default_rng(seed)
+    b = rng.uniform(0.02, 0.98, size=(1, m))
+    _, g, _ = navfn.rvf_log(b, m, P.lambda_rvf, P.sigma_rvf)
+    fd = np.zeros(m)
+    for j in range(m):
+        bp, bm = b.copy(), b.copy()
+        bp[0, j] += H
+        bm[0, j] -= H
+        fd[j] = (navfn.rvf_log(bp, m, P.lambda_rvf, P.sigma_rvf)[0][0]
+                 - navfn.rvf_log(bm, m, P.lambda_rvf, P.sigma_rvf)[0][0]) / (2 * H)
+    _close(g[0], fd)
+
+
+def test_rvf_matches_paper_formula_by_explicit_enumeration():
+    """Reference: h_R written out with Python sets and products (no log space), m = 4."""
+    import itertools
+
+    rng = np.random.default_rng(3)
+    m, lam, sig = 4, P.lambda_rvf, P.sigma_rvf
+    b = rng.uniform(0.05, 0.95, size=m)
+    rels = [c for lv in range(1, m + 1) for c in itertools.combinations(range(m), lv)]
+    bR = {c: 1 - math.prod(1 - b[j] for j in c) for c in rels}
+    total = 0.0
+    for c in rels:
+        Bc = math.prod(bR[o] for o in rels if len(o) == len(c) and o != c)
+        h = bR[c] + lam * bR[c] * (1 - bR[c]) / (bR[c] + Bc ** (1 / sig))
+        total += math.log(h)
+    got = navfn.rvf_log(b[None], m, lam, sig)[0][0]
+    assert abs(got - total) < 1e-12
+    assert navfn.relation_structure(m)[0].shape == (15, 4)
+    assert navfn.relation_structure(6)[0].shape == (63, 6)  # PAPER_NOTES 3: levels 6, 15, 20, 15, 6, 1
+
+
+@given(seeds, st.integers(min_value=1, max_value=7))
+@settings(max_examples=30, deadline=None)
+def test_logG_gradients(seed, n):
+    """log G (relations + camera): se(3)* gradient and neighbour gradients vs differences."""
+    R, q, _, _, nbr = _config(seed, n)
+    lg = lambda R_, q_, nb=nbr: navfn.log_G(R_, q_, nb, P)  # noqa: E731
+    out = navfn.log_G_batch(R[None], q[None], nbr[None], P)
+    _close(out[1][0], _group_fd(lg, R, q))
+    _close(out[2][0], _nbr_fd(lambda nb: navfn.log_G(R, q, nb, P), nbr))
+
+
+@given(st.floats(min_value=0.0, max_value=1.5))
+@settings(max_examples=200, deadline=None)
+def test_f_derivative_and_c1_at_X(G):
+    """f'(G) vs central differences; f(X) = f'(X) = 0 (paper section III coefficients)."""
+    assume(abs(G - P.x_threshold) > 1e-5)
+    f, fp = navfn.f_and_grad(np.array([G]), P)
+    fpl = navfn.f_and_grad(np.array([G + H]), P)[0][0]
+    fmi = navfn.f_and_grad(np.array([G - H]), P)[0][0]
+    assert abs(fp[0] - (fpl - fmi) / (2 * H)) < 1e-6
+    fX, fpX = navfn.f_and_grad(np.array([P.x_threshold]), P)
+    assert abs(fX[0]) < 1e-12 and abs(fpX[0]) < 1e-12
+    assert navfn.f_and_grad(np.array([0.0]), P)[0][0] == P.a0
+
+
+@given(seeds, st.integers(min_value=0, max_value=7), st.sampled_from(["default", "nocam", "k3"]))
+@settings(max_examples=40, deadline=None)
+def test_psi_gradients(seed, n, which):
+    """dpsi (se(3)*) and dpsi/dq_j vs central differences, for k = 1 and k = 3, camera on/off."""
+    p = {"default": P, "nocam": P_NOCAM, "k3": P_K3}[which]
+    R, q, R_d, q_d, nbr = _config(seed, n)
+    dpsi, dnbr = navfn.gradient(R, q, R_d, q_d, nbr, p)
+    _close(dpsi, _group_fd(lambda R_, q_: navfn.potential(R_, q_, R_d, q_d, nbr, p), R, q))
+    if n:
+        _close(dnbr, _nbr_fd(lambda nb: navfn.potential(R, q, R_d, q_d, nb, p), nbr))
+
+
+def test_psi_gradient_with_f_active():
+    """Configurations with G < X (f active) still match differences (f enters via N)."""
+    rng = np.random.default_rng(5)
+    R, q = se3.so3_exp(rng.normal(size=3)), np.zeros(3)
+    R_d, q_d = np.eye(3), np.array([3.0, -2.0, 1.0])
+    hits = 0
+    for d in np.linspace(1.6, 4.0, 25):
+        u = rng.normal(size=3)
+        nbr = np.vstack([d * u / np.linalg.norm(u), [[6.0, 5.0, 0.0]]])
+        G = navfn.G_value(R, q, nbr, P)
+        if not 0.01 < G < P.x_threshold:
+            continue
+        hits += 1
+        dpsi, dnbr = navfn.gradient(R, q, R_d, q_d, nbr, P)
+        _close(dpsi, _group_fd(lambda R_, q_: navfn.potential(R_, q_, R_d, q_d, nbr, P), R, q))
+        _close(dnbr, _nbr_fd(lambda nb: navfn.potential(R, q, R_d, q_d, nb, P), nbr))
+    assert hits >= 3
+
+
+def test_free_space_G_is_one_and_far_neighbours_are_neutral():
+    """G = 1 with nobody inside d_c (PAPER_NOTES 2); a neighbour beyond d_c changes nothing."""
+    R, q = np.eye(3), np.zeros(3)
+    far = np.array([[20.0, 0, 0], [0, 9.0, 0], [0, 0, -30.0]])
+    assert navfn.G_value(R, q, far, P_NOCAM) == 1.0
+    near = np.array([[0.0, 3.0, 0.5], [2.5, -1.0, 0.0]])
+    g_near = navfn.log_G(R, q, near, P_NOCAM)
+    g_both = navfn.log_G(R, q, np.vstack([near, far]), P_NOCAM)
+    assert g_near < 0.0 and abs(g_near - g_both) < 1e-13
+
+
+def test_G_continuous_when_neighbour_crosses_sensing_radius():
+    """log G just inside vs just outside d_c differ by O(step) (no jump; PAPER_NOTES 3)."""
+    R, q = np.eye(3), np.zeros(3)
+    others = np.array([[0.0, 3.0, 0.0], [0.0, -2.5, 1.0]])
+    dc = P.sensing_radius_m
+    vals = [navfn.log_G(R, q, np.vstack([others, [[0.0, 0.0, dc + s]]]), P_NOCAM) for s in (-1e-6, 1e-6)]
+    assert abs(vals[0] - vals[1]) < 1e-9
+
+
+def test_G_vanishes_at_contact_and_psi_reaches_one():
+    """Barrier: G -> 0 and psi -> 1 as a neighbour approaches r_i + r_j (paper section III)."""
+    R, q = np.eye(3), np.zeros(3)
+    R_d, q_d = np.eye(3), np.array([5.0, 0.0, 0.0])
+    prev = None
+    for d in (4.0, 3.0, 2.0, 1.6, 1.51, 1.5001):
+        G = navfn.G_value(R, q, np.array([[0.0, d, 0.0]]), P_NOCAM)
+        psi = navfn.potential(R, q, R_d, q_d, np.array([[0.0, d, 0.0]]), P_NOCAM)
+        if prev is not None:
+            assert G < prev
+        prev = G
+    assert G < 1e-3 and psi > 0.999
+
+
+def test_relation_cap_and_batch_equals_single():
+    """Batch evaluation equals per-agent calls; n_relations = 2^n_in - 1 with n_in <= cap."""
+    rng = np.random.default_rng(11)
+    cases = [_config(int(s), 7) for s in rng.integers(0, 1000, size=4)]
+    R = np.stack([c[0] for c in cases])
+    q = np.stack([c[1] for c in cases])
+    R_d = np.stack([c[2] for c in cases])
+    q_d = np.stack([c[3] for c in cases])
+    nbr = np.stack([c[4] for c in cases])
+    ev = navfn.evaluate(R, q, R_d, q_d, nbr, P)
+    for i in range(4):
+        assert abs(ev.psi[i] - navfn.potential(R[i], q[i], R_d[i], q_d[i], nbr[i], P)) < 1e-14
+    assert np.all(ev.n_in_range <= P.max_neighbours)
+    assert np.all(ev.n_relations == 2**ev.n_in_range - 1)
+
+
+def test_G_value_check_for_targets():
+    """The validator's check: targets 10 m apart (paper section V) give G = 1 > X without
+    the camera; a neighbour on the boresight at 9 m (beyond d_c, inside the camera's full
+    weight) pulls G to the camera floor, below X."""
+    R = np.eye(3)
+    targets = np.array([[0.0, 10.0, 0.0], [10.0, 10.0, -5.0]])
+    assert navfn.G_value(R, np.zeros(3), targets, P, include_camera=False) > P.x_threshold
+    G_cam = navfn.G_value(R, np.zeros(3), np.array([[9.0, 0.0, 0.0]]), P)
+    assert G_cam < P.x_threshold
+    assert abs(G_cam - CameraParams().floor) < 1e-12  # on the boresight inside fade_start: floor
+
+
+def test_params_validation():
+    """Typed errors for inconsistent parameters."""
+    with pytest.raises(navfn.NavParamsError):
+        navfn.NavParams(g_hat=(1.0, 1.0, 0.5))
+    with pytest.raises(navfn.NavParamsError):
+        navfn.NavParams(sensing_radius_m=1.0)
