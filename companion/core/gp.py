@@ -37,16 +37,24 @@ Model
 
 Window and updates
     At most ``window_size`` = 250 points (paper §V); adding to a full window drops the
-    oldest. Only the inverse Cholesky factor L⁻¹ of C = K_c + ρ² I is kept: appending a
-    point adds a row (O(n²)); dropping the oldest is the rank-one update
-    C₂₂ = L₂₂L₂₂ᵀ + l₂₁l₂₁ᵀ, whose factor L₂₂M has M = chol(I + wwᵀ) in closed form
-    (Gill, Golub, Murray & Saunders 1974), and M⁻¹ too, so L⁻¹ is updated in O(n²)
-    without a refit. Every ``refactor_every`` updates the factor is recomputed from scratch
-    to stop round-off drift.
+    oldest. Kept is a square factor F with FᵀF = C⁻¹, C = K_c + ρ² I (after a refit
+    F = L⁻¹, the inverse Cholesky factor). Appending a point is the block inverse:
+    l = Fc, d² = 1 + ρ² − ‖l‖², F_new = [[F, 0], [−lᵀF/d, 1/d]]. Dropping the oldest uses
+    C₂₂⁻¹ = Gᵀ(I − ffᵀ/‖f‖²)G for F = [f | G]: the Householder reflection Q with
+    Qf = ∓‖f‖e₀ turns the projector into I − e₀e₀ᵀ, so F' = QG without its first row
+    (F stops being triangular, which the predictor does not need). Both are O(n²) (a few
+    matrix-vector products and one rank-1 update), orthogonal or block-inverse steps, hence
+    backward stable: after 300 slides a refit differs by ~1e-15. Every ``refactor_every``
+    updates the factor is recomputed from scratch anyway.
 
 Hot path
-    ``predict`` keeps H = [αᵀ; L⁻¹] (α = C⁻¹Y) so one mean + variance is one exponential
-    of n values and one (6 + n) × n matrix-vector product.
+    ``predict`` keeps H = [αᵀ; F] (α = C⁻¹Y) and the inputs as [z | −½‖z‖² | −½], so one
+    mean + variance of the six outputs is one n × (d + 2) product, one exponential of n
+    values and one (6 + n) × n matrix-vector product (bench/bench_gp.py). ``predict``
+    allocates its own buffers (re-entrant); ``add``/``fit_hyperparameters`` mutate the
+    window and must not run concurrently with it. Pin BLAS to one thread in the control
+    loop (threadpoolctl): two OpenBLAS copies on two cores turn a 0.2 ms window update
+    into 10 ms.
 
 Hyperparameters
     ``fit_hyperparameters`` (off the hot path: call it occasionally) re-standardizes the

@@ -21,14 +21,20 @@ and β ∈ R⁶. Two choices of β are computed here:
 
       β_j = sqrt(2 B_j² + 300 γ ln³((N + 1) / δ_f))
 
-  It grows like ln³ and is vacuous on our window: about 10⁴ at N = 250 (PAPER_NOTES 13).
+  It grows like ln³ and is vacuous: at N = 250, δ = 0.95 it is 2.3·10³ on a window flown
+  along a circle (γ ≈ 16–20 nats) and 0.7–1.4·10⁴ on 12-D random windows (γ ≈ 140–560);
+  PAPER_NOTES 13 quotes 1.4–2.4·10⁴.
 
-* **Chowdhury–Gopalan** style (Chowdhury & Gopalan 2017, Theorem 2, in the form of
-  Abbasi-Yadkori's self-normalized bound with the regularizer equal to the GP's noise
-  variance)::
+* **Chowdhury–Gopalan** style::
 
       β_j = B_j + R √(2 (γ + 1 + ln(1/δ_f)))
 
+  Chowdhury & Gopalan (2017, Theorem 2) state it for a kernel bounded by 1 and the
+  posterior regularized by λ = 1 + η; rescaled so that the regularizer is the GP's own
+  noise variance (as Abbasi-Yadkori's self-normalized bound allows; cf. Fiedler, Scherer &
+  Trimpe 2021) it reads as above with R in units of σ_n and γ = ½ log det(I + σ_n⁻²K).
+  "Style" because we apply it to the GP's own posterior and keep the +1. Values at
+  N = 250, δ = 0.95: ≈ 8–12 on the flown window, 24–36 on the random ones (B plug-in).
   This is the one the report plots (``BoundReport.plotted == "cg"``).
 
 Symbols and units:
