@@ -65,8 +65,14 @@ class InnerLoopResult:
     rate_sp_frd_rad_s: np.ndarray
 
 
-def _c(a: np.ndarray, n: int, shape: tuple, dtype=float) -> np.ndarray:
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=dtype), (n, *shape)))
+def _c(a: np.ndarray, n: int, shape: tuple, dtype=np.float64) -> np.ndarray:
+    """C-contiguous (n, *shape) array of ``dtype`` from ``a``, copying only if needed."""
+    full = (n, *shape)
+    if type(a) is np.ndarray and a.shape == full and a.dtype == dtype and a.flags.c_contiguous:
+        return a
+    out = np.empty(full, dtype=dtype)
+    out[...] = a
+    return out
 
 
 def _control_consts(gains: fc.FlightControlConfig, physics_cfg: PhysicsConfig, dt_s: float) -> tuple:

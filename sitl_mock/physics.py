@@ -11,7 +11,7 @@ One ``step`` (fixed dt, inputs held over the step):
    (p += v dt + a dt^2 / 2, v += a dt), so free fall is exact;
 4. rotation: Euler's equations J w' = tau - w x J w (diagonal J) by Heun's method
    (2nd order), attitude by the exact quaternion exponential of the mean body rate,
-   q <- q (x) exp(w_mean dt / 2), then renormalized;
+   q <- q (x) exp(w_mean dt), then renormalized;
 5. ground contact (ground plane z = 0): a vehicle whose new z is >= 0 is put on the
    ground: z = 0, velocity and body rates zero (sticky, perfectly inelastic: no
    penetration, no bounce, no sliding), attitude levelled to its heading. It leaves the
@@ -19,6 +19,11 @@ One ``step`` (fixed dt, inputs held over the step):
 
 The specific force (what an accelerometer measures, FRD, m/s^2) is returned with the
 new state: R^T (a - g e_z); (0, 0, -g) for a vehicle resting level on the ground.
+
+Implementations: ``step_numpy`` (vectorized numpy, the reference) and ``step_compiled``
+(``kernels.physics_kernel``, compiled by numba when installed); ``step`` picks the compiled
+one when numba is available. They agree to 1e-12 (tests/unit/sitl_mock/test_physics_kernels.py).
+For a whole control tick with the inner flight control use ``inner_loop.run_inner_loop``.
 
 Quaternion helpers (quat_mul, quat_to_dcm, ...) live here too; scipy's Rotation uses
 [x, y, z, w] and is converted only by ``quat_wxyz_to_rotation`` / ``rotation_to_quat_wxyz``.
@@ -336,10 +341,12 @@ def _kernel_consts(c: _Compiled) -> tuple:
 
 
 def _as_n3(a: np.ndarray, n: int) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    if a.shape == (n, 3) and a.flags.c_contiguous:
+    """(N, 3) C-contiguous float64 view of ``a`` ((N, 3) or (3,)), copying only if needed."""
+    if type(a) is np.ndarray and a.shape == (n, 3) and a.dtype == np.float64 and a.flags.c_contiguous:
         return a
-    return np.ascontiguousarray(np.broadcast_to(a, (n, 3)))
+    out = np.empty((n, 3))
+    out[:] = a
+    return out
 
 
 def step_compiled(
