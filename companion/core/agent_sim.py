@@ -29,6 +29,8 @@ API
     ``.control(state, targets, mu_gp=None) -> ControlOutput``
     ``.xi_dot(state, u) -> (N,6)`` exact plant acceleration (for GP targets)
     ``.step(state, targets, dt_s, mu_gp=None) -> (SwarmState, ControlOutput)``
+``rkmk4_step(state, accel_fn, dt_s) -> SwarmState``: the bare integrator,
+    accel_fn(t_s, R, q_ned, omega_frd, v_frd) -> xi_dot (N,6).
 ``simulate(sim, state0, target_fn, duration_s, dt_s, mu_gp_fn=None) -> Trajectory``
     target_fn(t_s) -> Targets; mu_gp_fn(state) -> (N,6) or None.
 Disturbance callback: ``disturbance(t_s, R, q_ned, omega_frd, v_frd) -> (N,6)`` body
@@ -129,27 +131,43 @@ class SwarmSim:
              mu_gp: np.ndarray | None = None) -> tuple[SwarmState, ctl.ControlOutput]:
         """One RKMK4 step; returns the new state and the control output at the step start."""
         out0 = self.control(state, targets, mu_gp)
-        R0 = state.R
 
-        def deriv(t, eta, q, om, v):
-            R = R0 @ se3.so3_exp(eta)
+        def accel(t, R, q, om, v):
             if self.hold_control:
                 u = out0.u
             else:
                 u = self.control(SwarmState(t, R, q, om, v), targets, mu_gp).u
-            a = self._accel(t, R, q, om, v, u)
-            eta_dot = np.einsum("nij,nj->ni", se3.so3_right_jacobian_inv(eta), om)
-            return eta_dot, np.einsum("nij,nj->ni", R, v), a[:, :3], a[:, 3:]
+            return self._accel(t, R, q, om, v, u)
 
-        y0 = (np.zeros((self.N, 3)), state.q_ned, state.omega_frd, state.v_frd)
-        h = dt_s
-        t0 = state.t_s
-        k1 = deriv(t0, *y0)
-        k2 = deriv(t0 + h / 2, *[y + h / 2 * k for y, k in zip(y0, k1)])
-        k3 = deriv(t0 + h / 2, *[y + h / 2 * k for y, k in zip(y0, k2)])
-        k4 = deriv(t0 + h, *[y + h * k for y, k in zip(y0, k3)])
-        y1 = [y + h / 6 * (a + 2 * b + 2 * c + d) for y, a, b, c, d in zip(y0, k1, k2, k3, k4)]
-        return SwarmState(t0 + h, R0 @ se3.so3_exp(y1[0]), y1[1], y1[2], y1[3]), out0
+        return rkmk4_step(state, accel, dt_s), out0
+
+
+AccelFn = Callable[[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def rkmk4_step(state: SwarmState, accel: AccelFn, dt_s: float) -> SwarmState:
+    """RKMK4 step of R_dot = R hat(Omega), q_dot = R v, xi_dot = accel(t, R, q, Omega, v).
+
+    R = R_n exp(hat(eta)) inside the step, eta_dot = J_r(eta)^-1 Omega, classical RK4 on
+    (eta, q, Omega, v) (module docstring).
+    """
+    R0 = state.R
+
+    def deriv(t, eta, q, om, v):
+        R = R0 @ se3.so3_exp(eta)
+        a = accel(t, R, q, om, v)
+        eta_dot = np.einsum("nij,nj->ni", se3.so3_right_jacobian_inv(eta), om)
+        return eta_dot, np.einsum("nij,nj->ni", R, v), a[:, :3], a[:, 3:]
+
+    y0 = (np.zeros_like(state.q_ned), state.q_ned, state.omega_frd, state.v_frd)
+    h = dt_s
+    t0 = state.t_s
+    k1 = deriv(t0, *y0)
+    k2 = deriv(t0 + h / 2, *[y + h / 2 * k for y, k in zip(y0, k1)])
+    k3 = deriv(t0 + h / 2, *[y + h / 2 * k for y, k in zip(y0, k2)])
+    k4 = deriv(t0 + h, *[y + h * k for y, k in zip(y0, k3)])
+    y1 = [y + h / 6 * (a + 2 * b + 2 * c + d) for y, a, b, c, d in zip(y0, k1, k2, k3, k4)]
+    return SwarmState(t0 + h, R0 @ se3.so3_exp(y1[0]), y1[1], y1[2], y1[3])
 
 
 def min_separation(sim: SwarmSim, q_ned: np.ndarray) -> np.ndarray:
