@@ -307,3 +307,35 @@ def test_embed_state_blocks_against_scipy() -> None:
     np.testing.assert_array_equal(np.bincount(block_index("vec")), [3, 9, 3, 3])
     with pytest.raises(GPInputError):
         embed_state(np.eye(2), q, om, v)
+
+
+def test_periodic_refactor_changes_nothing_but_round_off() -> None:
+    """refactor_every = 3 (a full refit every third add) vs never: same predictions to 1e-12
+    (both are exact up to round-off on a window with cond(C) ≈ 6e3)."""
+    rng = np.random.default_rng(8)
+    x, y = _window(rng, 60)
+    hyp = _hyp(12, rng, ard=False)
+    often = _filled(GPConfig(window_size=40, refactor_every=3), hyp, x, y)
+    never = _filled(GPConfig(window_size=40, refactor_every=10**9), hyp, x, y)
+    xq = _queries(rng, x[-40:])
+    for a, b in zip(often.predict_many(xq), never.predict_many(xq)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_fit_standardizes_per_block_with_floors() -> None:
+    """After a fit each block has ONE scale: its RMS std over the window, or the configured
+    floor when the block barely moves (here Ω is constant: hover-like)."""
+    rng = np.random.default_rng(9)
+    x, y = _window(rng, 100)
+    x[:, 6:9] = 0.3  # Ω block constant
+    cfg = GPConfig(n_restarts=1)
+    gp = SlidingWindowGP(cfg)
+    for xi, yi in zip(x, y):
+        gp.add(xi, yi)
+    hyp = gp.fit_hyperparameters().hyperparameters
+    blocks = block_index("log")
+    for b in range(4):
+        expected = max(np.sqrt(x[:, blocks == b].var(axis=0).mean()), cfg.block_std_floor[b])
+        np.testing.assert_allclose(hyp.input_scale[blocks == b], expected, rtol=1e-12)
+    assert hyp.input_scale[6] == cfg.block_std_floor[2]
+    np.testing.assert_allclose(hyp.input_center, x.mean(axis=0), rtol=1e-12)
