@@ -43,7 +43,8 @@ def _err(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def _load_valid(path: str) -> Mission:
+def _load_valid(path: str):  # type: ignore[no-untyped-def]
+    """(mission, validation report) of a valid mission file, else MissionError."""
     from mission.validate import validate
     mission = load_mission(path)
     report = validate(mission)
@@ -51,14 +52,22 @@ def _load_valid(path: str) -> Mission:
         _err(f"{path}: note: {note}")
     if report.issues:
         raise MissionError(report.issues)
-    return mission
+    return mission, report
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    mission = _load_valid(args.file)
+    mission, report = _load_valid(args.file)
     hops = sum(len(v.hops) for v in mission.vehicles)
     _out(f"{args.file}: valid: mission '{mission.name}', {len(mission.vehicles)} vehicles, {hops} hops, "
          f"{mission.end_s:g} s")
+    passes = report.close_passes
+    if passes:
+        p = passes[0]
+        n, e, d = p.midpoint_ned_m
+        _out(f"{args.file}: note: {len(passes)} encounter(s) where straight-line hops pass closer than the safety "
+             f"distance {mission.controller.safety_distance_m:g} m, for the controller to resolve; first: sysid "
+             f"{p.sysid_a} and {p.sysid_b} at t = {p.t_s:.1f} s, {p.distance_m:.2f} m apart near NED "
+             f"({n:.1f}, {e:.1f}, {d:.1f})")
     return EXIT_OK
 
 
@@ -84,7 +93,7 @@ def _connect(args: argparse.Namespace, sysids: list[int]):  # type: ignore[no-un
 def cmd_upload(args: argparse.Namespace) -> int:
     from mission.items import mission_items
     from mission.transfer import TransferError, upload_verified
-    mission = _load_valid(args.file)
+    mission, _ = _load_valid(args.file)
     sysids = list(mission.sysids)
     if args.vehicle is not None:
         if args.vehicle not in sysids:

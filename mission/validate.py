@@ -15,7 +15,9 @@
   paper's own targets put the UAV at q2 on the boresight of the one at q1, §V), so it
   is left out of this check;
 - parameter consistency: c > K (Theorem 1), contact distance < safety distance, the
-  GP switch-on and the disturbances inside the mission.
+  GP switch-on and the disturbances inside the mission;
+- for information (not an error): where the nominal straight-line paths come closer
+  than the safety distance (:mod:`mission.paths`), which the controller must resolve.
 
 ``validate(mission) -> Report``; ``Report.issues`` are :class:`mission.source.Issue`.
 """
@@ -30,6 +32,7 @@ import numpy as np
 
 from mission.model import Mission, Pose, Vehicle
 from mission.params import ControllerParams
+from mission.paths import ClosePass, close_passes
 from mission.source import Issue
 
 GFunction = Callable[[int, Sequence[Pose], Mission], float]
@@ -44,6 +47,9 @@ class GCheckUnavailable(Exception):
 class Report:
     issues: tuple[Issue, ...]
     notes: tuple[str, ...] = ()
+    """Warnings that do not make the mission invalid (e.g. a check that could not run)."""
+    close_passes: tuple[ClosePass, ...] = ()
+    """Encounters of the nominal straight-line paths below the safety distance (informational)."""
 
     @property
     def ok(self) -> bool:
@@ -125,7 +131,7 @@ def validate(mission: Mission, g_function: GFunction | None = None) -> Report:
                                         "consistent controller parameters"))
     if g_function is not None:
         _check_g(mission, g_function, issues)
-    return Report(issues=tuple(issues), notes=tuple(notes))
+    return Report(issues=tuple(issues), notes=tuple(notes), close_passes=tuple(close_passes(mission)))
 
 
 def _vpath(i: int, field: str) -> str:

@@ -108,3 +108,18 @@ def test_navfn_params_carry_the_mission_values():
     assert (p.w_rot, p.g_hat, p.length_m) == (c.attitude_weight, c.attitude_axis_weights, c.position_scale_m)
     assert p.camera.half_angle_rad == pytest.approx(np.radians(45.0)) and p.camera.range_m == 15.0
     assert V.navfn_params(m.controller, camera=False).camera is None
+
+
+def test_paper_head_on_encounter_is_found_where_paper_notes_7_put_it():
+    """PAPER_NOTES 7: the landing (q6 -> q7) and the take-off (q7 -> q1) straight hops meet at
+    paper (130, -32, 6), i.e. NED (-32, 130, -6), 4.8 s into the hop; it recurs every hop."""
+    from mission.paths import close_passes
+    m = load_mission(REPO / "missions" / "aerial_filming.yaml")
+    passes = close_passes(m, dt_s=0.02)
+    assert len(passes) == 21                                 # one per 8 s hop over 168 s
+    first = passes[0]
+    assert (first.sysid_a, first.sysid_b) == (6, 7)          # vehicle 6 lands, vehicle 7 takes off
+    assert first.t_s == pytest.approx(4.8, abs=0.02) and first.distance_m < 1e-9
+    assert first.midpoint_ned_m == pytest.approx((-32.0, 130.0, -6.0), abs=1e-9)
+    assert [p.t_s for p in passes] == pytest.approx([4.8 + 8 * k for k in range(21)], abs=0.02)
+    assert V.validate(m).close_passes == tuple(passes)
