@@ -75,14 +75,15 @@ def _hovering_sim(n: int, lockstep: bool, ports: list[int], gcs: int, truth: Pat
     return sim
 
 
-def _run(sim: Sim, sim_s: float) -> float:
+def _run(sim: Sim, sim_s: float) -> tuple[float, float]:
+    """(sim/wall, sim/CPU of this process) over ``sim_s`` of sim time."""
     end_us = sim.world.t_us + int(sim_s * 1e6)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim.run(lambda: sim.world.t_us >= end_us)
-    return sim_s / (time.perf_counter() - t0)
+    return sim_s / (time.perf_counter() - t0), sim_s / (time.process_time() - c0)
 
 
-def bench(n: int, sim_s: float, lockstep: bool) -> float:
+def bench(n: int, sim_s: float, lockstep: bool) -> tuple[float, float]:
     """Real-time factor for n vehicles hovering (after a takeoff that is not timed)."""
     ports = _free_ports(n + 1)
     api, gcs = ports[:n], ports[n]
@@ -97,7 +98,7 @@ def bench(n: int, sim_s: float, lockstep: bool) -> float:
             ap.update(t, _view(sim, sim.autopilots.index(ap)))
             assert ap.arm(t), ap.arming_check(t)
             ap._request_mode(MODE_TAKEOFF, t)  # noqa: SLF001 - bench drives the commander directly
-        _run(sim, 8.0)  # take off to 5 m (untimed)
+        _run(sim, 8.0)  # take off to 5 m (untimed; also compiles any JIT kernels)
         for ap in sim.autopilots:
             assert ap.mode == MODE_LOITER, ap.mode
         proc = None
@@ -131,11 +132,14 @@ def main() -> None:
     p.add_argument("--sim-s", type=float, default=20.0)
     p.add_argument("--vehicles", type=int, nargs="+", default=[1, 7])
     a = p.parse_args()
+    print("real-time factor = sim time / wall time (and / CPU time of the mock process; "
+          "the CPU figure does not depend on other load on the machine)")
     for n in a.vehicles:
         free = bench(n, a.sim_s, lockstep=False)
         lock = bench(n, a.sim_s, lockstep=True)
-        print(f"{n} vehicle(s) hovering, {a.sim_s:g} s sim: world {free:6.1f}x real time, "
-              f"lockstep with {n} client(s) {lock:6.1f}x real time")
+        print(f"{n} vehicle(s) hovering, {a.sim_s:g} s sim: "
+              f"world {free[0]:5.1f}x wall ({free[1]:5.1f}x CPU); "
+              f"lockstep with {n} client(s) {lock[0]:5.1f}x wall ({lock[1]:5.1f}x CPU)")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,9 @@ Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
   (OFFBOARD needs a live setpoint stream, AUTO.MISSION a mission). param2 = 21196
   forces arming and disarming, as PX4.
 - Offboard: accepted only after setpoints streamed for > 1 s at >= 2 Hz; attitude
-  setpoints without thrust are not proof of life (PX4 PR 27627). In OFFBOARD, no
+  setpoints without thrust are not proof of life (PX4 PR 27627). SET_ATTITUDE_TARGET
+  (attitude or body rates + thrust) and SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED
+  position and/or velocity, yaw) are flown. In OFFBOARD, no
   setpoint for COM_OF_LOSS_T s triggers COM_OBL_RC_ACT.
 - Landed detection with hysteresis; auto-disarm COM_DISARM_LAND s after landing and
   COM_DISARM_PRFLT s after arming without takeoff.
@@ -100,6 +102,8 @@ class ControlCommand:
     pos_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
     vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw_rad: float = 0.0
+    pos_weight: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Per axis: 1 tracks pos_ned, 0 flies vel_ned only (velocity setpoints)."""
 
 
 @dataclass(frozen=True)
@@ -152,6 +156,10 @@ class Autopilot:
         self._sp_q = (1.0, 0.0, 0.0, 0.0)
         self._sp_rates = (0.0, 0.0, 0.0)
         self._sp_thrust = 0.0
+        self._sp_pos = (0.0, 0.0, 0.0)
+        self._sp_vel = (0.0, 0.0, 0.0)
+        self._sp_weight = (1.0, 1.0, 1.0)
+        self._sp_yaw = 0.0
         self.failsafe_events: list[tuple[float, str]] = []
         self.requests: list[tuple[int, Any]] = []
         """(message id, requesting message) pairs from REQUEST_MESSAGE, drained by the shell."""
@@ -211,6 +219,9 @@ class Autopilot:
         if mtype == "SET_ATTITUDE_TARGET":
             self._on_attitude_target(msg, t_s)
             return []
+        if mtype == "SET_POSITION_TARGET_LOCAL_NED":
+            self._on_position_target(msg, t_s)
+            return []
         if mtype == "COMMAND_LONG":
             if msg.target_component not in (0, self.compid):
                 return []
@@ -254,6 +265,34 @@ class Autopilot:
         self._sp_rates = (0.0, 0.0, 0.0) if rates_ignored else tuple(float(r) for r in rates)  # type: ignore[assignment]
         self._sp_thrust = min(1.0, max(0.0, float(msg.thrust)))
         self._sp_kind = kind
+        if self._sp_last is None or t_s - self._sp_last > STREAM_MAX_GAP_S:
+            self._sp_first = t_s
+        self._sp_last = t_s
+
+    def _on_position_target(self, msg: Any, t_s: float) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED: position and/or velocity
+        (+ yaw) setpoints, flown by the position controller; they count as proof of life."""
+        if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, self.compid):
+            return
+        if msg.coordinate_frame != MAV.MAV_FRAME_LOCAL_NED:
+            return
+        mask = int(msg.type_mask)
+        pos_ignored = (mask & 0x7) == 0x7
+        vel_ignored = (mask & 0x38) == 0x38
+        if pos_ignored and vel_ignored:
+            return
+        pos = (msg.x, msg.y, msg.z)
+        vel = (msg.vx, msg.vy, msg.vz)
+        if (not pos_ignored and not all(math.isfinite(v) for v in pos)) or \
+                (not vel_ignored and not all(math.isfinite(v) for v in vel)):
+            return
+        yaw = float(msg.yaw) if not mask & 0x400 and math.isfinite(msg.yaw) else \
+            (_yaw_of(self._view.q_wxyz) if self._view is not None else 0.0)
+        self._sp_kind = ControlKind.POSITION
+        self._sp_pos = tuple(0.0 if pos_ignored else float(v) for v in pos)
+        self._sp_vel = tuple(0.0 if vel_ignored else float(v) for v in vel)
+        self._sp_weight = (0.0, 0.0, 0.0) if pos_ignored else (1.0, 1.0, 1.0)
+        self._sp_yaw = yaw
         if self._sp_last is None or t_s - self._sp_last > STREAM_MAX_GAP_S:
             self._sp_first = t_s
         self._sp_last = t_s
@@ -462,6 +501,11 @@ class Autopilot:
         if not self.armed:
             return ControlCommand(ControlKind.OFF)
         if self.mode == MODE_OFFBOARD:
+            if self._sp_kind is ControlKind.POSITION:
+                if self.landed and self._sp_weight[2] and self._sp_pos[2] > view.pos_ned[2] - IN_AIR_HEIGHT_M:
+                    return ControlCommand(ControlKind.IDLE)  # a target on the ground: stay down
+                return ControlCommand(ControlKind.POSITION, pos_ned=self._sp_pos, vel_ned=self._sp_vel,
+                                      yaw_rad=self._sp_yaw, pos_weight=self._sp_weight)
             return ControlCommand(self._sp_kind, q_wxyz=self._sp_q, rates_frd=self._sp_rates,
                                   thrust_norm=self._sp_thrust)
         sp: NavSetpoint | None = self.nav.setpoint(self.mode, t_s, view.pos_ned, view.vel_ned,

@@ -56,6 +56,10 @@ class WorldConfig:
     start_ned: tuple[tuple[float, float, float], ...] = ()
     start_yaw_deg: tuple[float, ...] = ()
     physics_hz: int = 500
+    control_hz: int = 250
+    """Inner-loop (attitude, rate, mixer) rate [Hz]; rotor commands are held between
+    updates. PX4 SITL runs its rate controller on the simulated IMU at 250 Hz (gazebo
+    iris IMU rate). The loop runs every max(1, physics_hz // control_hz) physics steps."""
     seed: int = 0
     noise: SensorNoise = field(default_factory=SensorNoise)
     origin_lla: tuple[float, float, float] = DEFAULT_ORIGIN_LLA
@@ -71,6 +75,8 @@ class WorldConfig:
         if self.start_ned and len(self.start_ned) != self.n_vehicles:
             raise WorldError(f"{len(self.start_ned)} start poses for {self.n_vehicles} vehicles")
         TickPlan(self.physics_hz)
+        if self.control_hz <= 0:
+            raise WorldError(f"control rate must be positive, got {self.control_hz} Hz")
 
     def start_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) start positions NED [m] and (N,) yaw [rad]; default a ground grid."""
@@ -141,8 +147,11 @@ class World:
         self.control.set_commands(commands, self.states, self.hover_thrust, np.asarray(landed, bool))
         dt = self.plan.dt_s
         cfg = self.cfg.physics
-        for _ in range(self.plan.substeps):
-            motor_cmd = self.control.motor_commands(self.states, dt)
+        every = max(1, self.cfg.physics_hz // self.cfg.control_hz)
+        motor_cmd = None
+        for k in range(self.plan.substeps):
+            if k % every == 0:
+                motor_cmd = self.control.motor_commands(self.states, dt * every)
             self.states, self.specific_force_frd = physics.step(
                 self.states, motor_cmd, self.wind_ned_m_s, self.fdist_ned_n, self.tdist_frd_nm,
                 cfg, dt)
@@ -221,6 +230,7 @@ class _FlightControl:
         self._pos_sp = np.zeros((n, 3))
         self._vel_ff = np.zeros((n, 3))
         self._yaw = np.zeros(n)
+        self._weight = np.ones((n, 3))
 
     def set_commands(self, commands: Sequence[ControlCommand], s: physics.BodyStates,
                      hover: np.ndarray, landed: np.ndarray) -> None:
@@ -240,6 +250,7 @@ class _FlightControl:
                 self._pos_sp[i] = c.pos_ned
                 self._vel_ff[i] = c.vel_ned
                 self._yaw[i] = c.yaw_rad
+                self._weight[i] = c.pos_weight
                 self.rates_ff[i] = 0.0
                 pos_idx.append(i)
         kind = self.kind
@@ -252,7 +263,7 @@ class _FlightControl:
         if grounded.any():
             self.rate_state = fcl.reset_rate_integral(self.rate_state, grounded)
         if pos_idx:
-            sp = fcl.PositionSetpoint(self._pos_sp, self._vel_ff, self._yaw, np.ones((self.n, 3)))
+            sp = fcl.PositionSetpoint(self._pos_sp, self._vel_ff, self._yaw, self._weight)
             q, thrust, self.pos_state = fcl.position_control(
                 self.pos_state, s.pos_ned_m, s.vel_ned_m_s, sp, hover, self.fc.position,
                 self.tick_dt_s)

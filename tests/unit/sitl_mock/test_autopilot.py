@@ -263,3 +263,42 @@ def test_nan_quaternion_setpoint_is_ignored():
         ap.handle(bad, k * 0.02)
     assert not ap.offboard_signal(1.2)
     assert math.isfinite(ap._sp_thrust)  # noqa: SLF001
+
+
+def position_setpoint(t_s: float, mask: int, pos=(0.0, 0.0, -5.0), vel=(0.0, 0.0, 0.0), frame=1):
+    return from_client(MAV.MAVLink_set_position_target_local_ned_message(
+        int(t_s * 1000), 1, 1, frame, mask, *pos, *vel, 0.0, 0.0, 0.0, 0.5, 0.0))
+
+
+def test_position_setpoints_count_and_are_flown():
+    ap = make()
+    pos_only = 0x9F8  # MAVSDK set_position_ned: ignore velocity (0x38), acceleration (0x1C0), yaw rate (0x800)
+    t = 0.0
+    for k in range(60):
+        t = k * 0.02
+        ap.handle(position_setpoint(t, pos_only), t)
+        ap.update(t, GROUND)
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), t)) == ACCEPTED
+    assert result(ap.handle(arm(), t)) == ACCEPTED
+    cmd = ap.update(t, GROUND)
+    assert cmd.kind is ControlKind.POSITION and cmd.pos_ned == (0.0, 0.0, -5.0)
+    assert cmd.yaw_rad == 0.5 and cmd.pos_weight == (1.0, 1.0, 1.0)
+
+
+def test_velocity_setpoint_flies_velocity_only():
+    ap = make()
+    vel_only = 0x9C7  # ignore position (0x7), acceleration (0x1C0), yaw rate (0x800)
+    for k in range(60):
+        ap.handle(position_setpoint(k * 0.02, vel_only, pos=(NAN, NAN, NAN), vel=(1.0, 0.0, -0.5)), k * 0.02)
+    ap.handle(set_mode(MODE_OFFBOARD), 1.18)
+    ap.handle(arm(), 1.18)
+    cmd = ap.update(1.18, AIR)
+    assert cmd.kind is ControlKind.POSITION and cmd.pos_weight == (0.0, 0.0, 0.0)
+    assert cmd.vel_ned == (1.0, 0.0, -0.5)
+
+
+def test_position_setpoint_in_other_frame_is_ignored():
+    ap = make()
+    for k in range(60):
+        ap.handle(position_setpoint(k * 0.02, 0x9F8, frame=8), k * 0.02)  # BODY_NED
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), 1.18)) == REJECTED
