@@ -68,34 +68,54 @@ def closest_approach(pos0_ned_m: np.ndarray, pos1_ned_m: np.ndarray) -> tuple[np
     return np.sqrt((closest * closest).sum(axis=2)), s
 
 
+_PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index arrays (i, j), i < j, of all pairs of n vehicles (row-major upper triangle)."""
+    hit = _PAIRS.get(n)
+    if hit is None:
+        hit = np.triu_indices(n, k=1)
+        _PAIRS[n] = hit
+    return hit
+
+
 def update(state: CollisionState, pos_ned_m: np.ndarray, t_s: float,
            config: CollisionConfig) -> tuple[CollisionState, tuple[ContactEvent, ...]]:
-    """Fold the positions at t_s into the running state; returns (state, new contacts)."""
+    """Fold the positions at t_s into the running state; returns (state, new contacts).
+
+    Works on the vector of the N (N - 1) / 2 pairs; the closest approach of each pair over
+    the straight-line motion since the previous call is what counts (see module doc)."""
     n = pos_ned_m.shape[0]
-    if state.pos_prev_ned_m is None or n < 2:
-        dist = pairwise_distances(pos_ned_m)
-        frac = np.ones((n, n))
-        t0 = t_s
+    if n < 2:
+        return CollisionState(state.min_separation_m, state.min_pair, state.min_time_s,
+                              state.in_contact, state.contacts, pos_ned_m.copy(), t_s), ()
+    iu, ju = _pairs(n)
+    d1 = pos_ned_m[iu] - pos_ned_m[ju]
+    now_dist = np.sqrt((d1 * d1).sum(axis=1))
+    if state.pos_prev_ned_m is None:
+        dist, frac, t0 = now_dist, np.ones_like(now_dist), t_s
     else:
-        dist, frac = closest_approach(state.pos_prev_ned_m, pos_ned_m)
+        prev = state.pos_prev_ned_m
+        d0 = prev[iu] - prev[ju]
+        rel = d1 - d0
+        a = (rel * rel).sum(axis=1)
+        b = (d0 * rel).sum(axis=1)
+        frac = np.minimum(np.maximum(-b / np.maximum(a, 1e-300), 0.0), 1.0)
+        closest = d0 + frac[:, None] * rel
+        dist = np.sqrt((closest * closest).sum(axis=1))
         t0 = state.t_prev_s
-    upper = np.triu(np.ones((n, n), dtype=bool), k=1)
     min_sep, min_pair, min_time = state.min_separation_m, state.min_pair, state.min_time_s
-    if n >= 2:
-        masked = np.where(upper, dist, np.inf)
-        k = int(np.argmin(masked))
-        i, j = divmod(k, n)
-        if masked[i, j] < min_sep:
-            min_sep, min_pair = float(masked[i, j]), (i, j)
-            min_time = float(t0 + frac[i, j] * (t_s - t0))
-    touching = (dist < config.contact_distance_m) & upper
-    fresh = touching & ~state.in_contact
-    events = tuple(
-        ContactEvent(float(t0 + frac[i, j] * (t_s - t0)), int(i), int(j), float(dist[i, j]))
-        for i, j in zip(*np.nonzero(fresh))
-    )
-    # a pair stays "in contact" while the current positions are within the threshold
-    now = (pairwise_distances(pos_ned_m) < config.contact_distance_m) & upper
-    new_state = CollisionState(min_sep, min_pair, min_time, now, state.contacts + events,
-                               pos_ned_m.copy(), t_s)
-    return new_state, events
+    k = int(np.argmin(dist))
+    if dist[k] < min_sep:
+        min_sep, min_pair = float(dist[k]), (int(iu[k]), int(ju[k]))
+        min_time = float(t0 + frac[k] * (t_s - t0))
+    thr = config.contact_distance_m
+    was = state.in_contact[iu, ju]
+    fresh = np.nonzero((dist < thr) & ~was)[0]
+    events = tuple(ContactEvent(float(t0 + frac[m] * (t_s - t0)), int(iu[m]), int(ju[m]), float(dist[m]))
+                   for m in fresh)
+    in_contact = np.zeros((n, n), dtype=bool)
+    in_contact[iu, ju] = now_dist < thr  # in contact while the current positions are close
+    return CollisionState(min_sep, min_pair, min_time, in_contact, state.contacts + events,
+                          pos_ned_m.copy(), t_s), events

@@ -49,3 +49,26 @@ def test_contact_counted_once_while_it_lasts_and_again_after_separation() -> Non
     assert count == 2
     assert len(state.contacts) == 2
     assert state.min_separation_m <= 0.2 + 1e-12
+
+
+def test_minimum_separation_matches_dense_brute_force() -> None:
+    """Reference: scipy cdist on 2001 points of each straight-line interval. The exact
+    closest approach can only be smaller than the sampled one, by at most half a
+    sub-interval of relative motion (pair displacement per interval < 4 m here, so
+    < 4 m / 2000 / 2 = 1 mm): bound 1e-3 m."""
+    rng = np.random.default_rng(7)
+    cfg = col.CollisionConfig()
+    state = col.CollisionState.initial(5)
+    p_prev = rng.normal(size=(5, 3)) * 3
+    state, _ = col.update(state, p_prev, 0.0, cfg)
+    brute = np.inf
+    for k in range(1, 30):
+        p = p_prev + rng.normal(size=(5, 3)) * 0.5
+        for s in np.linspace(0.0, 1.0, 2001):
+            q = p_prev + s * (p - p_prev)
+            d = cdist(q, q) + np.eye(5) * 1e9
+            brute = min(brute, d.min())
+        state, _ = col.update(state, p, 0.02 * k, cfg)
+        p_prev = p
+    assert state.min_separation_m <= brute + 1e-12
+    assert brute - state.min_separation_m < 1e-3
