@@ -114,3 +114,24 @@ def test_udp_link_replies_to_the_sender_on_the_same_socket():
     finally:
         link.close()
         client.close()
+
+
+def test_signing_seam_accepts_signed_and_drops_unsigned():
+    """MAVLink 2 signing through pymavlink (PX4_NOTES "MAVLink 2 signing"): with a key, a
+    frame signed with that key passes; unsigned and wrongly signed frames are dropped."""
+    key = bytes(range(32))
+    codec = Codec(1, signing_key=key)
+
+    def signed(k: bytes) -> bytes:
+        sender = MAV.MAVLink(None, srcSystem=245, srcComponent=190)
+        sender.signing.secret_key = k
+        sender.signing.sign_outgoing = True
+        sender.signing.timestamp = 1_000_000
+        return MAV.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(sender)
+
+    assert [m.get_type() for m in codec.parse_datagram(signed(key))] == ["HEARTBEAT"]
+    assert codec.parse_datagram(heartbeat()) == []
+    assert codec.parse_datagram(signed(bytes(32))) == []
+    assert codec.stats.dropped == {"bad_signature": 2}
+    out = codec.encode(MAV.MAVLink_heartbeat_message(2, 12, 1, 0, 3, 3))
+    assert out[2] & 0x01 and len(out) == 12 + 9 + 13  # header+crc, payload, signature
