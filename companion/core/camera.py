@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.core.se3 import cross
+
 
 class CameraParamsError(ValueError):
     """Inconsistent camera-term parameters."""
@@ -89,7 +91,7 @@ def camera_beta(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, e_body: np.nd
     cu = np.einsum("ni,nji->nj", c, u)
     beta = math.cos(half_angle_rad) - cu
     Rtu = np.einsum("nki,njk->nji", R, u)  # R^T u
-    dbeta_drot = -np.cross(e_body, Rtu)
+    dbeta_drot = -cross(np.broadcast_to(e_body, Rtu.shape), Rtu)
     dbeta_dq = (c[:, None, :] - cu[..., None] * u) / np.maximum(d, 1e-12)[..., None]
     return beta, dbeta_drot, dbeta_dq, d
 

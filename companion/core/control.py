@@ -107,6 +107,11 @@ class ControlParams:
         """Inertia matrix [kg m^2]."""
         return np.diag(self.inertia_kg_m2)
 
+    @property
+    def inv_inertia_6(self) -> np.ndarray:
+        """Diagonal of II# = diag(J^-1, I3/m) [1/(kg m^2), 1/kg]."""
+        return 1.0 / np.array(list(self.inertia_kg_m2) + [self.mass_kg] * 3)
+
 
 @dataclass(frozen=True)
 class ControlOutput:
@@ -138,8 +143,9 @@ def gravity_body(R: np.ndarray, ctrl: ControlParams) -> np.ndarray:
 
 def coriolis(omega: np.ndarray, v: np.ndarray, ctrl: ControlParams) -> np.ndarray:
     """II# ad*_xi(II xi) = (J^-1 (J Omega x Omega), v x Omega)."""
-    xi = np.concatenate([omega, v], axis=-1)
-    return se3.inertia_sharp(ctrl.J, ctrl.mass_kg, se3.ad_star(xi, se3.inertia_map(ctrl.J, ctrl.mass_kg, xi)))
+    Jd = np.asarray(ctrl.inertia_kg_m2)
+    rot = se3.cross(Jd * omega, omega) / Jd
+    return np.concatenate([rot, se3.cross(v, omega)], axis=-1)
 
 
 def kinetic(omega: np.ndarray, v: np.ndarray, ctrl: ControlParams) -> np.ndarray:
@@ -195,7 +201,7 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     xth = theta[:, None] * xi
     xth = np.concatenate([_sat_block(xth[:, :3], ctrl.theta_max_rad_s2), _sat_block(xth[:, 3:], ctrl.theta_max_m_s2)], axis=-1)
     deficit = np.maximum(0.0, ctrl.gain_K * psi_t + se3.metric(J, m, xth, xi))
-    a = -se3.inertia_sharp(J, m, ctrl.gain_K * ev.dpsi) + xth
+    a = -ctrl.inv_inertia_6 * (ctrl.gain_K * ev.dpsi) + xth
     Rt = np.swapaxes(R, -1, -2)
     xi_ref = np.zeros_like(xi)
     ff = np.zeros_like(xi)
@@ -205,14 +211,14 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
         vb = np.einsum("nij,nj->ni", Rt, ref_vel_ned)
         xi_ref[:, 3:] = s * vb
         acc = np.zeros_like(vb) if ref_acc_ned is None else np.einsum("nij,nj->ni", Rt, ref_acc_ned)
-        ff[:, 3:] = s * (acc - np.cross(omega, vb))
+        ff[:, 3:] = s * (acc - se3.cross(omega, vb))
     D = np.array([ctrl.damping_rot_1_s] * 3 + [ctrl.damping_lin_1_s] * 3)
     a = a - D * (xi - xi_ref) + ff - coriolis(omega, v, ctrl)
     if ctrl.tiebreak_m_s2 > 0.0:
         w_tb = np.clip(1.0 - np.exp(ev.log_G_rel), 0.0, 1.0)[:, None]
         e = np.asarray(q_d, dtype=float) - np.asarray(q, dtype=float)
         n = e / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-9)
-        lateral = np.cross(np.array([0.0, 0.0, 1.0]), n)
+        lateral = np.stack([-n[:, 1], n[:, 0], np.zeros(len(n))], axis=-1)  # e_down x n
         a[:, 3:] += ctrl.tiebreak_m_s2 * w_tb * np.einsum("nij,nj->ni", Rt, lateral)
     if mu_gp is not None:
         a = a - np.asarray(mu_gp, dtype=float)

@@ -35,6 +35,13 @@ _SERIES_ANGLE_RAD = 1e-2
 """Below this angle [rad] sin t/t and (t - sin t)/t^3 come from their Taylor series."""
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (same as numpy.cross, ~8x faster on small arrays)."""
+    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
+    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1], axis=-1)
+
+
 def hat(w: np.ndarray) -> np.ndarray:
     """so(3) hat map: hat(w) @ x == cross(w, x). Shape (..., 3) -> (..., 3, 3)."""
     w = np.asarray(w, dtype=float)
@@ -198,7 +205,7 @@ def ad(xi: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """ad_xi eta = [xi, eta] = (w x w2, w x v2 - w2 x v) (paper section II, PAPER_NOTES 11)."""
     w, v = xi[..., :3], xi[..., 3:]
     w2, v2 = eta[..., :3], eta[..., 3:]
-    return np.concatenate([np.cross(w, w2), np.cross(w, v2) - np.cross(w2, v)], axis=-1)
+    return np.concatenate([cross(w, w2), cross(w, v2) - cross(w2, v)], axis=-1)
 
 
 def ad_star(xi: np.ndarray, mu: np.ndarray) -> np.ndarray:
@@ -209,7 +216,7 @@ def ad_star(xi: np.ndarray, mu: np.ndarray) -> np.ndarray:
     """
     w, v = xi[..., :3], xi[..., 3:]
     pi, p = mu[..., :3], mu[..., 3:]
-    return np.concatenate([np.cross(pi, w) + np.cross(p, v), np.cross(p, w)], axis=-1)
+    return np.concatenate([cross(pi, w) + cross(p, v), cross(p, w)], axis=-1)
 
 
 def ad_matrix(xi: np.ndarray) -> np.ndarray:
