@@ -32,6 +32,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from companion.units import G0_M_S2, RAD_PER_DEG
+from sitl_mock import kernels
+from sitl_mock._jit import HAVE_JIT
 from sitl_mock.physics import DCM_COEFFS, quat_mul, rotation_to_quat_wxyz
 from sitl_mock.params import Airframe
 
@@ -428,13 +430,19 @@ def position_control(
     hover_throttle: np.ndarray | float,
     gains: PositionGains,
     dt_s: float,
+    compiled: bool | None = None,
 ) -> tuple[np.ndarray, np.ndarray, PositionControlState]:
     """(attitude setpoint (N, 4), normalized collective thrust (N,), new state).
 
     ``hover_throttle`` is the vehicle's MPC_THR_HOVER (its belief, not the airframe's
     truth): thrust along the vertical is hover_throttle * (g - a_z) / g, so a wrong
     parameter gives a wrong hover thrust until the velocity integral absorbs it.
+    Runs ``kernels.position_kernel`` when numba is available (``compiled`` None), else the
+    numpy reference below; both agree to 1e-12.
     """
+    if HAVE_JIT if compiled is None else compiled:
+        return _position_control_kernel(state, pos_ned_m, vel_ned_m_s, setpoint, hover_throttle,
+                                        gains, dt_s)
     g = G0_M_S2
     err_pos = (setpoint.pos_ned_m - pos_ned_m) * setpoint.pos_weight
     vel_sp = err_pos * np.array([gains.xy_p_1_s, gains.xy_p_1_s, gains.z_p_1_s])
@@ -471,3 +479,32 @@ def position_control(
     thrust_norm = np.clip(-thrust_ned_z / body_z[:, 2], gains.thr_min, gains.thr_max)
     quat_sp = body_z_to_quat(body_z, setpoint.yaw_rad)
     return quat_sp, thrust_norm, PositionControlState(integral, vel_ned_m_s.copy())
+
+
+def _f64(a: np.ndarray, shape: tuple) -> np.ndarray:
+    if type(a) is np.ndarray and a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
+    out = np.empty(shape)
+    out[...] = a
+    return out
+
+
+def _position_control_kernel(state, pos, vel, sp, hover, gains: PositionGains, dt_s: float):
+    n = pos.shape[0]
+    quat = np.empty((n, 4))
+    thrust = np.empty(n)
+    integral = np.empty((n, 3))
+    vel = _f64(vel, (n, 3))
+    kernels.position_kernel(
+        _f64(pos, (n, 3)), vel, _f64(sp.pos_ned_m, (n, 3)), _f64(sp.vel_ff_ned_m_s, (n, 3)),
+        _f64(sp.yaw_rad, (n,)), _f64(sp.pos_weight, (n, 3)), _f64(hover, (n,)),
+        _f64(state.integral_m_s2, (n, 3)), _f64(state.vel_prev_ned_m_s, (n, 3)),
+        np.array([gains.xy_p_1_s, gains.xy_p_1_s, gains.z_p_1_s]),
+        np.array([gains.xy_vel_p_1_s, gains.xy_vel_p_1_s, gains.z_vel_p_1_s]),
+        np.array([gains.xy_vel_i_1_s2, gains.xy_vel_i_1_s2, gains.z_vel_i_1_s2]) * dt_s,
+        np.array([gains.xy_vel_d, gains.xy_vel_d, gains.z_vel_d]) / dt_s,
+        np.array([gains.xy_int_limit_m_s2, gains.xy_int_limit_m_s2, gains.z_int_limit_m_s2]),
+        gains.xy_vel_max_m_s, gains.z_vel_max_up_m_s, gains.z_vel_max_dn_m_s, gains.xy_acc_max_m_s2,
+        math.cos(gains.tilt_max_rad), math.sin(gains.tilt_max_rad), gains.thr_min, gains.thr_max,
+        G0_M_S2, quat, thrust, integral)
+    return quat, thrust, PositionControlState(integral, vel.copy())

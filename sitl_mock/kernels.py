@@ -292,3 +292,57 @@ def inner_loop_kernel(substeps, att_every,
                        alloc, inv_j, gyro_c, drag_c, t_max, gain_up, gain_down, inv_mass, grav,
                        par_k, ratio_c, ge_on, rotor_h, inv_r, zr_min, dt,
                        pos, vel, quat, omega, thrust, ground, sf)
+
+
+@njit(cache=True)
+def position_kernel(pos, vel, pos_sp, vel_ff, yaw, weight, hover, integral, vel_prev,
+                    pos_p, vel_p, vel_i_dt, vel_d_dt, int_lim, xy_vel_max, z_up, z_dn,
+                    xy_acc_max, cos_max, sin_max, thr_min, thr_max, grav,
+                    quat_o, thrust_o, integral_o):  # pragma: no cover - compiled
+    """flight_control.position_control (numpy reference) per vehicle."""
+    n = pos.shape[0]
+    vsp = np.empty(3)
+    acc = np.empty(3)
+    for i in range(n):
+        for a in range(3):
+            vsp[a] = (pos_sp[i, a] - pos[i, a]) * weight[i, a] * pos_p[a] + vel_ff[i, a]
+        vxy = np.sqrt(vsp[0] * vsp[0] + vsp[1] * vsp[1])
+        sc = min(1.0, xy_vel_max / max(vxy, 1e-9))
+        vsp[0] *= sc
+        vsp[1] *= sc
+        vsp[2] = min(max(vsp[2], -z_up), z_dn)
+        for a in range(3):
+            ev = vsp[a] - vel[i, a]
+            integ = min(max(integral[i, a] + ev * vel_i_dt[a], -int_lim[a]), int_lim[a])
+            integral_o[i, a] = integ
+            acc[a] = ev * vel_p[a] + integ - (vel[i, a] - vel_prev[i, a]) * vel_d_dt[a]
+        axy = np.sqrt(acc[0] * acc[0] + acc[1] * acc[1])
+        sc = min(1.0, xy_acc_max / max(axy, 1e-9))
+        acc[0] *= sc
+        acc[1] *= sc
+        nrm = np.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + grav * grav)
+        bx = -acc[0] / nrm
+        by = -acc[1] / nrm
+        bz = grav / nrm
+        if bz < cos_max:
+            h = np.sqrt(bx * bx + by * by)
+            bx = bx / h * sin_max
+            by = by / h * sin_max
+            bz = cos_max
+        thrust_z = acc[2] * (hover[i] / grav) - hover[i]
+        thrust_o[i] = min(max(-thrust_z / bz, thr_min), thr_max)
+        # attitude: ZYX with this body z and heading (flight_control.body_z_to_quat)
+        cy, sy = np.cos(yaw[i]), np.sin(yaw[i])
+        px = cy * bx + sy * by
+        py = cy * by - sy * bx
+        roll = -np.arcsin(min(max(py, -1.0), 1.0))
+        pitch = np.arctan2(px, bz)
+        cr, sr = np.cos(0.5 * roll), np.sin(0.5 * roll)
+        cp, sp = np.cos(0.5 * pitch), np.sin(0.5 * pitch)
+        ch, sh = np.cos(0.5 * yaw[i]), np.sin(0.5 * yaw[i])
+        qw = cr * cp * ch + sr * sp * sh
+        sign = -1.0 if qw < 0.0 else 1.0
+        quat_o[i, 0] = sign * qw
+        quat_o[i, 1] = sign * (sr * cp * ch - cr * sp * sh)
+        quat_o[i, 2] = sign * (cr * sp * ch + sr * cp * sh)
+        quat_o[i, 3] = sign * (cr * cp * sh - sr * sp * ch)

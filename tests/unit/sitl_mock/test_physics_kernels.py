@@ -6,6 +6,8 @@ over at most a few hundred steps of a stable loop, differs by a few ulps."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -110,3 +112,28 @@ def test_inner_loop_does_not_modify_inputs_and_hovers() -> None:
     with pytest.raises(ValueError):
         il.run_inner_loop(s, fc.RateControlState.zeros(1), cmd, np.zeros(3), np.zeros(3), np.zeros(3),
                           cfg, fc.FlightControlConfig(), 0.002, 0)
+
+
+def test_position_kernel_matches_numpy_reference() -> None:
+    """Random errors large enough to hit the speed, acceleration and tilt limits, partial
+    position weights, per-vehicle hover throttles."""
+    rng = np.random.default_rng(8)
+    n = 60
+    state = fc.PositionControlState(rng.normal(size=(n, 3)), rng.normal(size=(n, 3)))
+    sp = fc.PositionSetpoint(rng.normal(size=(n, 3)) * 20, rng.normal(size=(n, 3)) * 3,
+                             rng.uniform(-3.2, 3.2, n), (rng.uniform(size=(n, 3)) > 0.3) * 1.0)
+    pos, vel = rng.normal(size=(n, 3)) * 5, rng.normal(size=(n, 3)) * 3
+    hover = rng.uniform(0.3, 0.7, n)
+    # MPC_ACC_HOR_MAX = 5 m/s^2 alone keeps the tilt at atan(5/g) = 27 deg; raise it so the
+    # 45 deg tilt limit is exercised too
+    gains = dataclasses.replace(fc.PositionGains(), xy_acc_max_m_s2=20.0)
+    for _ in range(5):
+        qa, ta, sa = fc.position_control(state, pos, vel, sp, hover, gains, 0.02, compiled=True)
+        qb, tb, sb = fc.position_control(state, pos, vel, sp, hover, gains, 0.02, compiled=False)
+        np.testing.assert_allclose(qa, qb, atol=1e-12)
+        np.testing.assert_allclose(ta, tb, atol=1e-12)
+        np.testing.assert_allclose(sa.integral_m_s2, sb.integral_m_s2, atol=1e-12)
+        np.testing.assert_array_equal(sa.vel_prev_ned_m_s, sb.vel_prev_ned_m_s)
+        state, vel = sa, vel + rng.normal(size=(n, 3))
+    tilt = np.degrees(np.arccos(np.clip(ph.quat_to_dcm(qa)[:, 2, 2], -1, 1)))
+    assert tilt.max() == pytest.approx(45.0, abs=1e-9)  # the tilt limit was exercised
