@@ -127,7 +127,7 @@ class ControlOutput:
 
 def _sat_block(x: np.ndarray, limit: float) -> np.ndarray:
     n = np.linalg.norm(x, axis=-1, keepdims=True)
-    return x * np.minimum(1.0, limit / np.maximum(n, 1e-300))
+    return np.where(n > limit, x * (limit / np.maximum(n, limit)), x)
 
 
 def _smoothstep(t: np.ndarray) -> np.ndarray:

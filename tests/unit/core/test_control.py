@@ -1,0 +1,142 @@
+"""Control law of Theorems 1-2: structure, regularization, saturation, V_dot <= 0.
+
+References: the closed-loop identities the law is built from (cancellation of
+II# ad*_xi(II xi) and gravity, -D xi damping), the paper's Lyapunov function
+V = sum_i (K psi_i + 1/2 <<xi_i, xi_i>>) along simulated trajectories of the exact plant
+(companion.core.agent_sim), and the stated actuator limits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from companion.core import agent_sim as asim
+from companion.core import control as ctl
+from companion.core import navfn, se3
+
+NAV = navfn.NavParams()
+CTRL = ctl.ControlParams()
+
+
+def _law(R, q, om, v, R_d, q_d, nbr, nbr_vel, ctrl=CTRL, nav=NAV, **kw):
+    return ctl.control_law(R[None], q[None], om[None], v[None], R_d[None], q_d[None], nbr[None],
+                           nbr_vel[None], nav, ctrl, **kw)
+
+
+def test_params_require_c_above_K():
+    """Theorem 1 needs c > max K_i; the dataclass refuses otherwise."""
+    with pytest.raises(ctl.ControlParamsError):
+        ctl.ControlParams(gain_K=10.0, theta_c=5.0)
+
+
+def test_closed_loop_at_target_is_pure_damping():
+    """At g_d with nobody near: xi_dot = u + II# ad*(II xi) + g_body = -D xi exactly."""
+    rng = np.random.default_rng(0)
+    R = se3.so3_exp(rng.normal(size=3))
+    q = np.array([1.0, 2.0, -10.0])
+    om, v = rng.normal(size=3), rng.normal(size=3)
+    out = _law(R, q, om, v, R, q, np.zeros((0, 3)), np.zeros((0, 3)))
+    xi_dot = out.u[0] + ctl.coriolis(om[None], v[None], CTRL)[0] + ctl.gravity_body(R[None], CTRL)[0]
+    D = np.array([CTRL.damping_rot_1_s] * 3 + [CTRL.damping_lin_1_s] * 3)
+    np.testing.assert_allclose(xi_dot, -D * np.concatenate([om, v]), atol=1e-12)
+
+
+def test_gravity_compensation_holds_hover():
+    """At rest at the target the command is exactly minus gravity in the body frame."""
+    R = se3.so3_exp(np.array([0.1, -0.2, 0.3]))
+    out = _law(R, np.zeros(3), np.zeros(3), np.zeros(3), R, np.zeros(3), np.zeros((0, 3)), np.zeros((0, 3)))
+    np.testing.assert_allclose(out.u[0, 3:], -R.T @ np.array([0.0, 0.0, CTRL.gravity_m_s2]), atol=1e-12)
+    np.testing.assert_allclose(out.u[0, :3], 0.0, atol=1e-12)
+
+
+def test_theta_regularized_at_rest_and_saturated():
+    """At xi = 0 with a neighbour rushing in, theta is finite (floor eps) and |xi theta| bounded;
+    with xi moderately large, theta is the paper's -c|psi_t|/tanh(<<xi,xi>>)."""
+    R, q = np.eye(3), np.zeros(3)
+    nbr = np.array([[0.0, 3.0, 0.0]])
+    nv = np.array([[0.0, -5.0, 0.0]])
+    out = _law(R, q, np.zeros(3), np.zeros(3), R, np.array([5.0, 0, 0]), nbr, nv)
+    assert out.psi_t[0] > 0 and np.isfinite(out.theta[0])
+    assert abs(out.theta[0] + CTRL.theta_c * abs(out.psi_t[0]) / CTRL.theta_floor) < 1e-9 * abs(out.theta[0])
+    om, v = np.array([0.5, 0.0, 0.0]), np.array([2.0, 0.0, 0.0])
+    unsat = dataclasses.replace(CTRL, theta_max_rad_s2=1e9, theta_max_m_s2=1e9)
+    out = _law(R, q, om, v, R, np.array([5.0, 0, 0]), nbr, nv, ctrl=unsat)
+    x = ctl.kinetic(om, v, CTRL)
+    assert abs(out.theta[0] + CTRL.theta_c * abs(out.psi_t[0]) / np.tanh(x)) < 1e-9 * abs(out.theta[0])
+    # the Theorem-1 inequality K psi_t + theta <<xi, xi>> <= 0 holds away from the floor
+    assert out.theta_deficit[0] == 0.0
+    # ... and the saturation of |xi theta| is what breaks it (reported as deficit)
+    sat = _law(R, q, om, v, R, np.array([5.0, 0, 0]), nbr, nv)
+    assert np.linalg.norm(sat.u[0, 3:] - out.u[0, 3:]) > 0 and sat.theta_deficit[0] > 0
+
+
+def test_actuator_saturation_limits_and_keeps_gravity():
+    """Huge demands are clipped to the stated limits; gravity compensation comes first."""
+    ctrl = dataclasses.replace(CTRL, gain_K=5000.0, theta_c=6000.0)
+    R = se3.so3_exp(np.array([2.0, 0.0, 0.0]))
+    out = _law(R, np.zeros(3), np.zeros(3), np.zeros(3), np.eye(3), np.array([0.0, 0.0, -3.0]),
+               np.zeros((0, 3)), np.zeros((0, 3)), ctrl=ctrl)
+    assert out.saturated[0]
+    assert np.linalg.norm(out.u[0, :3]) <= ctrl.max_ang_accel_rad_s2 + 1e-9
+    assert np.linalg.norm(out.u[0, 3:]) <= ctrl.max_lin_accel_m_s2 + 1e-9
+    # the world-frame acceleration still points up (-z NED) towards the target above
+    assert (R @ out.u[0, 3:])[2] < -ctrl.gravity_m_s2 + 1e-9
+
+
+def test_tiebreak_pushes_right_and_vanishes_in_free_space():
+    """a_tb is along e_down x n (to the right of the target direction) and 0 when G_rel = 1."""
+    R, q = np.eye(3), np.zeros(3)
+    q_d = np.array([10.0, 0.0, 0.0])  # target north: right is east (+y)
+    nbr = np.array([[4.0, 0.0, 0.0]])
+    on = _law(R, q, np.zeros(3), np.zeros(3), R, q_d, nbr, np.zeros((1, 3)))
+    off = _law(R, q, np.zeros(3), np.zeros(3), R, q_d, nbr, np.zeros((1, 3)),
+               ctrl=dataclasses.replace(CTRL, tiebreak_m_s2=0.0))
+    d = on.u[0, 3:] - off.u[0, 3:]
+    w = 1.0 - np.exp(on.nav.log_G_rel[0])
+    np.testing.assert_allclose(d, [0.0, CTRL.tiebreak_m_s2 * w, 0.0], atol=1e-12)
+    far = _law(R, q, np.zeros(3), np.zeros(3), R, q_d, np.array([[0.0, -40.0, 0.0]]), np.zeros((1, 3)))
+    far0 = _law(R, q, np.zeros(3), np.zeros(3), R, q_d, np.array([[0.0, -40.0, 0.0]]), np.zeros((1, 3)),
+                ctrl=dataclasses.replace(CTRL, tiebreak_m_s2=0.0))
+    np.testing.assert_allclose(far.u, far0.u, atol=0)
+
+
+def test_mu_gp_is_subtracted():
+    """mu_GP enters with a minus sign, unchanged when no saturation is active."""
+    R, q = np.eye(3), np.zeros(3)
+    mu = np.array([[0.1, -0.2, 0.3, 0.5, -0.4, 0.2]])
+    a = _law(R, q, np.zeros(3), np.zeros(3), R, q, np.zeros((0, 3)), np.zeros((0, 3)))
+    b = _law(R, q, np.zeros(3), np.zeros(3), R, q, np.zeros((0, 3)), np.zeros((0, 3)), mu_gp=mu)
+    np.testing.assert_allclose(b.u - a.u, -mu, atol=1e-12)
+
+
+def _crossing_world(seed: int):
+    """Three agents whose set-point paths cross, targets 9+ m apart (G = 1 there)."""
+    rng = np.random.default_rng(seed)
+    S = np.array([[0.0, 0.0, -10.0], [9.0, 0.0, -10.0], [4.5, 8.0, -10.0]]) + rng.normal(0, 0.3, (3, 3))
+    Gl = S[[1, 2, 0]] + rng.normal(0, 0.3, (3, 3))
+    R0 = se3.so3_exp(rng.normal(0, 0.4, (3, 3)))
+    return S, Gl, R0
+
+
+def test_lyapunov_non_increasing_without_disturbance():
+    """Theorem 1: V = sum K psi + 1/2 <<xi, xi>> never increases along the continuous-time law
+    (control evaluated at every RK stage), except by the documented regularization
+    slack: per step at most dt * sum_i theta_deficit_i (floor eps of theta). Tie-break and
+    saturations off (kappa = 0, limits out of reach) so that the theorem's law is flown.
+    Tolerance 1e-6 J per step: RK4 local error with dt = 0.01 s on V ~ 100 J."""
+    ctrl = dataclasses.replace(CTRL, tiebreak_m_s2=0.0, max_ang_accel_rad_s2=1e9, max_lin_accel_m_s2=1e9,
+                               theta_max_rad_s2=1e9, theta_max_m_s2=1e9)
+    S, Gl, R0 = _crossing_world(1)
+    sim = asim.SwarmSim(NAV, ctrl, 1, 3, hold_control=False)
+    tg = asim.Targets(np.broadcast_to(np.eye(3), (3, 3, 3)).copy(), Gl)
+    dt = 0.01
+    tr = asim.simulate(sim, asim.rest_state(S, R0), lambda t: tg, 8.0, dt)
+    V = ctl.lyapunov(tr.psi, tr.omega_frd, tr.v_frd, ctrl)
+    dV = np.diff(V)
+    slack = dt * tr.theta_deficit.sum(axis=1)[:-1]
+    assert np.all(dV <= slack + 1e-6), f"max violation {np.max(dV - slack):.3e} J"
+    assert V[-1] < 0.8 * V[0]  # and it does decrease substantially (non-trivial run)
+    assert tr.min_sep_m.min() > 2 * NAV.radius_m
