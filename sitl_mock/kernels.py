@@ -346,3 +346,25 @@ def position_kernel(pos, vel, pos_sp, vel_ff, yaw, weight, hover, integral, vel_
         quat_o[i, 1] = sign * (sr * cp * ch - cr * sp * sh)
         quat_o[i, 2] = sign * (cr * sp * ch + sr * cp * sh)
         quat_o[i, 3] = sign * (cr * cp * sh - sr * sp * ch)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's on-disk cache) every kernel once, on one vehicle.
+
+    The first compile in a fresh checkout takes seconds; a process that must answer
+    quickly after start (the mock's MAVLink links) can call this before it starts
+    serving. Without numba this is a cheap pure-Python call."""
+    from sitl_mock import flight_control as fc
+    from sitl_mock import inner_loop, physics
+    from sitl_mock.params import PhysicsConfig
+
+    cfg = PhysicsConfig()
+    s = physics.BodyStates.at_rest(np.zeros((1, 3)))
+    z = np.zeros((1, 3))
+    physics.step(s, np.zeros((1, 4)), z, z, z, cfg, cfg.dt_s)
+    gains = fc.FlightControlConfig()
+    q_sp, thr, _ = fc.position_control(fc.PositionControlState.zeros(1), s.pos_ned_m, s.vel_ned_m_s,
+                                       fc.PositionSetpoint.hold(s.pos_ned_m, np.zeros(1)), 0.5,
+                                       gains.position, 0.02)
+    cmd = inner_loop.InnerLoopCommand.attitude(q_sp, fc.thrust_norm_to_n(thr, cfg.airframe))
+    inner_loop.run_inner_loop(s, fc.RateControlState.zeros(1), cmd, z, z, z, cfg, gains, cfg.dt_s, 1)

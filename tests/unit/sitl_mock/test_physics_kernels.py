@@ -137,3 +137,7 @@ def test_position_kernel_matches_numpy_reference() -> None:
         state, vel = sa, vel + rng.normal(size=(n, 3))
     tilt = np.degrees(np.arccos(np.clip(ph.quat_to_dcm(qa)[:, 2, 2], -1, 1)))
     assert tilt.max() == pytest.approx(45.0, abs=1e-9)  # the tilt limit was exercised
+
+
+def test_warm_up_runs_every_kernel() -> None:
+    kernels.warm_up()  # must not raise (and compiles/loads every kernel when numba is present)
