@@ -95,3 +95,55 @@ def test_mission_file_sets_vehicles_and_start_poses(procs, free_udp_ports, tmp_p
         row = first[v.sysid]
         got = (float(row["x_m"]), float(row["y_m"]), float(row["z_m"]))
         assert got == pytest.approx(v.start_ned, abs=1e-6)  # CSV keeps 6 decimals
+
+
+def test_hostile_input_is_counted_and_the_vehicle_still_answers(procs, free_udp_ports):
+    """Garbage, truncated and corrupted datagrams at the API port (PX4 never dies of input):
+    the mock keeps running, still answers a PARAM_REQUEST_READ, and reports its drops."""
+    import random
+    import socket
+
+    from pymavlink.dialects.v20 import common as mav2
+
+    api, gcs = free_udp_ports(2)
+    mock = procs.start("sitl-mock", "--vehicles", "1", "--speed", "5", "--duration-s", "60",
+                       "--api-port-base", str(api), "--gcs-port", str(gcs), *PORT_ARGS)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", api))
+    sock.settimeout(20.0)
+    try:
+        _, vehicle = sock.recvfrom(65535)
+        rng = random.Random(7)
+        gcs_mav = mav2.MAVLink(None, srcSystem=255, srcComponent=190)
+        good = mav2.MAVLink_param_request_read_message(1, 1, b"MPC_THR_HOVER", -1).pack(gcs_mav)
+        for _ in range(2000):
+            b = bytearray(good)
+            kind = rng.randrange(4)
+            if kind == 0:
+                b = bytearray(rng.randrange(256) for _ in range(rng.randrange(1, 200)))
+            elif kind == 1:
+                b = b[: rng.randrange(1, len(b))]
+            elif kind == 2:
+                b[rng.randrange(len(b))] ^= 1 + rng.randrange(255)
+            else:
+                b = b + bytes(rng.randrange(256) for _ in range(5))
+            sock.sendto(bytes(b), vehicle)
+        sock.sendto(good, vehicle)
+        value = None
+        for _ in range(5000):
+            data, _ = sock.recvfrom(65535)
+            for msg in gcs_mav.parse_buffer(data) or []:
+                if msg.get_type() == "PARAM_VALUE" and msg.param_id == "MPC_THR_HOVER":
+                    value = msg.param_value
+            if value is not None:
+                break
+        assert value == pytest.approx(0.5)
+    finally:
+        sock.close()
+    mock.send_signal(signal.SIGINT)
+    mock.wait(timeout=10)
+    out, err = procs.output(mock)
+    assert mock.returncode == 0 and "Traceback" not in err, err
+    summary = out.strip().splitlines()[-1]
+    for reason in ("garbage", "bad_crc", "truncated"):
+        assert reason in summary, summary

@@ -96,3 +96,35 @@ def test_same_seed_same_truth_log(procs, free_udp_ports, tmp_path):
     assert alt_end > 0.5, "the scripted flight never left the ground"
     assert a == b, "same seed, different truth log"
     assert a != c, "a different seed gave the same truth log: the seed reaches nothing"
+
+
+def test_silent_client_is_dropped_and_the_world_goes_on(procs, free_udp_ports, tmp_path):
+    """A lockstep client that stops answering holds the clock for one --lockstep-timeout-s,
+    then is dropped (COMMON.md); the world then runs on at --speed to --duration-s."""
+    api, gcs = free_udp_ports(2)
+    mock = procs.start(
+        "sitl-mock", "--vehicles", "1", "--clock", "lockstep", "--lockstep-timeout-s", "0.3",
+        "--speed", "5", "--duration-s", "4", "--api-port-base", str(api),
+        "--api-local-port-base", "0", "--gcs-port", str(gcs), "--gcs-local-port-base", "0")
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", api))
+    sock.settimeout(20.0)
+    mav = mav2.MAVLink(None, srcSystem=1, srcComponent=191)
+    answered_ms: list[int] = []
+    try:
+        for _ in range(10_000):
+            data, addr = sock.recvfrom(65535)
+            for msg in mav.parse_buffer(data) or []:
+                if msg.get_type() == "ATTITUDE_QUATERNION":
+                    sock.sendto(mav2.MAVLink_set_attitude_target_message(
+                        msg.time_boot_ms, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.0).pack(mav), addr)
+                    answered_ms.append(msg.time_boot_ms)
+            if answered_ms and answered_ms[-1] >= 1000:
+                break  # go silent after 1 s of sim time
+    finally:
+        sock.close()
+    mock.wait(timeout=30)
+    out, err = procs.output(mock)
+    assert mock.returncode == 0, err
+    assert "stopped at t=4.00 s sim" in out and "lockstep drops 1" in out, out
+    assert answered_ms == sorted(answered_ms) and len(answered_ms) >= 40
