@@ -72,3 +72,13 @@ def test_minimum_separation_matches_dense_brute_force() -> None:
         p_prev = p
     assert state.min_separation_m <= brute + 1e-12
     assert brute - state.min_separation_m < 1e-3
+
+
+def test_closest_approach_matrix_closed_form() -> None:
+    """A flies (-1, 0, 0) -> (1, 0, 0), B (0, -1, 0.3) -> (0, 1, 0.3): relative position
+    (-1 + 2s, 1 - 2s, -0.3), closest at s = 1/2 with distance 0.3 (closed form)."""
+    p0 = np.array([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.3]])
+    p1 = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.3]])
+    d, s = col.closest_approach(p0, p1)
+    assert d[0, 1] == pytest.approx(0.3, abs=1e-12) and s[0, 1] == pytest.approx(0.5, abs=1e-12)
+    np.testing.assert_allclose(d, d.T, atol=1e-15)
