@@ -38,14 +38,17 @@ Model
 Window and updates
     At most ``window_size`` = 250 points (paper §V); adding to a full window drops the
     oldest. Kept is a square factor F with FᵀF = C⁻¹, C = K_c + ρ² I (after a refit
-    F = L⁻¹, the inverse Cholesky factor). Appending a point is the block inverse:
-    l = Fc, d² = 1 + ρ² − ‖l‖², F_new = [[F, 0], [−lᵀF/d, 1/d]]. Dropping the oldest uses
-    C₂₂⁻¹ = Gᵀ(I − ffᵀ/‖f‖²)G for F = [f | G]: the Householder reflection Q with
-    Qf = ∓‖f‖e₀ turns the projector into I − e₀e₀ᵀ, so F' = QG without its first row
-    (F stops being triangular, which the predictor does not need). Both are O(n²) (a few
-    matrix-vector products and one rank-1 update), orthogonal or block-inverse steps, hence
-    backward stable: after 300 slides a refit differs by ~1e-15. Every ``refactor_every``
-    updates the factor is recomputed from scratch anyway.
+    F = L⁻¹, the inverse Cholesky factor), in fixed buffers whose columns are window slots
+    (a ring once full), updated in place. Appending a point is the block inverse:
+    l = Fc, d² = 1 + ρ² − ‖l‖², F_new = [[F, 0], [−lᵀF/d, 1/d]]. Dropping the point of slot
+    s uses C₋ₛ⁻¹ = Gᵀ(I − ffᵀ/‖f‖²)G for f = F[:, s] and G the other columns: the
+    Householder reflection Q with Qf = ∓‖f‖e_s turns the projector into I − e_se_sᵀ, so
+    F' = QF with row and column s zeroed (F stops being triangular, which the predictor
+    does not need). Both are O(n²) (matrix-vector products and one rank-1 update),
+    orthogonal or block-inverse steps, hence backward stable: after 3000 slides a refit
+    differs by ~1e-13 even at ρ = 1e-3. Every ``refactor_every`` updates the factor is
+    recomputed from scratch anyway. A new point whose Schur pivot d² falls below 1e-10
+    (a near-duplicate at tiny ρ) raises GPNumericalError and leaves the other points.
 
 Hot path
     ``predict`` keeps H = [αᵀ; F] (α = C⁻¹Y) and the inputs as [z | −½‖z‖² | −½], so one
@@ -96,6 +99,10 @@ from companion.core.gp_bound import log_marginal_likelihood as log_marginal_like
 
 ROTATION_EMBEDDINGS = ("log", "vec")
 _LOG_2PI = math.log(2.0 * math.pi)
+# Smallest relative Schur pivot d² accepted on append: below it cond(C) ≳ 1e10 and the
+# factor loses the digits the predictions need. Legitimate pivots are ≥ ρ² ≥ 1e-6 with the
+# default noise_ratio_bounds.
+_PIVOT_FLOOR = 1e-10
 
 
 class GPError(Exception):
@@ -290,32 +297,43 @@ class SlidingWindowGP:
 
     @property
     def n_points(self) -> int:
-        return self._x.shape[0]
+        return self._m
 
     @property
     def x_embedded(self) -> np.ndarray:
         """(m, d) copy of the window's embedded inputs, oldest first."""
-        return self._x.copy()
+        return self._x[self._order()]
 
     @property
     def y(self) -> np.ndarray:
         """(m, 6) copy of the window's outputs, oldest first."""
-        return self._y.copy()
+        return self._y[self._order()]
 
     # ----------------------------------------------------------------- window
+    # Storage: fixed buffers of window_size slots. Columns of F (and of αᵀ), rows of x, y and
+    # z_aug are slots; a window that is not full uses slots 0..m-1, a full one is a ring whose
+    # oldest slot is _head. Rows of F (and of β = FY) are latent coordinates: any order
+    # works since only FᵀF = C⁻¹ matters; unused rows and columns are zero.
     def clear(self) -> None:
         """Empty the window (hyperparameters are kept)."""
-        self._x = np.empty((0, self._d))
-        self._y = np.empty((0, N_OUTPUTS))
-        self._zaug = np.empty((0, self._d + 2))  # [z | −½‖z‖² | −½] per point, see predict
-        self._h = np.empty((N_OUTPUTS, 0))
-        self._beta = np.empty((0, N_OUTPUTS))
+        n, d = self._cfg.window_size, self._d
+        self._m = 0
+        self._head = 0
+        self._x = np.zeros((n, d))
+        self._y = np.zeros((n, N_OUTPUTS))
+        self._zaug = np.zeros((n, d + 2))  # [z | −½‖z‖² | −½] per used slot, see predict
+        self._h = np.zeros((N_OUTPUTS + n, n))  # [αᵀ; F]
+        self._beta = np.zeros((n, N_OUTPUTS))  # F Y
         self._updates = 0
-        self._logdet = 0.0
+        self._logdet = 0.0  # log det C
         self._cache_hyp()
 
+    def _order(self) -> np.ndarray:
+        n = self._cfg.window_size
+        return np.arange(self._m) if self._m < n else (self._head + np.arange(n)) % n
+
     def add(self, x: np.ndarray, y6: np.ndarray) -> None:
-        """Append one point (embedded input ``x`` (d,), output ``y6`` (6,)); O(n²).
+        """Append one point (embedded input ``x`` (d,), output ``y6`` (6,)); O(n²), in place.
 
         A full window first forgets its oldest point.
         """
@@ -323,86 +341,96 @@ class SlidingWindowGP:
         y6 = np.asarray(y6, dtype=float)
         if y6.shape != (N_OUTPUTS,) or not np.all(np.isfinite(y6)):
             raise GPInputError(f"y6 must be 6 finite values, got shape {y6.shape}")
-        if self.n_points >= self._cfg.window_size:
-            self._drop_oldest()
-        self._append(x, y6)
+        n = self._cfg.window_size
+        dropped = self._m == n
+        slot = self._head if dropped else self._m
+        if dropped:
+            self._drop_slot(slot)
+        try:
+            self._append_slot(slot, x, y6)
+        except GPNumericalError:
+            if dropped:  # keep a consistent window of the n - 1 points still held
+                self._compact((self._head + 1 + np.arange(n - 1)) % n)
+            raise
+        if dropped:
+            self._head = (slot + 1) % n
         self._updates += 1
         if self._updates >= self._cfg.refactor_every:
             self.refactor()
 
-    def _append(self, x: np.ndarray, y6: np.ndarray) -> None:
+    def _append_slot(self, s: int, x: np.ndarray, y6: np.ndarray) -> None:
         # C_new = [[C, c], [cᵀ, 1 + ρ²]]: with l = Fc and d² = 1 + ρ² − ‖l‖², the factor
         # F_new = [[F, 0], [−lᵀF/d, 1/d]] satisfies F_newᵀF_new = C_new⁻¹ (block inverse).
-        m = self.n_points
+        # Row s and column s of F are zero here, so they play the new row and column.
+        d = self._d
         z = (x - self._hyp.input_center) * self._inv
-        h_old = self._h
-        f = h_old[N_OUTPUTS:]
-        c = np.exp(-0.5 * np.sum((self._zaug[:, : self._d] - z) ** 2, axis=1))
+        h = self._h
+        f = h[N_OUTPUTS:]
+        c = np.exp(-0.5 * np.sum((self._zaug[:, :d] - z) ** 2, axis=1))
         l_vec = f @ c
         d2 = 1.0 + self._rho2 - float(l_vec @ l_vec)
-        if not d2 > 0.0:
+        if not d2 > _PIVOT_FLOOR * (1.0 + self._rho2):
             raise GPNumericalError("new point makes the Gram matrix singular; refit with larger ρ")
         dd = math.sqrt(d2)
+        row = f[s]
+        np.multiply(l_vec @ f, -1.0 / dd, out=row)
+        row[s] = 1.0 / dd
         beta_row = (y6 - l_vec @ self._beta) / dd
-        h = np.zeros((N_OUTPUTS + m + 1, m + 1))
-        h[N_OUTPUTS:-1, :m] = f
-        last = h[-1]
-        np.multiply(l_vec @ f, -1.0 / dd, out=last[:m])
-        last[m] = 1.0 / dd
-        # αᵀ = β_newᵀ F_new: old columns gain β_row ⊗ last[:m], the new column β_row/d.
-        h[:N_OUTPUTS, :m] = h_old[:N_OUTPUTS]
-        h[:N_OUTPUTS, :m] += np.outer(beta_row, last[:m])
-        h[:N_OUTPUTS, m] = beta_row / dd
-        self._h = h
-        self._beta = np.vstack([self._beta, beta_row])
-        self._x = np.vstack([self._x, x])
-        self._y = np.vstack([self._y, y6])
-        self._zaug = np.vstack([self._zaug, np.concatenate([z, [-0.5 * float(z @ z), -0.5]])])
+        self._beta[s] = beta_row
+        h[:N_OUTPUTS] += np.outer(beta_row, row)  # αᵀ = βᵀF gains the new row's term
+        self._x[s] = x
+        self._y[s] = y6
+        za = self._zaug[s]
+        za[:d] = z
+        za[d] = -0.5 * float(z @ z)
+        za[d + 1] = -0.5
         self._logdet += math.log(d2)
+        self._m += 1
 
-    def _drop_oldest(self) -> None:
-        # C⁻¹ = FᵀF with F = [f | G]; C₂₂⁻¹ = Gᵀ(I − ffᵀ/‖f‖²)G. The Householder Q with
-        # Qf = ∓‖f‖e₀ turns the projector into I − e₀e₀ᵀ, so F' = (QG) without its first
-        # row: orthogonal, hence backward stable, and O(n²) (one gemv, one rank-1 update).
-        f_mat = self._h[N_OUTPUTS:]
-        m = f_mat.shape[0]
-        f = f_mat[:, 0]
+    def _drop_slot(self, s: int) -> None:
+        # C⁻¹ = FᵀF; with f = F[:, s] and G the other columns, C₋ₛ⁻¹ = Gᵀ(I − ffᵀ/‖f‖²)G. The
+        # Householder Q with Qf = ∓‖f‖e_s turns the projector into I − e_se_sᵀ: F' = QF with
+        # row s and column s zeroed. Orthogonal, hence backward stable; one gemv and one
+        # rank-1 update in place, O(n²).
+        h = self._h
+        f_mat = h[N_OUTPUTS:]
+        f = f_mat[:, s].copy()
         nf2 = float(f @ f)
         u = f.copy()
-        u[0] += math.copysign(math.sqrt(nf2), f[0])
+        u[s] += math.copysign(math.sqrt(nf2), f[s])
         scale = 2.0 / float(u @ u)
-        h = np.empty((N_OUTPUTS + m - 1, m - 1))
-        new_f = h[N_OUTPUTS:]
-        new_f[...] = f_mat[1:, 1:]
-        coef = (u @ f_mat[:, 1:]) * scale
-        _dger(-1.0, coef, f[1:], a=new_f.T, overwrite_a=True)  # new_f −= f[1:] coefᵀ
-        # β' = F'Y₂ = (Q(β − f y₁ᵀ)) without its first row.
-        b = self._beta - np.outer(f, self._y[0])
-        beta = b[1:] - np.outer(f[1:], (u @ b) * scale)
-        h[:N_OUTPUTS] = beta.T @ new_f
-        self._h = h
-        self._beta = beta
-        self._x, self._y, self._zaug = self._x[1:], self._y[1:], self._zaug[1:]
+        coef = (u @ f_mat) * scale
+        out = _dger(-1.0, coef, u, a=f_mat.T, overwrite_a=True)  # F −= u coefᵀ
+        if not np.may_share_memory(out, f_mat):
+            f_mat[...] = out.T
+        f_mat[s, :] = 0.0
+        f_mat[:, s] = 0.0
+        b = self._beta
+        b -= np.outer(f, self._y[s])  # β' = Q(β − f y_sᵀ) without row s
+        b -= np.outer(u, (u @ b) * scale)
+        b[s] = 0.0
+        np.matmul(b.T, f_mat, out=h[:N_OUTPUTS])
         self._logdet += math.log(nf2)
+        self._m -= 1
 
-    def _set_factor(self, f: np.ndarray, beta: np.ndarray) -> None:
-        m = f.shape[0]
-        h = np.empty((N_OUTPUTS + m, m))
-        h[N_OUTPUTS:] = f
-        h[:N_OUTPUTS] = beta.T @ f  # αᵀ = (FY)ᵀF = YᵀC⁻¹
-        self._h = h
-        self._beta = beta
+    def _compact(self, order: np.ndarray) -> None:
+        """Re-pack the points of slots ``order`` (oldest first) into slots 0..m-1 and refit."""
+        x, y = self._x[order], self._y[order]
+        self.clear()
+        self._x[: len(x)], self._y[: len(y)], self._m = x, y, len(x)
+        self.refactor()
 
     def refactor(self) -> None:
         """Recompute the factor from scratch with the current hyperparameters (O(n³))."""
         self._cache_hyp()
         self._updates = 0
-        m = self.n_points
-        z = (self._x - self._hyp.input_center) * self._inv
-        self._zaug = np.hstack([z, -0.5 * np.sum(z**2, axis=1)[:, None], np.full((m, 1), -0.5)])
+        m = self._m
+        z = (self._x[:m] - self._hyp.input_center) * self._inv
+        self._zaug[:m] = np.hstack([z, -0.5 * np.sum(z**2, axis=1)[:, None], np.full((m, 1), -0.5)])
+        self._h[...] = 0.0
+        self._beta[...] = 0.0
         self._logdet = 0.0
         if m == 0:
-            self._set_factor(np.empty((0, 0)), np.empty((0, N_OUTPUTS)))
             return
         c = np.exp(-0.5 * cdist(z, z, "sqeuclidean")) + self._rho2 * np.eye(m)
         try:
@@ -413,7 +441,10 @@ class SlidingWindowGP:
         if info != 0:
             raise GPNumericalError("triangular inverse failed")
         self._logdet = 2.0 * float(np.sum(np.log(np.diag(lc))))
-        self._set_factor(linv, linv @ self._y)
+        f = self._h[N_OUTPUTS:]
+        f[:m, :m] = linv
+        self._beta[:m] = linv @ self._y[:m]
+        np.matmul(self._beta.T, f, out=self._h[:N_OUTPUTS])
 
     # ----------------------------------------------------------------- prediction
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -482,19 +513,20 @@ class SlidingWindowGP:
         m = self.n_points
         if m < cfg.min_points_for_fit:
             raise GPNotEnoughDataError(f"{m} points < min_points_for_fit {cfg.min_points_for_fit}")
-        center = self._x.mean(axis=0)
-        var = self._x.var(axis=0)
+        x_win, y_win = self._x[: self._m], self._y[: self._m]
+        center = x_win.mean(axis=0)
+        var = x_win.var(axis=0)
         block_std = np.array(
             [max(math.sqrt(var[self._blocks == b].mean()), cfg.block_std_floor[b]) for b in range(4)]
         )
         scale = block_std[self._blocks]
-        x_std = (self._x - center) / scale
+        x_std = (x_win - center) / scale
         n_ell = self._d if cfg.ard else 1
         lo = np.log([cfg.length_scale_bounds[0]] * n_ell + [cfg.noise_ratio_bounds[0]])
         hi = np.log([cfg.length_scale_bounds[1]] * n_ell + [cfg.noise_ratio_bounds[1]])
         starts = self._starts(n_ell, lo, hi, rng)
         with threadpool_limits(limits=cfg.fit_blas_threads):
-            res = maximize_lml(x_std, self._y, starts, lo, hi, ard=cfg.ard,
+            res = maximize_lml(x_std, y_win, starts, lo, hi, ard=cfg.ard,
                                per_output_amplitude=cfg.per_output_amplitude,
                                max_iter=cfg.max_optimizer_iter)
         hyp = GPHyperparameters(input_center=center, input_scale=scale,

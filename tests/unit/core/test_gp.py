@@ -339,3 +339,25 @@ def test_fit_standardizes_per_block_with_floors() -> None:
         np.testing.assert_allclose(hyp.input_scale[blocks == b], expected, rtol=1e-12)
     assert hyp.input_scale[6] == cfg.block_std_floor[2]
     np.testing.assert_allclose(hyp.input_center, x.mean(axis=0), rtol=1e-12)
+
+
+def test_singular_append_raises_and_leaves_a_consistent_window() -> None:
+    """With ρ = 1e-9 a duplicate input makes C numerically singular: add raises
+    GPNumericalError; a full window has already forgotten its oldest point and must then
+    hold exactly the others, equal to a refit on them."""
+    from companion.core.gp import GPNumericalError
+
+    rng = np.random.default_rng(10)
+    hyp = _hyp(12, rng, ard=False, noise_ratio=1e-9)
+    x = rng.normal(size=(3, 12))
+    gp = _filled(GPConfig(window_size=3, refactor_every=10**9), hyp, x, rng.normal(size=(3, 6)))
+    with pytest.raises(GPNumericalError):
+        gp.add(x[2], np.zeros(6))
+    assert gp.n_points == 2
+    np.testing.assert_array_equal(gp.x_embedded, x[1:])
+    ref = _filled(GPConfig(window_size=3), hyp, gp.x_embedded, gp.y)
+    xq = rng.normal(size=(4, 12))
+    for a, b in zip(gp.predict_many(xq), ref.predict_many(xq)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    gp.add(x[0], np.ones(6))  # the window keeps working
+    assert gp.n_points == 3
