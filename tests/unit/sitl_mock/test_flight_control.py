@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
 
 from companion.units import G0_M_S2
@@ -237,3 +238,61 @@ def test_rate_control_p_term_and_integral_limit() -> None:
     np.testing.assert_allclose(np.abs(rs.integral_rad_s2[0]), g.integral_limit_rad_s2, rtol=1e-15)
     rs = fc.reset_rate_integral(rs, np.array([True]))
     np.testing.assert_array_equal(rs.integral_rad_s2, 0.0)
+
+
+def test_land_setpoint_descends_at_land_speed_and_touches_down() -> None:
+    """AUTO.LAND shape: hold x/y, fly vel_ff z = MPC_LAND_SPEED 0.7 m/s (PX4 default) down.
+    From 3 m the descent rate settles to 0.7 m/s (< 0.05 m/s error: the velocity PID's
+    integral removes the steady error; ground effect perturbs only the last ~0.5 m), the
+    vehicle touches down at its x/y (< 5 cm) and rests on the ground."""
+    cfg = PhysicsConfig()
+    dt = 0.002
+    s = ph.BodyStates.at_rest(np.array([[2.0, 1.0, -3.0]]))
+    s = ph.BodyStates(s.pos_ned_m, s.vel_ned_m_s, s.quat_wxyz, s.omega_frd_rad_s,
+                      np.full((1, 4), AF.weight_n / 4), s.on_ground)
+    sp = fc.PositionSetpoint(np.array([[2.0, 1.0, 0.0]]), np.array([[0.0, 0.0, 0.7]]), np.zeros(1),
+                             np.array([[1.0, 1.0, 0.0]]))
+    rs, ps = fc.RateControlState.zeros(1), fc.PositionControlState.zeros(1)
+    z = np.zeros((1, 3))
+    vz_at_1m = None
+    for k in range(6000):
+        if k % 10 == 0:
+            q_sp, thr, ps = fc.position_control(ps, s.pos_ned_m, s.vel_ned_m_s, sp, AF.hover_throttle,
+                                                GAINS.position, 0.02)
+            if s.on_ground[0]:
+                thr = np.zeros(1)  # land detector: motors to idle on touchdown
+        if k % 2 == 0:
+            rate_sp = fc.attitude_control(s.quat_wxyz, q_sp, GAINS.attitude)
+        torque, rs = fc.rate_control(rs, s.omega_frd_rad_s, rate_sp, GAINS.rate, AF, dt)
+        s, _ = ph.step(s, fc.mix(fc.thrust_norm_to_n(thr, AF), torque, AF), z, z, z, cfg, dt)
+        if vz_at_1m is None and s.pos_ned_m[0, 2] > -1.0:
+            vz_at_1m = s.vel_ned_m_s[0, 2]
+    assert vz_at_1m == pytest.approx(0.7, abs=0.05)
+    assert s.on_ground[0] and s.pos_ned_m[0, 2] == 0.0
+    np.testing.assert_allclose(s.pos_ned_m[0, :2], [2.0, 1.0], atol=0.05)
+
+
+@settings(max_examples=300, deadline=None)
+@given(thrust_frac=st.floats(0.0, 1.0), tx=st.floats(-3.0, 3.0), ty=st.floats(-3.0, 3.0),
+       tz=st.floats(-0.5, 0.5))
+def test_mixer_properties(thrust_frac: float, tx: float, ty: float, tz: float) -> None:
+    """Any demand: commands in [0, 1]; the realized roll/pitch torque is the demand scaled
+    by one k in [0, 1] (direction kept), the realized yaw by its own k_yaw in [0, 1]; a
+    demand the rotors can meet is met exactly (reference: the effectiveness matrix)."""
+    thrust = np.array([thrust_frac * 4 * AF.rotor_max_thrust_n])
+    demand = np.array([[tx, ty, tz]])
+    cmd = fc.mix(thrust, demand, AF)
+    assert cmd.min() >= 0.0 and cmd.max() <= 1.0
+    wrench = ((cmd * AF.rotor_max_thrust_n) @ AF.allocation_matrix.T)[0]
+    exact = np.linalg.solve(AF.allocation_matrix, np.r_[thrust, demand[0]]) / AF.rotor_max_thrust_n
+    if exact.min() >= 0.0 and exact.max() <= 1.0:
+        np.testing.assert_allclose(wrench, np.r_[thrust, demand[0]], atol=1e-9)
+        return
+    rp = np.hypot(tx, ty)
+    if rp > 1e-9:
+        k = np.hypot(*wrench[1:3]) / rp
+        assert -1e-9 <= k <= 1.0 + 1e-9
+        np.testing.assert_allclose(wrench[1:3], k * demand[0, :2], atol=1e-9)
+    if abs(tz) > 1e-9:
+        k_yaw = wrench[3] / tz
+        assert -1e-9 <= k_yaw <= 1.0 + 1e-9

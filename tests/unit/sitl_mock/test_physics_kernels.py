@@ -141,3 +141,34 @@ def test_position_kernel_matches_numpy_reference() -> None:
 
 def test_warm_up_runs_every_kernel() -> None:
     kernels.warm_up()  # must not raise (and compiles/loads every kernel when numba is present)
+
+
+def test_same_seed_same_flight_through_wind_and_sensors() -> None:
+    """Reproducibility: the whole chain (Dryden wind, sensors, position + inner loops,
+    physics) run twice with one seed gives identical arrays; another seed differs."""
+    from sitl_mock import sensors, wind
+
+    def fly(seed: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        field = wind.WindField(wind.WindConfig(mean_ned_m_s=(2.0, 0.0, 0.0),
+                                               turbulence=wind.DrydenTurbulence(8.0)), rng)
+        suite = sensors.SensorSuite(3, sensors.SensorNoise(), rng)
+        cfg, gains = PhysicsConfig(), fc.FlightControlConfig()
+        s = ph.BodyStates.at_rest(np.array([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0], [0.0, 5.0, 0.0]]))
+        sp = fc.PositionSetpoint.hold(s.pos_ned_m + [0.0, 0.0, -3.0], np.zeros(3))
+        rs, ps = fc.RateControlState.zeros(3), fc.PositionControlState.zeros(3)
+        out = []
+        for tick in range(100):
+            pos_meas = suite.position(s.pos_ned_m)
+            q_sp, thr, ps = fc.position_control(ps, pos_meas, suite.velocity(s.vel_ned_m_s), sp,
+                                                0.5, gains.position, 0.02)
+            cmd = il.InnerLoopCommand.attitude(q_sp, fc.thrust_norm_to_n(thr, cfg.airframe))
+            res = il.run_inner_loop(s, rs, cmd, field.at(tick * 0.02), np.zeros(3), np.zeros(3),
+                                    cfg, gains, 0.002, 10, 2)
+            s, rs = res.states, res.rate_state
+            out.append(np.concatenate([s.pos_ned_m.ravel(), s.quat_wxyz.ravel(), pos_meas.ravel()]))
+        return np.array(out)
+
+    a = fly(5)
+    np.testing.assert_array_equal(fly(5), a)
+    assert not np.array_equal(fly(6), a)
