@@ -12,7 +12,8 @@ Prints, for n = 250 points, 12-D inputs, 6 outputs:
 
 BLAS is pinned to one thread with threadpoolctl (numpy and scipy ship two OpenBLAS
 copies; on two cores they oversubscribe, PAPER_NOTES "numbers for performance work").
-Times are the median of ``--repeats`` timing blocks.
+Times are the fastest of ``--repeats`` timing blocks (the load average is printed: this
+machine is shared, and slower blocks measure the neighbours).
 
 Run: python bench/bench_gp.py [--repeats 7] [--seed 0]
 """
@@ -20,7 +21,7 @@ Run: python bench/bench_gp.py [--repeats 7] [--seed 0]
 from __future__ import annotations
 
 import argparse
-import statistics
+import os
 import time
 from typing import Callable
 
@@ -37,14 +38,15 @@ N, D = 250, 12
 
 
 def _time_us(fn: Callable[[], object], number: int, repeats: int) -> float:
-    """Median over ``repeats`` blocks of the mean time per call [µs]."""
+    """Fastest of ``repeats`` blocks of the mean time per call [µs] (timeit's advice: the
+    minimum is the code's cost; slower blocks measure the other load on the machine)."""
     blocks = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(number):
             fn()
         blocks.append((time.perf_counter() - t0) / number * 1e6)
-    return statistics.median(blocks)
+    return min(blocks)
 
 
 def _window(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +71,8 @@ def main() -> None:
     with threadpool_limits(limits=1):
         blas = ", ".join(f"{i['internal_api']} {i['version']} x{i['num_threads']}" for i in threadpool_info())
         print(f"BLAS (pinned): {blas}")
-        print(f"n = {N}, d = {D}, 6 outputs, median of {args.repeats} blocks\n")
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        print(f"n = {N}, d = {D}, 6 outputs, fastest of {args.repeats} blocks, load average {load:.2f}\n")
 
         # Shared amplitude so that one scikit-learn model is exactly our model.
         gp = SlidingWindowGP(GPConfig(per_output_amplitude=False))
@@ -117,12 +120,14 @@ def main() -> None:
         upd.set_hyperparameters(h)
         for xi, yi in zip(x, y):
             upd.add(xi, yi)
-        stream = iter(zip(x_all[N:], y_all[N:]))
-        n_upd = 300
-        t0 = time.perf_counter()
-        for _ in range(n_upd):
-            upd.add(*next(stream))
-        t_upd = (time.perf_counter() - t0) / n_upd * 1e6
+        stream = [(xi, yi) for xi, yi in zip(x_all[N:], y_all[N:])]
+        k = [0]
+
+        def one_add() -> None:
+            upd.add(*stream[k[0] % len(stream)])
+            k[0] += 1
+
+        t_upd = _time_us(one_add, 50, args.repeats)
         t_refit = _time_us(upd.refactor, 20, args.repeats)
         t_skfit = _time_us(lambda: GaussianProcessRegressor(kernel, alpha=a2 * h.noise_ratio**2,
                                                             optimizer=None).fit(x_std, y), 10, args.repeats)
