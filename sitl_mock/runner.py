@@ -21,7 +21,7 @@ import numpy as np
 from companion.link.wire import MODE_MISSION, Px4Mode
 from sitl_mock.autopilot import Autopilot, VehicleView
 from sitl_mock.clock import TICK_US, Pacer
-from sitl_mock.link import MAV, Codec, UdpLink
+from sitl_mock.link import Codec, UdpLink
 from sitl_mock.lockstep import LockstepTracker
 from sitl_mock.navigator import Navigator
 from sitl_mock.param_server import ParamServer

@@ -106,7 +106,7 @@ class World:
         self.plan = TickPlan(cfg.physics_hz)
         self.n = cfg.n_vehicles
         pos, yaw = cfg.start_positions()
-        self.ground_z = np.where(pos[:, 2] > 0.0, 0.0, 0.0)
+        self.ground_z = np.zeros(self.n)  # ground plane z = 0 under every vehicle (physics.step)
         self.states = physics.BodyStates.at_rest(pos, yaw)
         self.specific_force_frd = np.tile([0.0, 0.0, -cfg.physics.gravity_m_s2], (self.n, 1))
         self.t_us = 0
