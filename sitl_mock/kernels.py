@@ -32,7 +32,7 @@ def physics_kernel(pos, vel, quat, omega, thrust, cmd, wind, fdist, tdist,
         root_sum = 0.0
         for r in range(4):
             u = cmd[i, r]
-            if u < 0.0:
+            if not u > 0.0:  # also NaN -> 0, as rotors.motor_step
                 u = 0.0
             elif u > 1.0:
                 u = 1.0

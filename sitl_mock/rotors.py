@@ -26,14 +26,15 @@ def motor_step(
 ) -> np.ndarray:
     """Advance the rotor thrusts one step towards the saturated command.
 
-    The command is clipped to [0, 1] and scaled to [0, rotor_max_thrust_n]. With the
+    The command is clipped to [0, 1] (NaN counts as 0: a motor given garbage stops) and
+    scaled to [0, rotor_max_thrust_n]. With the
     command held over the step, the exact solution of the first-order lag
     T' = (T_cmd - T)/tau is T + (1 - exp(-dt/tau)) (T_cmd - T); tau is tau_up when the
     command is above the current thrust, tau_down otherwise (PX4 gazebo motor model).
     Selecting the gain: for delta > 0 the larger of (g_up delta, g_down delta) is the
     one with the larger gain, for delta < 0 the smaller, hence max/min below.
     """
-    target = np.minimum(np.maximum(motor_cmd, 0.0), 1.0) * rotor_max_thrust_n
+    target = np.fmin(np.fmax(motor_cmd, 0.0), 1.0) * rotor_max_thrust_n  # fmax: NaN -> 0
     delta = target - rotor_thrust_n
     pick = np.maximum if gain_up >= gain_down else np.minimum
     return rotor_thrust_n + pick(delta * gain_up, delta * gain_down)

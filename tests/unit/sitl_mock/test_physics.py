@@ -110,9 +110,14 @@ def test_motor_lag_step_response_is_first_order() -> None:
         s, _ = ph.step(s, np.zeros((1, 4)), Z3, Z3, Z3, cfg, dt)
         expect = af.rotor_max_thrust_n * math.exp(-k * dt / af.motor_tau_down_s)
         np.testing.assert_allclose(s.rotor_thrust_n[0], expect, rtol=1e-12)
-    # saturation: commands outside [0, 1] are clipped
+    # saturation: commands outside [0, 1] are clipped; NaN stops the motor
     s, _ = _run(s, np.full((1, 4), 7.0), cfg, dt, 2000)
     np.testing.assert_allclose(s.rotor_thrust_n[0], af.rotor_max_thrust_n, rtol=1e-12)
+    for stepper in (ph.step_numpy, ph.step_compiled):
+        s2, _ = stepper(s, np.array([[np.nan, -1.0, 0.5, 1.0]]), Z3, Z3, Z3, cfg, dt)
+        decay = af.rotor_max_thrust_n * math.exp(-dt / af.motor_tau_down_s)
+        np.testing.assert_allclose(s2.rotor_thrust_n[0, :2], decay, rtol=1e-12)
+        assert np.all(np.isfinite(s2.pos_ned_m))
 
 
 def test_parasitic_drag_free_fall_follows_tanh_to_terminal_speed() -> None:
