@@ -17,6 +17,11 @@ Cascade (as PX4's mc_pos_control -> mc_att_control -> mc_rate_control -> allocat
 - ``thrust_norm_to_n``: normalized collective thrust -> newtons (linear thrust curve,
   see params).
 
+These vectorized numpy functions are the reference; ``inner_loop.run_inner_loop`` runs
+attitude + rate + mixer + physics for a whole control tick in compiled kernels, and
+``position_control`` uses its compiled kernel when numba is installed (both tested
+equal to these to 1e-12).
+
 Gains come from config dataclasses whose defaults are PX4's parameters where the units
 carry over (attitude P in 1/s, velocity/position gains in m/s^2 per m/s and 1/s).
 Integrator state lives in frozen ``RateControlState`` / ``PositionControlState``; the
