@@ -451,7 +451,8 @@ class SlidingWindowGP:
         """Posterior mean (6,) and latent variance (6,) at embedded input ``x`` (hot path).
 
         Units: rad/s² / (rad/s²)² for 0–2, m/s² / (m/s²)² for 3–5. An empty window
-        returns the prior (0, a_j²).
+        returns the prior (0, a_j²). Only the shape of ``x`` is checked here (hot path); a
+        non-finite input gives non-finite output.
         """
         x = np.asarray(x, dtype=float)
         if x.shape != self._xshape:
