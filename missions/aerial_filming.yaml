@@ -60,15 +60,15 @@ controller:
   lambda: 0.1                # RVF lambda; the paper gives no value (navfn default)
   sigma: 2.0                 # RVF sigma; the paper gives no value (navfn default)
   safety_distance_m: 1.5     # r_i + r_j, the paper's "activated at 1.5 m" (PAPER_NOTES 6)
-  sensing_radius_m: 6.0      # d_c, sized for two UAVs closing at 7.5 m/s (PAPER_NOTES 6)
+  sensing_radius_m: 8.0      # d_c, sized for the 7.9 m/s peak of the q6->q7 hop (PAPER_NOTES 6; navfn default)
   max_neighbours: 6          # all others: exact relations for s = 7
-  attitude_weight: 0.02       # w_R
+  attitude_weight: 0.0075    # w_R (navfn default)
   attitude_axis_weights: [1.0, 0.9, 0.8]   # G-hat, distinct (PAPER_NOTES 1)
-  position_scale_m: 4.0      # l (PAPER_NOTES 4)
-  gain_K: 1.0
-  gain_c: 1.5                # > K (Theorem 1)
-  damping_linear_1_s: 1.5    # F_d = -D xi
-  damping_angular_1_s: 4.0
+  position_scale_m: 6.0      # l (PAPER_NOTES 4; navfn default)
+  gain_K: 80.0               # K_i (companion.core.control default)
+  gain_c: 100.0              # > K (Theorem 1)
+  damping_linear_1_s: 2.5    # F_d = -D xi (companion.core.control defaults)
+  damping_angular_1_s: 15.0
   theta_floor: 0.05          # regularizes theta at xi = 0 (PAPER_NOTES 8)
   camera:
     half_angle_deg: 45.0     # PAPER_NOTES 5

@@ -38,15 +38,15 @@ controller:
   lambda: 0.1
   sigma: 2.0
   safety_distance_m: 1.5
-  sensing_radius_m: 6.0
+  sensing_radius_m: 8.0
   max_neighbours: 1
-  attitude_weight: 0.02
+  attitude_weight: 0.0075
   attitude_axis_weights: [1.0, 0.9, 0.8]
-  position_scale_m: 4.0
-  gain_K: 1.0
-  gain_c: 1.5
-  damping_linear_1_s: 1.5
-  damping_angular_1_s: 4.0
+  position_scale_m: 6.0
+  gain_K: 80.0
+  gain_c: 100.0
+  damping_linear_1_s: 2.5
+  damping_angular_1_s: 15.0
   theta_floor: 0.05
   camera: {half_angle_deg: 45.0, range_m: 15.0, enabled: false}
   gp: {enabled: false, switch_on_s: null, window_n: 250, sample_hz: 10.0, kernel: se_iso,

@@ -52,7 +52,7 @@ def test_paper_mission_is_valid_and_g_is_free_space():
     report = V.validate(m)
     assert report.ok and report.notes == ()
     g = V.navfn_g_function(m)
-    # nearest target neighbour is 10 m away, beyond d_c = 6 m: G is exactly its free-space value 1
+    # nearest target neighbour is 10 m away, beyond d_c = 8 m: G is exactly its free-space value 1
     for t in m.configuration_times_s():
         poses = [v.target_at(t) for v in m.vehicles]
         for i in range(7):
