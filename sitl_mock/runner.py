@@ -202,7 +202,8 @@ class Sim:
         for i, node in enumerate(self.nodes):
             ap = self.autopilots[i]
             extra = node.mission_tick()
-            node.send_tick(samples[i], self._status(ap, node), extra, schedule_us=resend_at)
+            node.send_tick(samples[i], lambda ap=ap, node=node: self._status(ap, node), extra,
+                           schedule_us=resend_at)
             node.poll_protocols(t_s)
 
     def _update_autopilots(self) -> list:

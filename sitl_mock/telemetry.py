@@ -52,6 +52,12 @@ GCS_RATES_HZ: dict[int, float] = {
 }
 """Reduced rates for the GCS link (PX4's "normal" mode sends position at ~5 Hz)."""
 
+STATUS_IDS = frozenset({
+    M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    M.MAVLINK_MSG_ID_HOME_POSITION, M.MAVLINK_MSG_ID_MISSION_CURRENT,
+})
+"""Messages filled from the commander's :class:`VehicleStatus` (the others need only the sample)."""
+
 LAST_ID = M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
 """Sent last in every tick (the lockstep contract)."""
 

@@ -17,6 +17,7 @@ from sitl_mock.lockstep import LockstepTracker
 from sitl_mock.param_server import ParamServer, UnknownParamError
 from sitl_mock.telemetry import (
     LAST_ID,
+    STATUS_IDS,
     Telemetry,
     TelemetrySample,
     VehicleStatus,
@@ -67,7 +68,7 @@ class VehicleNode:
         self.links = {"api": api, "gcs": gcs}
         self.tel = {"api": api_tel, "gcs": gcs_tel}
         self.lockstep = lockstep
-        self.status: VehicleStatus | None = None
+        self._status_fn: Callable[[], VehicleStatus] | None = None
         self.sample: TelemetrySample | None = None
         self._mission_types = getattr(mission, "HANDLED_TYPES", frozenset())
         self._srv_seq = 0
@@ -155,12 +156,12 @@ class VehicleNode:
         for msgid, req in self.ap.requests:
             cmd = req.command
             src = req.get_srcSystem(), req.get_srcComponent()
-            ok = tel.supports(msgid) and self.sample is not None and self.status is not None
+            ok = tel.supports(msgid) and self.sample is not None and self._status_fn is not None
             result = MAV.MAV_RESULT_ACCEPTED if ok else MAV.MAV_RESULT_UNSUPPORTED
             out = [MAV.MAVLink_command_ack_message(cmd, result, 0, 0, src[0], src[1])]
             if ok:
-                assert self.sample is not None and self.status is not None
-                out.append(tel.build(msgid, self.sample, self.status))
+                assert self.sample is not None and self._status_fn is not None
+                out.append(tel.build(msgid, self.sample, self._status_fn()))
             link.send(out)
         self.ap.requests.clear()
 
@@ -176,20 +177,24 @@ class VehicleNode:
                 if more:
                     link.send(more)
 
-    def send_tick(self, sample: TelemetrySample, status: VehicleStatus, extra: list[Any],
-                  schedule_us: int | None = None) -> None:
+    def send_tick(self, sample: TelemetrySample, status: Callable[[], VehicleStatus],
+                  extra: list[Any], schedule_us: int | None = None) -> None:
         """Send the streams due now on both links (one datagram each), ATTITUDE_QUATERNION last.
 
-        ``schedule_us`` overrides the time the stream schedule runs on (the start-up hold
-        resends the t = 0 sample on a running schedule).
+        ``status`` builds the commander's state; it is called only when a message that
+        carries it is due. ``schedule_us`` overrides the time the stream schedule runs on
+        (the start-up hold resends the t = 0 sample on a running schedule).
         """
-        self.sample, self.status = sample, status
+        self.sample, self._status_fn = sample, status
+        st: VehicleStatus | None = None
         for link_id, link in self.links.items():
             tel = self.tel[link_id]
             codec = link.codec
             ids = tel.due(sample.t_us if schedule_us is None else schedule_us)
+            if st is None and not STATUS_IDS.isdisjoint(ids):
+                st = status()
             parts = [codec.encode(m) for m in extra]
-            parts.extend(codec.encode(tel.build(mid, sample, status)) for mid in ids)
+            parts.extend(codec.encode(tel.build(mid, sample, st)) for mid in ids)  # type: ignore[arg-type]
             if parts:
                 link.send_bytes(b"".join(parts))
             if link_id == "api" and ids and ids[-1] == LAST_ID:
