@@ -39,7 +39,7 @@ class GpParams:
     forgetting_factor: float
     """Weight kept per new sample for old data, in (0, 1]; 1 = plain sliding window."""
     confidence_delta: float
-    """Lemma 1's delta: the bound holds with probability >= 1 - delta."""
+    """Lemma 1's delta (paper §IV): the bound holds with probability >= delta, e.g. 0.95."""
     refit_period_s: float
     """Hyperparameters re-optimized (marginal likelihood) this often [s], off the hot path."""
 
@@ -153,7 +153,7 @@ _CAMERA = {"half_angle_deg": "cone half-angle in degrees (0, 90)", "range_m": "r
            "enabled": "true or false"}
 _GP = {"enabled": "true or false", "switch_on_s": "mission time in seconds, or null for never",
        "window_n": "an integer >= 2", "sample_hz": "Hz", "kernel": "se_iso or se_ard",
-       "forgetting_factor": "a number in (0, 1]", "confidence_delta": "a number in (0, 1)",
+       "forgetting_factor": "a number in (0, 1]", "confidence_delta": "probability the GP bound holds, in (0, 1)",
        "refit_period_s": "seconds"}
 _DIST = {"wind": "a mapping with mean_enu_m_s or mean_ned_m_s, gusts, turbulence",
          "wrenches": "a list of force/torque steps"}
@@ -217,8 +217,8 @@ def _read_gp(node: Node) -> GpParams:
         kernel=g["kernel"].as_str("kernel", choices=("se_iso", "se_ard")),
         forgetting_factor=g["forgetting_factor"].as_float("dimensionless units", min_value=0, max_value=1,
                                                           min_inclusive=False),
-        confidence_delta=g["confidence_delta"].as_float("dimensionless units", min_value=0, max_value=0.5,
-                                                        min_inclusive=False),
+        confidence_delta=g["confidence_delta"].as_float("dimensionless units (a probability)", min_value=0,
+                                                        max_value=1, min_inclusive=False, max_inclusive=False),
         refit_period_s=_pos(g["refit_period_s"], "seconds"),
     )
 

@@ -81,7 +81,7 @@ controller:
     sample_hz: 10.0          # ~25 s window (PAPER_NOTES 14)
     kernel: se_iso           # paper: isotropic squared exponential
     forgetting_factor: 1.0
-    confidence_delta: 0.05
+    confidence_delta: 0.95   # Lemma 1: the bound holds with probability >= 0.95
     refit_period_s: 5.0
 
 disturbances:                # paper: "around second 50" (PAPER_NOTES 19); magnitudes ours

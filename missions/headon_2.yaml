@@ -50,7 +50,7 @@ controller:
   theta_floor: 0.05
   camera: {half_angle_deg: 45.0, range_m: 15.0, enabled: false}
   gp: {enabled: false, switch_on_s: null, window_n: 250, sample_hz: 10.0, kernel: se_iso,
-       forgetting_factor: 1.0, confidence_delta: 0.05, refit_period_s: 5.0}
+       forgetting_factor: 1.0, confidence_delta: 0.95, refit_period_s: 5.0}
 
 safety:
   contact_distance_m: 0.5
