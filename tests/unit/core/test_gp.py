@@ -361,3 +361,24 @@ def test_singular_append_raises_and_leaves_a_consistent_window() -> None:
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
     gp.add(x[0], np.ones(6))  # the window keeps working
     assert gp.n_points == 3
+
+
+def test_gp_modules_are_pure() -> None:
+    """STYLE habit 1 (pure core): the GP modules import no I/O, network or MAVLink module and
+    call neither print nor open (checked on their syntax trees; scipy itself imports socket)."""
+    import ast
+    import importlib.util
+
+    banned_modules = {"socket", "asyncio", "subprocess", "pymavlink", "logging", "os", "io", "pathlib"}
+    for name in ("companion.core.gp", "companion.core.gp_bound"):
+        spec = importlib.util.find_spec(name)
+        assert spec is not None and spec.origin is not None
+        with open(spec.origin, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                assert not {a.name.split(".")[0] for a in node.names} & banned_modules, name
+            elif isinstance(node, ast.ImportFrom):
+                assert (node.module or "").split(".")[0] not in banned_modules, name
+            elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+                assert node.func.id not in {"print", "open", "input", "exit"}, name
