@@ -76,7 +76,7 @@ class RateGains:
     PX4's MC_*RATE_* gains are in normalized-actuator units whose meaning depends on the
     allocation scaling of each airframe, so they do not carry over. These are chosen for
     the bandwidth PX4's defaults give a 450-class quad: roll/pitch rate loop crossover
-    ~18 rad/s (above the motor lag corner 1/0.025 s = 40 rad/s / 2), integral/P ratio
+    ~18 rad/s (below the motor-lag corner 1/tau_down = 40 rad/s), integral/P ratio
     ~1.1 (PX4 MC_ROLLRATE_I/P = 0.2/0.15 = 1.33), D/P ~0.017 s (PX4 0.003/0.15 = 0.02 s);
     yaw ~8 rad/s (the yaw torque authority of a quad is ~20x smaller)."""
 
