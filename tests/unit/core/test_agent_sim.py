@@ -1,0 +1,196 @@
+"""Fully actuated SE(3) swarm: integrator vs scipy, GP target, convergence, no collision.
+
+References: scipy.integrate.solve_ivp (rtol 1e-11) on the quaternion form of the same
+rigid-body equations (independent of se3's exp/log); conservation of energy and world
+angular momentum of a torque-free body; the paper's Theorem 1 claims (convergence, no
+pair closer than r_i + r_j) on seeded random swaps; the paper's section V coordinates
+for the collinear head-on of PAPER_NOTES 7 (converted from the paper's z-up frame as
+local ENU -> NED: n = y, e = x, d = -z, as missions/aerial_filming.yaml reads it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+from companion.core import agent_sim as asim
+from companion.core import control as ctl
+from companion.core import navfn, reference, se3
+
+NAV = navfn.NavParams()
+CTRL = ctl.ControlParams()
+J = np.diag(CTRL.inertia_kg_m2)
+SAFETY_M = 2 * NAV.radius_m  # r_i + r_j = 1.5 m (PAPER_NOTES 6)
+
+
+def _free_body_accel(t, R, q, om, v):
+    return np.concatenate([np.linalg.solve(J, np.cross(J @ om[0], om[0]))[None], np.cross(v, om)], axis=-1)
+
+
+def test_rkmk4_matches_scipy_on_torque_free_body():
+    """Torque-free tumbling body: R, Omega, q after 3 s vs solve_ivp on quaternions.
+
+    RK4 global error ~ C dt^4 with dt = 1 ms: ~1e-10 here; asserted 1e-7."""
+    om0 = np.array([2.0, -1.0, 3.0])
+    v0 = np.array([1.0, 0.5, -0.2])
+    R0 = Rotation.from_rotvec([0.3, -0.4, 0.2]).as_matrix()
+    st = asim.SwarmState(0.0, R0[None], np.zeros((1, 3)), om0[None], v0[None])
+    for _ in range(3000):
+        st = asim.rkmk4_step(st, _free_body_accel, 1e-3)
+
+    def f(t, y):
+        qx = y[:4]  # scipy [x, y, z, w]
+        om, v = y[4:7], y[7:10]
+        R = Rotation.from_quat(qx).as_matrix()
+        x, yy, z, w = qx
+        wx, wy, wz = om
+        qdot = 0.5 * np.array([w * wx + yy * wz - z * wy, w * wy + z * wx - x * wz,
+                               w * wz + x * wy - yy * wx, -x * wx - yy * wy - z * wz])
+        return np.concatenate([qdot, np.linalg.solve(J, np.cross(J @ om, om)), np.cross(v, om), R @ v])
+
+    y0 = np.concatenate([Rotation.from_matrix(R0).as_quat(), om0, v0, np.zeros(3)])
+    sol = solve_ivp(f, (0, 3.0), y0, rtol=1e-11, atol=1e-12)
+    yT = sol.y[:, -1]
+    np.testing.assert_allclose(st.R[0], Rotation.from_quat(yT[:4] / np.linalg.norm(yT[:4])).as_matrix(), atol=1e-7)
+    np.testing.assert_allclose(st.omega_frd[0], yT[4:7], atol=1e-7)
+    np.testing.assert_allclose(st.q_ned[0], yT[10:13], atol=1e-7)
+    # invariants: R orthonormal, kinetic energy and world angular momentum conserved
+    np.testing.assert_allclose(st.R[0].T @ st.R[0], np.eye(3), atol=1e-13)
+    assert abs(om0 @ J @ om0 - st.omega_frd[0] @ J @ st.omega_frd[0]) < 1e-9
+    np.testing.assert_allclose(st.R[0] @ J @ st.omega_frd[0], R0 @ J @ om0, atol=1e-9)
+    np.testing.assert_allclose(st.vel_ned[0], R0 @ v0, atol=1e-9)  # free body: straight line
+
+
+def test_gp_target_recovers_injected_disturbance():
+    """y = xi_dot - II# ad*_xi(II xi) - u - g_body equals the injected acceleration exactly."""
+    rng = np.random.default_rng(2)
+    dist = lambda t, R, q, om, v: np.concatenate([np.sin(q), 0.3 * v], axis=-1)  # noqa: E731
+    sim = asim.SwarmSim(NAV, CTRL, 1, 3, disturbance=dist)
+    st = asim.SwarmState(0.0, se3.so3_exp(rng.normal(size=(3, 3))), rng.normal(size=(3, 3)) * 10,
+                         rng.normal(size=(3, 3)), rng.normal(size=(3, 3)))
+    tg = asim.Targets(np.broadcast_to(np.eye(3), (3, 3, 3)).copy(), np.zeros((3, 3)))
+    out = sim.control(st, tg)
+    y = ctl.gp_target(st.R, st.omega_frd, st.v_frd, sim.xi_dot(st, out.u), out.u, CTRL)
+    np.testing.assert_allclose(y, dist(0, st.R, st.q_ned, st.omega_frd, st.v_frd), atol=1e-12)
+
+
+def test_hover_at_target_with_gravity():
+    """At rest at its target, with gravity in the plant, an agent stays put (1e-9 m in 5 s)."""
+    R = se3.so3_exp(np.array([0.0, 0.0, 1.0]))
+    sim = asim.SwarmSim(NAV, CTRL, 1, 1)
+    st = asim.rest_state(np.array([[3.0, 4.0, -10.0]]), R[None])
+    tg = asim.Targets(R[None], st.q_ned.copy())
+    tr = asim.simulate(sim, st, lambda t: tg, 5.0, 0.02)
+    assert np.abs(tr.q_ned - st.q_ned).max() < 1e-9
+
+
+def test_set_point_convergence_with_attitude():
+    """Set-point law (theorem mode): two agents > d_c apart converge from 5 m and 90 deg
+    errors; converged = within 1 cm and 0.01 rad of g_d, measured time printed."""
+    tgt_R = se3.so3_exp(np.array([[0.0, 0.0, np.pi / 2], [0.0, 0.3, -1.0]]))
+    q_d = np.array([[0.0, 0.0, -10.0], [30.0, 0.0, -10.0]])
+    st = asim.rest_state(q_d + np.array([[4.0, 3.0, 0.0], [0.0, -3.0, 4.0]]), np.broadcast_to(np.eye(3), (2, 3, 3)).copy())
+    sim = asim.SwarmSim(NAV, CTRL, 1, 2)
+    tr = asim.simulate(sim, st, lambda t: asim.Targets(tgt_R, q_d), 20.0, 0.02)
+    pos_err = np.linalg.norm(tr.q_ned - q_d, axis=-1).max(axis=1)
+    att_err = np.linalg.norm(se3.so3_log(np.swapaxes(tgt_R, -1, -2)[None] @ tr.R), axis=-1).max(axis=1)
+    ok = (pos_err < 0.01) & (att_err < 0.01)
+    assert ok[-1], f"final errors {pos_err[-1]:.3g} m, {att_err[-1]:.3g} rad"
+    t_conv = tr.t_s[np.argmax(ok & np.flip(np.cumprod(np.flip(ok))).astype(bool))]
+    print(f"set-point convergence (1 cm, 0.01 rad): {t_conv:.2f} s")
+    assert t_conv < 15.0
+
+
+def _swap_worlds(n_worlds: int, seed: int, n: int = 7, radius_m: float = 12.0):
+    """Random 7-agent swaps through a common region: starts on a circle at evenly spaced
+    angles with a random rotation and +-0.09 rad jitter (chords >= 8.2 m, so every target
+    satisfies G > X), targets a random derangement of the starts (paths cross the middle),
+    heights uniform in [-12, -8] m NED."""
+    rng = np.random.default_rng(seed)
+    S, Gl = [], []
+    while len(S) < n_worlds:
+        ang = rng.uniform(0, 2 * np.pi) + 2 * np.pi * np.arange(n) / n + rng.uniform(-0.09, 0.09, n)
+        start = np.stack([radius_m * np.cos(ang), radius_m * np.sin(ang), rng.uniform(-12, -8, n)], 1)
+        perm = rng.permutation(n)
+        if np.any(perm == np.arange(n)):
+            continue
+        goal = start[perm]
+        assert all(navfn.G_value(np.eye(3), goal[i], np.delete(goal, i, 0), NAV, include_camera=False) > NAV.x_threshold
+                   for i in range(n))
+        S.append(start)
+        Gl.append(goal)
+    return np.concatenate(S), np.concatenate(Gl)
+
+
+@pytest.mark.slow
+def test_100_random_swaps_no_pair_closer_than_safety_distance():
+    """100 seeded 7-agent swaps (moving reference, 10 s hops, run 40 s), batched: no pair ever
+    closer than r_i + r_j = 1.5 m; every agent ends within 0.5 m of its target."""
+    W = 100
+    S, Gl = _swap_worlds(W, seed=2024)
+    sim = asim.SwarmSim(NAV, CTRL, W, 7)
+    sch = reference.MinJerkSchedule(np.array([0.0, 10.0]), np.stack([S, Gl]))
+    I = np.broadcast_to(np.eye(3), (7 * W, 3, 3)).copy()
+
+    def tf(t):
+        r = reference.sample(sch, t)
+        return asim.Targets(I, r.pos_ned, r.vel_ned, r.acc_ned)
+
+    tr = asim.simulate(sim, asim.rest_state(S, I), tf, 40.0, 0.02)
+    min_sep = tr.min_sep_m.min()
+    err = np.linalg.norm(tr.q_ned - Gl[None], axis=-1)
+    done = err < 0.5
+    t_all = [tr.t_s[np.argmax(np.all(done[:, w * 7:(w + 1) * 7], axis=1))] for w in range(W)]
+    print(f"100 swaps: min separation {min_sep:.3f} m; per-world time to all within 0.5 m: "
+          f"median {np.median(t_all):.1f} s, max {np.max(t_all):.1f} s; final max err {err[-1].max():.3f} m; "
+          f"worlds not done {int(np.sum(~np.all(done[-1].reshape(W, 7), axis=1)))}")
+    assert min_sep > SAFETY_M
+    assert np.all(err[-1] < 0.5)
+
+
+PAPER_Q = np.array([(130, -40, 10), (140, -40, 10), (140, -50, 10), (140, -60, 10),
+                    (130, -60, 15), (130, -50, 15), (130, -20, 0)], float)  # paper section V, z up
+PAPER_NED = np.stack([PAPER_Q[:, 1], PAPER_Q[:, 0], -PAPER_Q[:, 2]], axis=1)  # ENU -> NED
+CAMERA_EAST = se3.so3_exp(np.array([0.0, 0.0, np.pi / 2]))  # cameras along the paper's +x (east): yaw 90 deg
+
+
+def _paper_hop(idx_from, idx_to, duration_s):
+    S, Gl = PAPER_NED[idx_from], PAPER_NED[idx_to]
+    n = len(S)
+    R = np.broadcast_to(CAMERA_EAST, (n, 3, 3)).copy()
+    sim = asim.SwarmSim(NAV, CTRL, 1, n)
+    sch = reference.MinJerkSchedule(np.array([0.0, 8.0]), np.stack([S, Gl]))
+
+    def tf(t):
+        r = reference.sample(sch, t)
+        return asim.Targets(R, r.pos_ned, r.vel_ned, r.acc_ned)
+
+    tr = asim.simulate(sim, asim.rest_state(S, R), tf, duration_s, 0.02)
+    return tr, np.linalg.norm(tr.q_ned - Gl[None], axis=-1)
+
+
+def test_paper_collinear_head_on_resolves_without_contact():
+    """PAPER_NOTES 7: q6 -> q7 while q7 -> q1 on one line (straight hops meet 4.8 s in at
+    7.9 m/s peak); the keep-right tie-break resolves it: never closer than 1.5 m, both
+    within 0.5 m of their targets by 20 s."""
+    assert np.allclose(PAPER_NED[5] - PAPER_NED[6], 1.5 * (PAPER_NED[0] - PAPER_NED[6]))  # collinear
+    tr, err = _paper_hop([5, 6], [6, 0], 20.0)
+    k = int(np.argmin(tr.min_sep_m[:, 0]))
+    done = np.all(err < 0.5, axis=1)
+    t_done = tr.t_s[np.argmax(done)] if done.any() else np.inf
+    print(f"head-on: min distance {tr.min_sep_m.min():.3f} m at t = {tr.t_s[k]:.2f} s; both within 0.5 m at {t_done:.2f} s")
+    assert tr.min_sep_m.min() > SAFETY_M
+    assert done[-1]
+
+
+@pytest.mark.slow
+def test_paper_full_hop_with_head_on_inside():
+    """All seven agents fly the hop q_i -> q_(i+1) (q7 -> q1) together: no pair below 1.5 m."""
+    tr, err = _paper_hop(list(range(7)), [1, 2, 3, 4, 5, 6, 0], 25.0)
+    done = np.all(err < 0.5, axis=1)
+    print(f"full paper hop: min distance {tr.min_sep_m.min():.3f} m; all within 0.5 m at "
+          f"{tr.t_s[np.argmax(done)] if done.any() else float('inf'):.2f} s")
+    assert tr.min_sep_m.min() > SAFETY_M
+    assert done[-1]
