@@ -440,7 +440,10 @@ class Clear(_Transfer):
         return _NOTHING
 
 
+Transfer = _Transfer
+"""The common interface of Upload, Download and Clear (for type hints)."""
+
 __all__ = [
-    "Clear", "Download", "Event", "Finished", "Operation", "Outcome", "Output", "Progress",
+    "Transfer", "Clear", "Download", "Event", "Finished", "Operation", "Outcome", "Output", "Progress",
     "ProtocolConfig", "PX4_TIMING", "SPEC_TIMING", "TransferResult", "Upload",
 ]

@@ -23,7 +23,7 @@ from typing import Any, Callable, Iterable
 
 from mission import wire
 from mission.messages import MissionItemInt, items_wire_equal
-from mission.protocol import Download, Outcome, ProtocolConfig, TransferResult, Upload, _Transfer
+from mission.protocol import Download, Outcome, ProtocolConfig, Transfer, TransferResult, Upload
 
 GCS_SYSID = 255
 GCS_COMPID = 190            # MAV_COMP_ID_MISSIONPLANNER: PX4 accepts mission traffic addressed to it
@@ -82,14 +82,14 @@ def wait_vehicles(conn: Any, sysids: Iterable[int], timeout_s: float,
     return seen & want if want else seen
 
 
-def wall_budget_s(transfer: _Transfer, n_items: int) -> float:
+def wall_budget_s(transfer: Transfer, n_items: int) -> float:
     """An upper bound on a transfer's wall time: every step may use all its retries."""
     cfg = transfer.config
     per_step = cfg.retry_timeout_s * (cfg.max_retries + 1)
     return per_step * (n_items + 3) + 5.0
 
 
-def run(conn: Any, transfer: _Transfer, sysid: int, *, n_items_hint: int = 0,
+def run(conn: Any, transfer: Transfer, sysid: int, *, n_items_hint: int = 0,
         clock: Callable[[], float] = time.monotonic,
         on_event: Callable[[Any], None] | None = None) -> TransferResult:
     """Drive ``transfer`` with vehicle ``sysid`` until it finishes; bounded in time and iterations."""
