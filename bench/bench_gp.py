@@ -2,8 +2,8 @@
 
 Prints, for n = 250 points, 12-D inputs, 6 outputs:
 - one predict (mean + variance) of companion.core.gp against scikit-learn's
-  ``predict(return_std=True)`` on the same data and kernel, and against a plain Cholesky
-  predictor (two triangular solves per call) for context;
+  ``predict(return_std=True)`` on the same data and kernel, and against two plain
+  Cholesky predictors for context (one triangular solve per call; precomputed L⁻¹);
 - a window update (drop oldest + append, O(n²)) against a full refit of the window
   (kernel + Cholesky + inverse factor, O(n³)) and scikit-learn's ``fit`` with optimizer=None;
 - the hyperparameter fit (isotropic and ARD), ``embed_state``;
@@ -27,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 from scipy.linalg import cho_solve, cholesky, solve_triangular
+from scipy.linalg.blas import dtrsv
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF
 from sklearn.gaussian_process.kernels import ConstantKernel as Const
@@ -88,30 +89,46 @@ def main() -> None:
         kernel = Const(a2, "fixed") * RBF(float(h.length_scale[0]), "fixed")
         sk = GaussianProcessRegressor(kernel, alpha=a2 * h.noise_ratio**2, optimizer=None).fit(x_std, y)
 
-        # Plain Cholesky predictor: kernel vector + two triangular solves per call.
+        # Plain Cholesky predictor: kernel vector, precomputed α, one triangular solve (BLAS
+        # dtrsv on the Fortran-ordered factor, no Python-level checks) per call; and the same
+        # with a precomputed L⁻¹ (a matrix-vector product instead of the solve).
         zs = x_std / h.length_scale
         lc = cholesky(np.exp(-0.5 * ((zs[:, None] - zs[None]) ** 2).sum(-1)) + h.noise_ratio**2 * np.eye(N),
                       lower=True)
+        lc_f = np.asfortranarray(lc)
+        linv = solve_triangular(lc, np.eye(N), lower=True)
         alpha = cho_solve((lc, True), y)
+        inv_scale = 1.0 / (h.input_scale * h.length_scale)
+
+        def kvec() -> np.ndarray:
+            z = (xq - h.input_center) * inv_scale
+            return np.exp(-0.5 * np.sum((zs - z) ** 2, axis=1))
 
         def plain() -> tuple[np.ndarray, np.ndarray]:
-            z = (xq - h.input_center) / h.input_scale / h.length_scale
-            k = np.exp(-0.5 * np.sum((zs - z) ** 2, axis=1))
-            v = solve_triangular(lc, k, lower=True)
+            k = kvec()
+            v = dtrsv(lc_f, k, lower=1)
+            return k @ alpha, a2 * (1.0 - v @ v)
+
+        def plain_linv() -> tuple[np.ndarray, np.ndarray]:
+            k = kvec()
+            v = linv @ k
             return k @ alpha, a2 * (1.0 - v @ v)
 
         m_ours, v_ours = gp.predict(xq)
         m_sk, s_sk = sk.predict(xq_std, return_std=True)
-        m_pl, v_pl = plain()
         err = max(np.abs(m_ours - m_sk[0]).max(), np.abs(v_ours - s_sk[0] ** 2).max())
+        for m_pl, v_pl in (plain(), plain_linv()):
+            err = max(err, np.abs(m_pl - m_sk[0]).max(), np.abs(v_pl - s_sk[0] ** 2).max())
         t_ours = _time_us(lambda: gp.predict(xq), 5000, args.repeats)
         t_sk = _time_us(lambda: sk.predict(xq_std, return_std=True), 300, args.repeats)
         t_plain = _time_us(plain, 2000, args.repeats)
+        t_linv = _time_us(plain_linv, 2000, args.repeats)
         print("predict, one point, mean + variance of 6 outputs")
         print(f"  companion.core.gp.predict          {t_ours:9.1f} us")
-        print(f"  plain Cholesky (2 tri-solves)      {t_plain:9.1f} us")
+        print(f"  plain Cholesky (dtrsv per call)    {t_plain:9.1f} us")
+        print(f"  plain, precomputed L^-1            {t_linv:9.1f} us")
         print(f"  sklearn predict(return_std=True)   {t_sk:9.1f} us   ({t_sk / t_ours:.1f}x ours)")
-        print(f"  max |ours - sklearn| (mean, var)   {err:9.1e}")
+        print(f"  max |any - sklearn| (mean, var)    {err:9.1e}")
         t_embed = _time_us(lambda: embed_state(np.eye(3), xq[:3], xq[6:9], xq[9:]), 5000, args.repeats)
         print(f"  embed_state (log R)                {t_embed:9.1f} us\n")
 
