@@ -89,6 +89,7 @@ class Trajectory:
     G: np.ndarray  # (T,N)
     u: np.ndarray  # (T,N,6)
     theta_deficit: np.ndarray  # (T,N)
+    tiebreak_power: np.ndarray  # (T,N) [W]
     min_sep_m: np.ndarray  # (T, n_worlds) smallest pairwise distance per world
 
 
@@ -182,7 +183,7 @@ def simulate(sim: SwarmSim, state0: SwarmState, target_fn: Callable[[float], Tar
              dt_s: float, mu_gp_fn: Callable[[SwarmState], np.ndarray | None] | None = None) -> Trajectory:
     """Fly ``duration_s`` in steps of ``dt_s``; records every step (control at step start)."""
     n_steps = int(round(duration_s / dt_s))
-    rec: dict[str, list] = {k: [] for k in ("t", "q", "R", "om", "v", "psi", "G", "u", "defc", "sep")}
+    rec: dict[str, list] = {k: [] for k in ("t", "q", "R", "om", "v", "psi", "G", "u", "defc", "tbp", "sep")}
     state = state0
     for _ in range(n_steps):
         mu = None if mu_gp_fn is None else mu_gp_fn(state)
@@ -196,11 +197,12 @@ def simulate(sim: SwarmSim, state0: SwarmState, target_fn: Callable[[float], Tar
         rec["G"].append(out.nav.G)
         rec["u"].append(out.u)
         rec["defc"].append(out.theta_deficit)
+        rec["tbp"].append(out.tiebreak_power)
         rec["sep"].append(min_separation(sim, state.q_ned))
         state = new
     return Trajectory(np.array(rec["t"]), np.array(rec["q"]), np.array(rec["R"]), np.array(rec["om"]),
                       np.array(rec["v"]), np.array(rec["psi"]), np.array(rec["G"]), np.array(rec["u"]),
-                      np.array(rec["defc"]), np.array(rec["sep"]))
+                      np.array(rec["defc"]), np.array(rec["tbp"]), np.array(rec["sep"]))
 
 
 def rest_state(q_ned: np.ndarray, R: np.ndarray | None = None, t_s: float = 0.0) -> SwarmState:

@@ -53,8 +53,8 @@ class CameraParams:
     half_angle_rad: float = math.radians(45.0)  # PAPER_NOTES 5 default half field of view
     range_m: float = 15.0  # neighbours farther than this never count (q1-q2 is 10 m in paper section V)
     fade_start_m: float = 10.0  # full weight inside, fading smoothly to 0 at range_m
-    floor: float = 0.2  # factor on G with a neighbour on the boresight; < NavParams.x_threshold
-    margin: float = 0.05  # beta_cam beyond which the factor is exactly 1 (a little outside the cone)
+    floor: float = 0.05  # factor on G with a neighbour on the boresight; < NavParams.x_threshold
+    margin: float = 0.1  # beta_cam beyond which the factor is exactly 1 (a little outside the cone)
     boresight_frd: tuple[float, float, float] = (1.0, 0.0, 0.0)  # DESIGN section 3: along body +x
 
     def __post_init__(self) -> None:

@@ -123,6 +123,7 @@ class ControlOutput:
     theta: np.ndarray  # (N,) regularized theta
     theta_deficit: np.ndarray  # (N,) max(0, K psi_t + <<sat(xi theta), xi>>) [W/kg-ish, J/s]
     saturated: np.ndarray  # (N,) actuator saturation active
+    tiebreak_power: np.ndarray  # (N,) m a_tb . v [W]: the tie-break's contribution to V_dot
 
 
 def _sat_block(x: np.ndarray, limit: float) -> np.ndarray:
@@ -214,12 +215,15 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
         ff[:, 3:] = s * (acc - se3.cross(omega, vb))
     D = np.array([ctrl.damping_rot_1_s] * 3 + [ctrl.damping_lin_1_s] * 3)
     a = a - D * (xi - xi_ref) + ff - coriolis(omega, v, ctrl)
+    tb_power = np.zeros(len(a))
     if ctrl.tiebreak_m_s2 > 0.0:
         w_tb = np.clip(1.0 - np.exp(ev.log_G_rel), 0.0, 1.0)[:, None]
         e = np.asarray(q_d, dtype=float) - np.asarray(q, dtype=float)
         n = e / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-9)
         lateral = np.stack([-n[:, 1], n[:, 0], np.zeros(len(n))], axis=-1)  # e_down x n
-        a[:, 3:] += ctrl.tiebreak_m_s2 * w_tb * np.einsum("nij,nj->ni", Rt, lateral)
+        a_tb = ctrl.tiebreak_m_s2 * w_tb * np.einsum("nij,nj->ni", Rt, lateral)
+        a[:, 3:] += a_tb
+        tb_power = m * np.sum(a_tb * v, axis=-1)
     if mu_gp is not None:
         a = a - np.asarray(mu_gp, dtype=float)
     gcomp = -gravity_body(R, ctrl)
@@ -227,4 +231,5 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     lin, over = _scale_to_budget(a[:, 3:], gcomp[:, 3:], ctrl.max_lin_accel_m_s2)
     sat = over | (np.linalg.norm(a[:, :3], axis=-1) > ctrl.max_ang_accel_rad_s2)
     u = np.concatenate([rot, lin + gcomp[:, 3:]], axis=-1)
-    return ControlOutput(u=u, nav=ev, psi_t=psi_t, theta=theta, theta_deficit=deficit, saturated=sat)
+    return ControlOutput(u=u, nav=ev, psi_t=psi_t, theta=theta, theta_deficit=deficit, saturated=sat,
+                         tiebreak_power=tb_power)

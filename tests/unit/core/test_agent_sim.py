@@ -194,3 +194,25 @@ def test_paper_full_hop_with_head_on_inside():
           f"{tr.t_s[np.argmax(done)] if done.any() else float('inf'):.2f} s")
     assert tr.min_sep_m.min() > SAFETY_M
     assert done[-1]
+
+
+def test_camera_turns_away_from_the_neighbour_it_films():
+    """Paper section V: UAV 2 (at q2, 10 m east) sits in the view of UAV 1 at q1 (cameras east);
+    with the camera relation UAV 1 turns until UAV 2 is at the cone's edge (>= alpha - 1.5 deg),
+    without it the camera stays on UAV 2. Start 0.5 deg off the boresight (the paper's
+    attitude-noise sigma): exactly on it the gradient vanishes by symmetry."""
+    q = PAPER_NED[[0, 1]]
+    R = np.broadcast_to(CAMERA_EAST, (2, 3, 3)).copy()
+    R0 = R.copy()
+    R0[0] = se3.so3_exp(np.array([0.0, 0.0, np.pi / 2 + np.radians(0.5)]))
+    angles = {}
+    for cam in (True, False):
+        nav = navfn.NavParams() if cam else navfn.NavParams(camera=None)
+        sim = asim.SwarmSim(nav, CTRL, 1, 2)
+        tr = asim.simulate(sim, asim.rest_state(q, R0), lambda t: asim.Targets(R, q), 10.0, 0.02)
+        c = tr.R[-1, 0, :, 0]
+        u = (tr.q_ned[-1, 1] - tr.q_ned[-1, 0]) / np.linalg.norm(tr.q_ned[-1, 1] - tr.q_ned[-1, 0])
+        angles[cam] = np.degrees(np.arccos(np.clip(c @ u, -1, 1)))
+    print(f"camera term: UAV1-to-UAV2 angle after 10 s {angles[True]:.1f} deg (without: {angles[False]:.2f} deg)")
+    assert angles[True] >= np.degrees(NAV.camera.half_angle_rad) - 1.5
+    assert angles[False] < 0.5

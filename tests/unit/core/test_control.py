@@ -140,3 +140,38 @@ def test_lyapunov_non_increasing_without_disturbance():
     assert np.all(dV <= slack + 1e-6), f"max violation {np.max(dV - slack):.3e} J"
     assert V[-1] < 0.8 * V[0]  # and it does decrease substantially (non-trivial run)
     assert tr.min_sep_m.min() > 2 * NAV.radius_m
+
+
+def test_lyapunov_with_tiebreak_bounded_by_its_power():
+    """With the keep-right tie-break on, V may rise only by the tie-break's power
+    m a_tb . v (documented) plus the theta slack: dV <= dt (deficit + max(P_tb, 0)) + 1e-6 J."""
+    ctrl = dataclasses.replace(CTRL, max_ang_accel_rad_s2=1e9, max_lin_accel_m_s2=1e9,
+                               theta_max_rad_s2=1e9, theta_max_m_s2=1e9)
+    S, Gl, R0 = _crossing_world(2)
+    sim = asim.SwarmSim(NAV, ctrl, 1, 3, hold_control=False)
+    tg = asim.Targets(np.broadcast_to(np.eye(3), (3, 3, 3)).copy(), Gl)
+    dt = 0.01
+    tr = asim.simulate(sim, asim.rest_state(S, R0), lambda t: tg, 6.0, dt)
+    V = ctl.lyapunov(tr.psi, tr.omega_frd, tr.v_frd, ctrl)
+    # the power varies within a step; bound it by the larger end value of the step
+    p = np.maximum(tr.tiebreak_power, 0.0).sum(axis=1)
+    slack = dt * (tr.theta_deficit.sum(axis=1)[:-1] + np.maximum(p[:-1], p[1:]))
+    assert np.abs(tr.tiebreak_power).max() > 0  # the tie-break was active
+    assert np.all(np.diff(V) <= slack + 1e-6), f"max violation {np.max(np.diff(V) - slack):.3e} J"
+
+
+def test_dpsi_dt_is_time_derivative_along_neighbour_motion():
+    """dpsi_i/dt = sum_j <dpsi_i/dq_j, q_dot_j> vs a central difference in time of psi_i with
+    neighbours moving at constant velocity (h = 1e-6 s; tolerance as for gradients)."""
+    rng = np.random.default_rng(4)
+    R = se3.so3_exp(rng.normal(size=3))
+    q = np.zeros(3)
+    nbr = np.array([[3.0, 1.0, 0.5], [-2.0, 2.5, 0.0], [6.0, 0.0, 1.0]]) + rng.normal(0, 0.1, (3, 3))
+    nv = rng.normal(size=(3, 3)) * 3
+    R_d, q_d = np.eye(3), np.array([4.0, -1.0, 0.0])
+    out = _law(R, q, np.zeros(3), np.zeros(3), R_d, q_d, nbr, nv)
+    h = 1e-6
+    psi = lambda t: navfn.potential(R, q, R_d, q_d, nbr + t * nv, NAV)  # noqa: E731
+    fd = (psi(h) - psi(-h)) / (2 * h)
+    assert abs(out.psi_t[0] - fd) <= 1e-6 * (1 + abs(fd))
+    assert abs(out.psi_t[0]) > 1e-4
