@@ -173,3 +173,18 @@ def test_left_trivialize_matches_group_finite_differences(w, q, a, eta):
     Rm, qm = se3.right_perturb(R, q, -h * eta)
     fd = (f(Rp, qp) - f(Rm, qm)) / (2 * h)
     assert abs(fd - cov @ eta) < 1e-7 * (1.0 + np.abs(a).sum() + np.abs(q).sum()) * (1 + np.abs(eta).sum())
+
+
+def test_core_modules_import_no_io():
+    """STYLE habit 1 / issue 4: the navigation core is pure. Reference: sys.modules of a fresh
+    interpreter after importing the modules (no pymavlink, sockets, asyncio, subprocess)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "import companion.core.se3, companion.core.navfn, companion.core.camera\n"
+            "import companion.core.control, companion.core.reference, companion.core.agent_sim\n"
+            "bad = [m for m in ('pymavlink', 'socket', 'asyncio', 'subprocess', 'threading') if m in sys.modules]\n"
+            "print(','.join(bad))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == ""
