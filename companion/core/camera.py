@@ -27,6 +27,13 @@ even at a target (gamma = 0) through f_i, i.e. the minimum moves so that the cam
 away, as the paper describes; a target whose camera sees a neighbour then fails the
 "G_i > X at targets" check, which is the honest outcome.
 
+Behaviour (tested in test_agent_sim): at a target whose camera films a neighbour (the
+paper's UAV 1 vs UAV 2 at t = 0), psi_i trades the attitude distance against G_i and the
+camera settles with the neighbour at the cone's edge (44.3 deg for alpha = 45 deg with
+the defaults), inside the margin band. Exactly on the boresight the gradient vanishes
+by symmetry (any smooth function of c.u does), a critical point that attitude noise
+(sigma 0.5 deg) leaves within ~3 s.
+
 Gradients are left-trivialized in the rotation (body rate direction omega, R -> R exp(e
 hat omega)) and Euclidean in the NED positions:
     d(c.u)/d omega = e x (R^T u),   d(c.u)/d q_j = (c - (c.u) u)/d = -d(c.u)/d q.
