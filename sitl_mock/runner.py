@@ -89,6 +89,9 @@ class Sim:
         except OSError as exc:
             self.close()
             raise SimIOError(str(exc)) from exc
+        from sitl_mock import kernels
+
+        kernels.warm_up()  # compile (or load) the physics kernels before serving MAVLink
         self.world = World(w, self._hover())
         self._fd_map = {}
         for node in self.nodes:

@@ -21,7 +21,7 @@ import pymap3d
 
 from sitl_mock import collision
 from sitl_mock import flight_control as fcl
-from sitl_mock import physics
+from sitl_mock import inner_loop, physics
 from sitl_mock.disturbance import DisturbanceEvent, DisturbanceSchedule
 from sitl_mock.sensors import SensorNoise, SensorSuite
 from sitl_mock.wind import WindConfig, WindField
@@ -56,10 +56,9 @@ class WorldConfig:
     start_ned: tuple[tuple[float, float, float], ...] = ()
     start_yaw_deg: tuple[float, ...] = ()
     physics_hz: int = 500
-    control_hz: int = 250
-    """Inner-loop (attitude, rate, mixer) rate [Hz]; rotor commands are held between
-    updates. PX4 SITL runs its rate controller on the simulated IMU at 250 Hz (gazebo
-    iris IMU rate). The loop runs every max(1, physics_hz // control_hz) physics steps."""
+    attitude_hz: int = 250
+    """Attitude-loop rate [Hz] (PX4 runs mc_att_control at ~250 Hz); it runs every
+    max(1, physics_hz // attitude_hz) physics steps, the rate loop and mixer every step."""
     seed: int = 0
     noise: SensorNoise = field(default_factory=SensorNoise)
     origin_lla: tuple[float, float, float] = DEFAULT_ORIGIN_LLA
@@ -75,8 +74,8 @@ class WorldConfig:
         if self.start_ned and len(self.start_ned) != self.n_vehicles:
             raise WorldError(f"{len(self.start_ned)} start poses for {self.n_vehicles} vehicles")
         TickPlan(self.physics_hz)
-        if self.control_hz <= 0:
-            raise WorldError(f"control rate must be positive, got {self.control_hz} Hz")
+        if self.attitude_hz <= 0:
+            raise WorldError(f"attitude rate must be positive, got {self.attitude_hz} Hz")
 
     def start_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) start positions NED [m] and (N,) yaw [rad]; default a ground grid."""
@@ -145,16 +144,13 @@ class World:
         if landed is None:
             landed = self.states.on_ground
         self.control.set_commands(commands, self.states, self.hover_thrust, np.asarray(landed, bool))
-        dt = self.plan.dt_s
-        cfg = self.cfg.physics
-        every = max(1, self.cfg.physics_hz // self.cfg.control_hz)
-        motor_cmd = None
-        for k in range(self.plan.substeps):
-            if k % every == 0:
-                motor_cmd = self.control.motor_commands(self.states, dt * every)
-            self.states, self.specific_force_frd = physics.step(
-                self.states, motor_cmd, self.wind_ned_m_s, self.fdist_ned_n, self.tdist_frd_nm,
-                cfg, dt)
+        ctl = self.control
+        res = inner_loop.run_inner_loop(
+            self.states, ctl.rate_state, ctl.inner_command(), self.wind_ned_m_s,
+            self.fdist_ned_n, self.tdist_frd_nm, self.cfg.physics, self.cfg.flight_control,
+            self.plan.dt_s, self.plan.substeps, max(1, self.cfg.physics_hz // self.cfg.attitude_hz))
+        self.states, ctl.rate_state = res.states, res.rate_state
+        self.specific_force_frd = res.specific_force_frd_m_s2
         self.t_us += TICK_US
         if self.n > 1:
             self.collisions, _ = collision.update(self.collisions, self.states.pos_ned_m,
@@ -208,8 +204,10 @@ class _FlightControl:
     """Per-vehicle setpoints -> rotor commands through sitl_mock.flight_control (vectorized).
 
     The position loop runs once per control tick (PX4's mc_pos_control runs at the
-    estimator rate, ~50-100 Hz); attitude, rate control and mixing run every physics step.
-    Integrators are reset while a vehicle is landed or its motors are off (PX4 does).
+    estimator rate, ~50-100 Hz); attitude, rate control and mixing run inside
+    sitl_mock.inner_loop (attitude every ``att_every`` physics steps, rate loop and mixer
+    every step). Integrators are reset while a vehicle is landed or its motors are off
+    (PX4 does).
     """
 
     def __init__(self, cfg: PhysicsConfig, n: int, fc: fcl.FlightControlConfig, tick_dt_s: float) -> None:
@@ -270,16 +268,10 @@ class _FlightControl:
             self.q_sp[pos_idx] = q[pos_idx]
             self.thrust_norm[pos_idx] = thrust[pos_idx]
 
-    def motor_commands(self, s: physics.BodyStates, dt_s: float) -> np.ndarray:
-        """(N, 4) normalized rotor commands for the current state."""
-        rate_sp = fcl.attitude_control(s.quat_wxyz, self.q_sp, self.fc.attitude, self.rates_ff)
-        if self.rates_mode.any():
-            rate_sp[self.rates_mode] = self.rates_sp[self.rates_mode]
-        torque, self.rate_state = fcl.rate_control(
-            self.rate_state, s.omega_frd_rad_s, rate_sp, self.fc.rate, self.airframe, dt_s)
-        cmd = fcl.mix(fcl.thrust_norm_to_n(self.thrust_norm, self.airframe), torque, self.airframe)
-        if self.off.any():
-            cmd[self.off] = 0.0
-        if self.idle.any():
-            cmd[self.idle] = IDLE_MOTOR_CMD
-        return cmd
+    def inner_command(self) -> inner_loop.InnerLoopCommand:
+        """This tick's setpoints for the compiled inner loop (attitude -> rate -> mixer)."""
+        override = self.off | self.idle
+        override_cmd = np.where(self.idle, IDLE_MOTOR_CMD, 0.0)
+        return inner_loop.InnerLoopCommand(
+            self.q_sp, fcl.thrust_norm_to_n(self.thrust_norm, self.airframe), self.rates_ff,
+            self.rates_sp, self.rates_mode, override, override_cmd)
