@@ -333,6 +333,8 @@ class Autopilot:
             return [self._ack(msg, command, ok if self._request_mode(MODE_TAKEOFF, t_s) else rej)]
         if command == MAV.MAV_CMD_NAV_LAND:
             return [self._ack(msg, command, ok if self._request_mode(MODE_LAND, t_s) else rej)]
+        if command == MAV.MAV_CMD_DO_REPOSITION:
+            return [self._ack(msg, command, self._reposition(msg, p, t_s))]
         if command == MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return [self._ack(msg, command, ok if self._request_mode(MODE_RTL, t_s) else rej)]
         if command == MAV.MAV_CMD_MISSION_START:
@@ -365,6 +367,20 @@ class Autopilot:
                 self._terminate(t_s, "flight termination command")
             return [self._ack(msg, command, ok)]
         return [self._ack(msg, command, MAV.MAV_RESULT_UNSUPPORTED)]
+
+    def _reposition(self, msg: Any, p: tuple, t_s: float) -> int:
+        """DO_REPOSITION (QGC "fly here", MAVSDK goto_location): fly to the point and hold
+        there in AUTO.LOITER (PX4). Needs to be armed and airborne; NaN keeps a coordinate."""
+        if not self.armed or self.landed or self._view is None:
+            return MAV.MAV_RESULT_TEMPORARILY_REJECTED
+        scale = 1e-7 if msg.get_type() == "COMMAND_INT" else 1.0
+        lat = p[4] * scale if _finite(p[4]) and p[4] != 0 else None
+        lon = p[5] * scale if _finite(p[5]) and p[5] != 0 else None
+        alt = p[6] if _finite(p[6]) else None
+        yaw = math.radians(p[3]) if _finite(p[3]) else None
+        self.mode = MODE_LOITER
+        self.nav.reposition(lat, lon, alt, yaw, self._view.pos_ned, t_s)
+        return MAV.MAV_RESULT_ACCEPTED
 
     # ------------------------------------------------------------------ transitions
     def arm(self, t_s: float, forced: bool = False) -> bool:

@@ -216,6 +216,23 @@ class Navigator:
         return NavSetpoint((float(p[0]), float(p[1]), float(p[2])),
                            (float(v[0]), float(v[1]), float(v[2])), self._yaw)
 
+    def reposition(self, lat_deg: float | None, lon_deg: float | None, alt_amsl_m: float | None,
+                   yaw_rad: float | None, pos_ned: np.ndarray, t_s: float) -> None:
+        """Fly from ``pos_ned`` to the given point at MPC_XY_CRUISE and hold there (None
+        keeps the current coordinate / heading)."""
+        p = np.array(pos_ned, dtype=float)
+        cur_lat, cur_lon, cur_alt = self.ned_to_lla(p)
+        lat = cur_lat if lat_deg is None else lat_deg
+        lon = cur_lon if lon_deg is None else lon_deg
+        alt = cur_alt if alt_amsl_m is None else alt_amsl_m
+        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, *self.origin_lla)
+        target = np.array([float(n), float(e), float(d)])
+        if yaw_rad is not None:
+            self._yaw = yaw_rad
+        self._seg = self._segment(p, target, t_s, self._param("MPC_XY_CRUISE", 5.0))
+        self._hold_idle = True
+        self._phase = ""
+
     def hold_at_target(self, t_s: float) -> None:
         """Hold at the end of the current segment (AUTO.LOITER after a takeoff)."""
         target = self._seg.p1 if self._seg is not None else self.home_ned

@@ -302,3 +302,26 @@ def test_position_setpoint_in_other_frame_is_ignored():
     for k in range(60):
         ap.handle(position_setpoint(k * 0.02, 0x9F8, frame=8), k * 0.02)  # BODY_NED
     assert result(ap.handle(set_mode(MODE_OFFBOARD), 1.18)) == REJECTED
+
+
+def test_reposition_flies_to_the_point_and_holds():
+    """DO_REPOSITION as COMMAND_INT (degE7): PX4 flies there in Hold (AUTO.LOITER).
+    Reference point: 10 m north of the origin, from pymap3d."""
+    import pymap3d
+
+    ap, last = _flying_offboard()
+    lat, lon, alt = pymap3d.ned2geodetic(10.0, 0.0, -5.0, *DEFAULT_ORIGIN_LLA)
+    cmd = from_client(MAV.MAVLink_command_int_message(
+        1, 1, 0, MAV.MAV_CMD_DO_REPOSITION, 0, 0, -1.0, 1.0, 0.0, NAN,
+        round(float(lat) * 1e7), round(float(lon) * 1e7), float(alt)))
+    assert result(ap.handle(cmd, last)) == ACCEPTED
+    assert ap.mode == MODE_LOITER
+    sp = ap.update(last + 30.0, AIR)  # 10 m at MPC_XY_CRUISE 5 m/s: long done
+    assert sp.kind is ControlKind.POSITION
+    assert sp.pos_ned == pytest.approx((10.0, 0.0, -5.0), abs=0.02)  # degE7 rounding ~1 cm
+
+
+def test_reposition_refused_on_the_ground():
+    ap = make()
+    cmd = command(MAV.MAV_CMD_DO_REPOSITION, -1.0, 1.0, 0.0, NAN, 47.0, 8.0, 500.0)
+    assert result(ap.handle(cmd, 0.1)) == REJECTED
