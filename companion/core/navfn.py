@@ -91,8 +91,8 @@ class NavParams:
     def __post_init__(self) -> None:
         if self.k <= 0 or not 0 < self.x_threshold < 1 or self.a0 < 0:
             raise NavParamsError("need k > 0, 0 < x_threshold < 1, a0 >= 0")
-        if self.lambda_rvf < 0 or self.sigma_rvf <= 0:
-            raise NavParamsError("need lambda_rvf >= 0 and sigma_rvf > 0")
+        if not 0 <= self.lambda_rvf <= 1 or self.sigma_rvf <= 0:
+            raise NavParamsError("need 0 <= lambda_rvf <= 1 (keeps h_R <= 1, so G <= 1) and sigma_rvf > 0")
         if self.sensing_radius_m <= 2 * self.radius_m:
             raise NavParamsError("sensing_radius_m must exceed the safety distance 2 radius_m")
         if not 0.0 < self.knee_x0 < 1.0 or not 0.0 < self.contact_floor < 0.1:
@@ -369,6 +369,7 @@ def log_G(R, q, nbr_pos, params: NavParams, nbr_valid=None, nbr_radius_m=None,
 
 def G_value(R, q, nbr_pos, params: NavParams, nbr_valid=None, nbr_radius_m=None,
             include_camera: bool = True) -> float:
-    """G_i = exp(log G_i) in (0, 1]-ish (1 in free space); the paper requires G_i > X
+    """G_i = exp(log G_i) in (0, 1] (1 in free space; h_R <= b_R + lambda (1 - b_R) <= 1
+    for lambda <= 1); the paper requires G_i > X
     (``params.x_threshold``) at every target configuration."""
     return math.exp(log_G(R, q, nbr_pos, params, nbr_valid, nbr_radius_m, include_camera))

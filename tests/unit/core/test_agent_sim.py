@@ -216,3 +216,24 @@ def test_camera_turns_away_from_the_neighbour_it_films():
     print(f"camera term: UAV1-to-UAV2 angle after 10 s {angles[True]:.1f} deg (without: {angles[False]:.2f} deg)")
     assert angles[True] >= np.degrees(NAV.camera.half_angle_rad) - 1.5
     assert angles[False] < 0.5
+
+
+def test_moving_reference_flies_each_paper_hop_in_its_8_s_slot():
+    """PAPER_NOTES 4: alone, every hop of the paper's cycle (10 m to 33.5 m in 8 s) is tracked
+    within 5 cm and ends within 5 cm at t = 8 s (feed-forward); the set-point law's times
+    for the shortest and longest hops are printed for comparison (measured, not asserted)."""
+    R = CAMERA_EAST[None]
+    for a, b in [(i, (i + 1) % 7) for i in range(7)]:
+        S, Gl = PAPER_NED[[a]], PAPER_NED[[b]]
+        sim = asim.SwarmSim(NAV, CTRL, 1, 1)
+        sch = reference.MinJerkSchedule(np.array([0.0, 8.0]), np.stack([S, Gl]))
+        tr = asim.simulate(sim, asim.rest_state(S, R), lambda t: (lambda r: asim.Targets(R, r.pos_ned, r.vel_ned, r.acc_ned))(reference.sample(sch, t)), 8.02, 0.02)
+        track = np.array([np.linalg.norm(tr.q_ned[k, 0] - reference.sample(sch, t).pos_ned[0]) for k, t in enumerate(tr.t_s)])
+        assert track.max() < 0.05, (a, b, track.max())
+        assert np.linalg.norm(tr.q_ned[-1, 0] - Gl[0]) < 0.05
+    for a, b in ((0, 1), (5, 6)):
+        sim = asim.SwarmSim(NAV, CTRL, 1, 1)
+        tr = asim.simulate(sim, asim.rest_state(PAPER_NED[[a]], R), lambda t: asim.Targets(R, PAPER_NED[[b]]), 30.0, 0.02)
+        err = np.linalg.norm(tr.q_ned[:, 0] - PAPER_NED[b], axis=-1)
+        t_in = tr.t_s[np.argmax(err < 0.5)] if np.any(err < 0.5) else float("inf")
+        print(f"set-point hop q{a + 1}->q{b + 1} ({err[0]:.1f} m): within 0.5 m at {t_in:.2f} s (reference: 8 s)")

@@ -137,6 +137,8 @@ def test_lyapunov_non_increasing_without_disturbance():
     V = ctl.lyapunov(tr.psi, tr.omega_frd, tr.v_frd, ctrl)
     dV = np.diff(V)
     slack = dt * tr.theta_deficit.sum(axis=1)[:-1]
+    print(f"V: {V[0]:.2f} J -> {V[-1]:.2f} J in 8 s; max step increase {dV.max():.3e} J, "
+          f"max (dV - slack) {np.max(dV - slack):.3e} J, total slack {slack.sum():.3e} J")
     assert np.all(dV <= slack + 1e-6), f"max violation {np.max(dV - slack):.3e} J"
     assert V[-1] < 0.8 * V[0]  # and it does decrease substantially (non-trivial run)
     assert tr.min_sep_m.min() > 2 * NAV.radius_m
