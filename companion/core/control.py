@@ -121,7 +121,7 @@ class ControlOutput:
     nav: navfn.NavEval  # potential and gradients used
     psi_t: np.ndarray  # (N,) dpsi/dt from neighbour velocities
     theta: np.ndarray  # (N,) regularized theta
-    theta_deficit: np.ndarray  # (N,) max(0, K psi_t + <<sat(xi theta), xi>>) [W/kg-ish, J/s]
+    theta_deficit: np.ndarray  # (N,) max(0, K psi_t + <<sat(xi theta), xi>>) [W]: V_dot slack
     saturated: np.ndarray  # (N,) actuator saturation active
     tiebreak_power: np.ndarray  # (N,) m a_tb . v [W]: the tie-break's contribution to V_dot
 
@@ -151,7 +151,8 @@ def coriolis(omega: np.ndarray, v: np.ndarray, ctrl: ControlParams) -> np.ndarra
 
 def kinetic(omega: np.ndarray, v: np.ndarray, ctrl: ControlParams) -> np.ndarray:
     """<<xi, xi>>_II = Omega^T J Omega + m |v|^2 (twice the kinetic energy) [J]."""
-    return np.einsum("...i,ij,...j->...", omega, ctrl.J, omega) + ctrl.mass_kg * np.sum(v * v, axis=-1)
+    Jd = np.asarray(ctrl.inertia_kg_m2)
+    return np.sum(Jd * omega * omega, axis=-1) + ctrl.mass_kg * np.sum(v * v, axis=-1)
 
 
 def lyapunov(psi: np.ndarray, omega: np.ndarray, v: np.ndarray, ctrl: ControlParams) -> np.ndarray:
@@ -195,13 +196,14 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     if nbr_valid is not None:
         nbr_vel = np.where(np.asarray(nbr_valid, dtype=bool)[..., None], nbr_vel, 0.0)
     psi_t = navfn.dpsi_dt(ev, nbr_vel)
-    J, m = ctrl.J, ctrl.mass_kg
+    m = ctrl.mass_kg
     xi = np.concatenate([omega, v], axis=-1)
     x = kinetic(omega, v, ctrl)
     theta = -ctrl.theta_c * np.abs(psi_t) / np.maximum(np.tanh(x), ctrl.theta_floor)
     xth = theta[:, None] * xi
     xth = np.concatenate([_sat_block(xth[:, :3], ctrl.theta_max_rad_s2), _sat_block(xth[:, 3:], ctrl.theta_max_m_s2)], axis=-1)
-    deficit = np.maximum(0.0, ctrl.gain_K * psi_t + se3.metric(J, m, xth, xi))
+    inertia6 = 1.0 / ctrl.inv_inertia_6
+    deficit = np.maximum(0.0, ctrl.gain_K * psi_t + np.sum(inertia6 * xth * xi, axis=-1))
     a = -ctrl.inv_inertia_6 * (ctrl.gain_K * ev.dpsi) + xth
     Rt = np.swapaxes(R, -1, -2)
     xi_ref = np.zeros_like(xi)

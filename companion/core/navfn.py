@@ -297,7 +297,7 @@ def log_G_batch(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, p: NavParams,
             idx, diff, db_dd2 = idx[:, :ms], diff[:, :ms], db_dd2[:, :ms]
             coef = (dlog_db * db_dd2)[..., None] * 2.0 * diff  # d log G / d q_own per slot
             dq_own += coef.sum(axis=1)
-            np.add.at(dnbr, (np.broadcast_to(rows, idx.shape), idx), -coef)
+            dnbr[rows, idx] = -coef  # slot indices are distinct within a row
     log_rel = logG.copy()
     if include_camera and p.camera is not None and n > 0:
         lphi, dphi_rot, dphi_q = camera_log_factor(R, q, nbr_pos, valid, p.camera)
