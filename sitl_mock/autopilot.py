@@ -41,13 +41,15 @@ from companion.link.wire import (
     MODE_RTL,
     MODE_STABILIZED,
     MODE_TAKEOFF,
-    AttitudeTargetTypeMask,
     OffboardLossAction,
     Px4MainMode,
     Px4Mode,
 )
 from sitl_mock.link import MAV
 from sitl_mock.navigator import Navigator, NavSetpoint
+from sitl_mock.offboard_input import ControlCommand, ControlKind, OffboardInput
+
+__all__ = ["Autopilot", "ControlCommand", "ControlKind", "LandedState", "VehicleView"]
 
 ParamGetter = Callable[[str, float], float]
 """``get(name, default)`` -> current parameter value (the param server's view)."""
@@ -55,10 +57,6 @@ ParamGetter = Callable[[str, float], float]
 FORCE_MAGIC = 21196
 """COMPONENT_ARM_DISARM param2 that skips the checks (PX4 Commander)."""
 
-STREAM_MAX_GAP_S = 0.5
-"""A setpoint stream slower than 2 Hz (gap > 0.5 s) restarts (PX4_NOTES: >= 2 Hz)."""
-STREAM_MIN_AGE_S = 1.0
-"""Offboard accepted only after setpoints streamed for more than this (PX4_NOTES)."""
 LANDED_CONFIRM_S = 0.5
 """Ground contact must persist this long before landed is reported (PX4 land detector ~ s)."""
 IN_AIR_HEIGHT_M = 0.3
@@ -79,31 +77,6 @@ class LandedState(enum.IntEnum):
     IN_AIR = 2
     TAKEOFF = 3
     LANDING = 4
-
-
-class ControlKind(enum.IntEnum):
-    """What the flight controller tracks this tick."""
-
-    OFF = 0        # disarmed: motors stopped
-    IDLE = 1       # armed on the ground: motors at idle
-    ATTITUDE = 2   # attitude quaternion + collective thrust
-    RATES = 3      # body rates + collective thrust
-    POSITION = 4   # position (+ velocity feed-forward) + yaw, from the navigator
-
-
-@dataclass(frozen=True)
-class ControlCommand:
-    """Setpoint for the vectorized flight controller (NED / FRD, SI)."""
-
-    kind: ControlKind
-    q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-    rates_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    thrust_norm: float = 0.0
-    pos_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    yaw_rad: float = 0.0
-    pos_weight: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    """Per axis: 1 tracks pos_ned, 0 flies vel_ned only (velocity setpoints)."""
 
 
 @dataclass(frozen=True)
@@ -149,17 +122,7 @@ class Autopilot:
         self._armed_at = 0.0
         self._took_off = False
         self._landed_at: float | None = None
-        # offboard setpoint stream
-        self._sp_first: float | None = None
-        self._sp_last: float | None = None
-        self._sp_kind = ControlKind.ATTITUDE
-        self._sp_q = (1.0, 0.0, 0.0, 0.0)
-        self._sp_rates = (0.0, 0.0, 0.0)
-        self._sp_thrust = 0.0
-        self._sp_pos = (0.0, 0.0, 0.0)
-        self._sp_vel = (0.0, 0.0, 0.0)
-        self._sp_weight = (1.0, 1.0, 1.0)
-        self._sp_yaw = 0.0
+        self.offboard = OffboardInput(sysid, compid)
         self.failsafe_events: list[tuple[float, str]] = []
         self.requests: list[tuple[int, Any]] = []
         """(message id, requesting message) pairs from REQUEST_MESSAGE, drained by the shell."""
@@ -170,9 +133,7 @@ class Autopilot:
     # ------------------------------------------------------------------ queries
     def offboard_signal(self, t_s: float) -> bool:
         """True when the setpoint stream would let PX4 enter (or stay in) offboard."""
-        if self._sp_last is None or self._sp_first is None:
-            return False
-        return (t_s - self._sp_last) <= STREAM_MAX_GAP_S and (t_s - self._sp_first) > STREAM_MIN_AGE_S
+        return self.offboard.signal(t_s)
 
     @property
     def base_mode(self) -> int:
@@ -217,10 +178,11 @@ class Autopilot:
         """Process one decoded message addressed to this vehicle; return replies."""
         mtype = msg.get_type()
         if mtype == "SET_ATTITUDE_TARGET":
-            self._on_attitude_target(msg, t_s)
+            self.offboard.on_attitude_target(msg, t_s)
             return []
         if mtype == "SET_POSITION_TARGET_LOCAL_NED":
-            self._on_position_target(msg, t_s)
+            yaw = _yaw_of(self._view.q_wxyz) if self._view is not None else 0.0
+            self.offboard.on_position_target(msg, t_s, yaw)
             return []
         if mtype == "COMMAND_LONG":
             if msg.target_component not in (0, self.compid):
@@ -240,62 +202,6 @@ class Autopilot:
                     pass
             return []
         return []
-
-    def _on_attitude_target(self, msg: Any, t_s: float) -> None:
-        if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, self.compid):
-            return
-        mask = AttitudeTargetTypeMask(msg.type_mask & 0xFF)
-        if mask & AttitudeTargetTypeMask.THROTTLE_IGNORE or mask & AttitudeTargetTypeMask.THRUST_BODY_SET:
-            return  # no collective thrust: not proof of life (PX4 PR 27627)
-        rates_ignored = (mask & 7) == 7
-        if mask & AttitudeTargetTypeMask.ATTITUDE_IGNORE:
-            if rates_ignored:
-                return
-            kind = ControlKind.RATES
-        else:
-            q = tuple(float(v) for v in msg.q)
-            norm = math.sqrt(sum(v * v for v in q))
-            if not all(math.isfinite(v) for v in q) or not 0.5 < norm < 1.5:
-                return
-            self._sp_q = tuple(v / norm for v in q)  # type: ignore[assignment]
-            kind = ControlKind.ATTITUDE
-        rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
-        if not (math.isfinite(msg.thrust) and all(math.isfinite(r) for r in rates)):
-            return
-        self._sp_rates = (0.0, 0.0, 0.0) if rates_ignored else tuple(float(r) for r in rates)  # type: ignore[assignment]
-        self._sp_thrust = min(1.0, max(0.0, float(msg.thrust)))
-        self._sp_kind = kind
-        if self._sp_last is None or t_s - self._sp_last > STREAM_MAX_GAP_S:
-            self._sp_first = t_s
-        self._sp_last = t_s
-
-    def _on_position_target(self, msg: Any, t_s: float) -> None:
-        """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED: position and/or velocity
-        (+ yaw) setpoints, flown by the position controller; they count as proof of life."""
-        if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, self.compid):
-            return
-        if msg.coordinate_frame != MAV.MAV_FRAME_LOCAL_NED:
-            return
-        mask = int(msg.type_mask)
-        pos_ignored = (mask & 0x7) == 0x7
-        vel_ignored = (mask & 0x38) == 0x38
-        if pos_ignored and vel_ignored:
-            return
-        pos = (msg.x, msg.y, msg.z)
-        vel = (msg.vx, msg.vy, msg.vz)
-        if (not pos_ignored and not all(math.isfinite(v) for v in pos)) or \
-                (not vel_ignored and not all(math.isfinite(v) for v in vel)):
-            return
-        yaw = float(msg.yaw) if not mask & 0x400 and math.isfinite(msg.yaw) else \
-            (_yaw_of(self._view.q_wxyz) if self._view is not None else 0.0)
-        self._sp_kind = ControlKind.POSITION
-        self._sp_pos = tuple(0.0 if pos_ignored else float(v) for v in pos)
-        self._sp_vel = tuple(0.0 if vel_ignored else float(v) for v in vel)
-        self._sp_weight = (0.0, 0.0, 0.0) if pos_ignored else (1.0, 1.0, 1.0)
-        self._sp_yaw = yaw
-        if self._sp_last is None or t_s - self._sp_last > STREAM_MAX_GAP_S:
-            self._sp_first = t_s
-        self._sp_last = t_s
 
     def _ack(self, msg: Any, command: int, result: int) -> Any:
         src = msg.get_srcSystem(), msg.get_srcComponent()
@@ -441,9 +347,10 @@ class Autopilot:
         if self.mode == MODE_TAKEOFF and self.armed and self.nav.takeoff_done(t_s, view.pos_ned):
             self.mode = MODE_LOITER
             self.nav.hold_at_target(t_s)
-        if self.mode == MODE_OFFBOARD and self._sp_last is not None:
+        last_sp = self.offboard.last_s
+        if self.mode == MODE_OFFBOARD and last_sp is not None:
             loss_s = self._param("COM_OF_LOSS_T", 1.0)
-            if t_s - self._sp_last > loss_s:
+            if t_s - last_sp > loss_s:
                 self._offboard_lost(t_s)
         self._auto_disarm(t_s)
         return self._setpoint(t_s, view)
@@ -517,13 +424,7 @@ class Autopilot:
         if not self.armed:
             return ControlCommand(ControlKind.OFF)
         if self.mode == MODE_OFFBOARD:
-            if self._sp_kind is ControlKind.POSITION:
-                if self.landed and self._sp_weight[2] and self._sp_pos[2] > view.pos_ned[2] - IN_AIR_HEIGHT_M:
-                    return ControlCommand(ControlKind.IDLE)  # a target on the ground: stay down
-                return ControlCommand(ControlKind.POSITION, pos_ned=self._sp_pos, vel_ned=self._sp_vel,
-                                      yaw_rad=self._sp_yaw, pos_weight=self._sp_weight)
-            return ControlCommand(self._sp_kind, q_wxyz=self._sp_q, rates_frd=self._sp_rates,
-                                  thrust_norm=self._sp_thrust)
+            return self.offboard.command(self.landed, float(view.pos_ned[2]))
         sp: NavSetpoint | None = self.nav.setpoint(self.mode, t_s, view.pos_ned, view.vel_ned,
                                                    self.landed)
         if sp is None:

@@ -262,7 +262,7 @@ def test_nan_quaternion_setpoint_is_ignored():
     for k in range(60):
         ap.handle(bad, k * 0.02)
     assert not ap.offboard_signal(1.2)
-    assert math.isfinite(ap._sp_thrust)  # noqa: SLF001
+    assert math.isfinite(ap.offboard.thrust_norm)
 
 
 def position_setpoint(t_s: float, mask: int, pos=(0.0, 0.0, -5.0), vel=(0.0, 0.0, 0.0), frame=1):
