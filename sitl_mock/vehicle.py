@@ -115,7 +115,10 @@ class VehicleNode:
         link = self.links[link_id]
         msgs = link.receive()
         for msg in msgs:
-            self._handle(msg, link_id, link, t_us)
+            try:
+                self._handle(msg, link_id, link, t_us)
+            except Exception:  # noqa: BLE001 - a valid but hostile message must not kill the vehicle
+                link.codec.stats.drop("handler_error")
         return len(msgs)
 
     def _handle(self, msg: Any, link_id: str, link: UdpLink, t_us: int) -> None:

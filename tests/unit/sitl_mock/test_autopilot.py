@@ -325,3 +325,32 @@ def test_reposition_refused_on_the_ground():
     ap = make()
     cmd = command(MAV.MAV_CMD_DO_REPOSITION, -1.0, 1.0, 0.0, NAN, 47.0, 8.0, 500.0)
     assert result(ap.handle(cmd, 0.1)) == REJECTED
+
+
+_COMMANDS = [MAV.MAV_CMD_COMPONENT_ARM_DISARM, MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_CMD_NAV_TAKEOFF,
+             MAV.MAV_CMD_NAV_LAND, MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV.MAV_CMD_MISSION_START,
+             MAV.MAV_CMD_DO_SET_MISSION_CURRENT, MAV.MAV_CMD_REQUEST_MESSAGE,
+             MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAV_CMD_DO_REPOSITION,
+             MAV.MAV_CMD_DO_FLIGHTTERMINATION, MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0, 65535]
+
+
+def test_any_command_params_never_raise():
+    """Property test (hypothesis): every command the commander knows, with any float32
+    params (NaN, inf, huge, negative), is answered with exactly one COMMAND_ACK or,
+    for REQUEST_MESSAGE, queued for the shell — never an exception."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    f32 = st.floats(width=32, allow_nan=True, allow_infinity=True)
+
+    @settings(max_examples=400, deadline=None)
+    @given(st.sampled_from(_COMMANDS), st.lists(f32, min_size=7, max_size=7), st.booleans())
+    def run(cmd: int, params: list[float], airborne: bool) -> None:
+        ap = make()
+        ap.update(0.02, AIR if airborne else GROUND)
+        replies = ap.handle(command(cmd, *params), 0.04)
+        acks = [m for m in replies if m.get_type() == "COMMAND_ACK"]
+        assert len(acks) == 1 or (not acks and ap.requests)
+        ap.update(0.06, AIR if airborne else GROUND)
+
+    run()
