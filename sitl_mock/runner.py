@@ -204,10 +204,10 @@ class Sim:
         t_s = self.world.t_us / 1e6
         for i, node in enumerate(self.nodes):
             ap = self.autopilots[i]
+            node.poll_protocols(t_s)  # parameter/mission streaming first: ATTITUDE_QUATERNION ends the tick
             extra = node.mission_tick()
             node.send_tick(samples[i], lambda ap=ap, node=node: self._status(ap, node), extra,
                            schedule_us=resend_at)
-            node.poll_protocols(t_s)
 
     def _update_autopilots(self) -> list:
         s = self.world.states
@@ -226,8 +226,12 @@ class Sim:
             self.truth.write(self.world.truth_rows([a.armed for a in self.autopilots],
                                                    [a.landed for a in self.autopilots]))
 
-    def run(self, stop: Callable[[], bool]) -> None:
-        """Run until ``stop()`` or --duration-s of sim time."""
+    def run(self, stop: Callable[[], bool], on_contact: Callable[[Any], None] | None = None) -> None:
+        """Run until ``stop()`` or --duration-s of sim time.
+
+        ``on_contact(event)`` is called for each truth contact between vehicles as it
+        happens (collision.ContactEvent, 0-based indices).
+        """
         cfg = self.cfg
         end_us = None if cfg.duration_s is None else int(round(cfg.duration_s * 1e6))
         lockstep = cfg.clock == "lockstep"
@@ -259,8 +263,12 @@ class Sim:
                     if lockstep and self.lockstep.any_active():
                         break
             cmds = self._update_autopilots()
+            n_contacts = len(self.world.contacts)
             self.world.tick(cmds, np.array([a.landed for a in self.autopilots]))
             self.ticks += 1
+            if on_contact is not None and len(self.world.contacts) > n_contacts:
+                for ev in self.world.contacts[n_contacts:]:
+                    on_contact(ev)
             self._log_truth()
             self._send()
         self.wall_end = time.monotonic()
