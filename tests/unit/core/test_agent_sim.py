@@ -127,7 +127,8 @@ def _swap_worlds(n_worlds: int, seed: int, n: int = 7, radius_m: float = 12.0):
 @pytest.mark.slow
 def test_100_random_swaps_no_pair_closer_than_safety_distance():
     """100 seeded 7-agent swaps (moving reference, 10 s hops, run 40 s), batched: no pair ever
-    closer than r_i + r_j = 1.5 m; every agent ends within 0.5 m of its target."""
+    closer than r_i + r_j = 1.5 m; every agent ends within 0.5 m of its target. Control at
+    50 Hz with zero-order hold (dt = 20 ms), as the companion flies it."""
     W = 100
     S, Gl = _swap_worlds(W, seed=2024)
     sim = asim.SwarmSim(NAV, CTRL, W, 7)
