@@ -182,6 +182,7 @@ def _link_options(p: argparse.ArgumentParser) -> None:
                    help="resend after this long without an answer (MAVLink default 1.5 s; PX4 uses 0.25 s)")
     p.add_argument("--retries", type=int, default=5, help="resends per step before giving up (MAVLink default 5)")
     p.add_argument("-v", "--verbose", action="store_true", help="show transfer progress")
+    p.add_argument("--debug", action="store_true", help="log every mission message sent and received (stderr)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -214,6 +215,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
             raise UsageError("mission: a command is required: validate, upload or download (see mission --help)")
+        if getattr(args, "debug", False):
+            import logging
+            logging.basicConfig(level=logging.DEBUG, format="%(name)s: %(message)s")
         return int(args.func(args))
     except MissionError as exc:
         for issue in exc.issues:

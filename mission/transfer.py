@@ -17,6 +17,7 @@ API::
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from typing import Any, Callable, Iterable
@@ -32,6 +33,8 @@ MAV_AUTOPILOT_INVALID = 8
 MAV_TYPE_GCS = 6
 HEARTBEAT_PERIOD_S = 1.0    # MAVLink heartbeat rate
 RECV_SLICE_S = 0.02         # longest blocking receive between polls of the state machine
+
+log = logging.getLogger("mission.transfer")
 
 
 class TransferError(Exception):
@@ -97,6 +100,7 @@ def run(conn: Any, transfer: Transfer, sysid: int, *, n_items_hint: int = 0,
 
     def send(out: Any) -> None:
         for msg in out.send:
+            log.debug("%.3f to %d: %s", clock(), sysid, msg)
             conn.mav.send(wire.encode(msg, conn.mav, sysid, VEHICLE_COMPID))
         if on_event is not None:
             for ev in out.events:
@@ -124,6 +128,7 @@ def run(conn: Any, transfer: Transfer, sysid: int, *, n_items_hint: int = 0,
         if m is not None and m.get_srcSystem() == sysid and m.get_srcComponent() == VEHICLE_COMPID \
                 and wire.addressed_to(m, own_sys, own_comp):
             msg = wire.decode(m)
+            log.debug("%.3f from %d: %s", now, sysid, msg)
             if msg is not None:
                 send(transfer.receive(msg, now))
         send(transfer.poll(now))

@@ -101,6 +101,7 @@ class Relay:
         self.counts = {"down": 0, "up": 0, "dropped": 0}
         self._held: dict[str, bytes | None] = {"down": None, "up": None}
         self._stop = threading.Event()
+        self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
 
@@ -137,11 +138,22 @@ class Relay:
             ready, _, _ = select.select([self.a, self.b], [], [], 0.05)
             for s in ready:
                 data, addr = s.recvfrom(65535)
-                if s is self.a:
-                    self.vehicles.add(addr)
-                    self._forward("down", data)
-                else:
-                    self._forward("up", data)
+                with self._lock:
+                    if s is self.a:
+                        self.vehicles.add(addr)
+                        self._forward("down", data)
+                    else:
+                        self._forward("up", data)
+
+    def heal(self) -> None:
+        """A clean link from now on; datagrams held back for reordering are dropped, not
+        released later (a stale MISSION_ACK of a finished process would otherwise reach
+        the vehicle in the middle of the next transfer)."""
+        with self._lock:
+            self.drop = lambda direction, types, rng: False
+            self.reorder = 0.0
+            self._held = {"down": None, "up": None}
+        time.sleep(0.2)
 
     def stop(self) -> None:
         self._stop.set()
@@ -174,8 +186,7 @@ def test_upload_through_lossy_reordering_relay(procs, relayed, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "vehicle 1: uploaded 43 items, verified by download" in r.stdout
     assert relay.counts["dropped"] > 10                 # the relay really lost traffic
-    relay.drop = lambda direction, types, rng: False
-    relay.reorder = 0.0
+    relay.heal()
     assert items_wire_equal(download(procs, port, 1, tmp_path / "v1.yaml"), mission_items(load_mission(PAPER), 1))
 
 
@@ -199,7 +210,7 @@ def test_cut_link_mid_upload_fails_clearly_and_keeps_old_mission(procs, relayed,
     assert lines[0].startswith("mission upload: vehicle 1: upload failed at item 5 of 43: Timeout: "
                                "no MISSION_REQUEST_INT for item 6 after item 5 after 10 retries")
     assert lines[0].endswith("the vehicle keeps its previous mission")
-    relay.drop = lambda direction, types, rng: False
+    relay.heal()
     assert items_wire_equal(download(procs, port, 1, tmp_path / "after.yaml"), old)
 
 
