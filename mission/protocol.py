@@ -25,7 +25,10 @@ current step. Protocol as in the MAVLink mission-protocol docs and PX4_NOTES.md:
   any order already reached (duplicates are re-served); a request beyond the next
   unsent item or past the end is InvalidSequence. An ACCEPTED ack before the last item
   was requested is a protocol error. On failure we send MISSION_ACK(OPERATION_CANCELLED)
-  so the vehicle drops the partial transfer and keeps its old mission.
+  so the vehicle drops the partial transfer and keeps its old mission. PX4 answers a
+  repeated COUNT that reaches it after the transfer has moved on with MISSION_ACK ERROR
+  ("Busy") and carries on with the transfer (mavlink_mission.cpp, handle_mission_count),
+  so one ERROR ack per COUNT we resent is ignored once items are flowing.
 - Download: REQUEST_LIST -> COUNT -> we request each seq in order -> items -> our
   MISSION_ACK(ACCEPTED). Duplicate items are ignored; an item with a later seq than
   requested makes us request the expected one again (a retry).
@@ -228,6 +231,7 @@ class _Transfer:
         msg = self._timer.last_sent
         assert msg is not None
         self._timer.retry_at_s = now_s + cfg.retry_timeout_s
+        self._on_resend(msg)
         return Output(send=(msg,))
 
     def cancel(self, now_s: float) -> Output:
@@ -239,6 +243,9 @@ class _Transfer:
     # -- for subclasses -------------------------------------------------------------------
     def _begin(self, now_s: float) -> Output:
         raise NotImplementedError
+
+    def _on_resend(self, msg: MissionMessage) -> None:
+        """Called when ``msg`` is sent again after a timeout."""
 
     def _on_message(self, msg: MissionMessage, now_s: float) -> Output:
         raise NotImplementedError
@@ -305,6 +312,7 @@ class Upload(_Transfer):
             raise ValueError(f"{len(self.items)} items exceed the {config.max_items} a mission may hold")
         self._highest = -1          # highest seq sent so far
         self._last_seq: int | None = None
+        self._busy_credits = 0      # COUNTs resent: each may draw one "Busy" ERROR ack
 
     def _position(self) -> tuple[int | None, int | None]:
         return self._last_seq, len(self.items)
@@ -319,6 +327,10 @@ class Upload(_Transfer):
 
     def _begin(self, now_s: float) -> Output:
         return self._send(MissionCount(len(self.items), self.mission_type), now_s, progress=True)
+
+    def _on_resend(self, msg: MissionMessage) -> None:
+        if isinstance(msg, MissionCount):
+            self._busy_credits += 1
 
     def _on_message(self, msg: MissionMessage, now_s: float) -> Output:
         n = len(self.items)
@@ -336,6 +348,9 @@ class Upload(_Transfer):
             events: tuple[Event, ...] = (Progress(self.operation, seq + 1, n),) if new else ()
             return self._send(self.items[seq], now_s, progress=new, events=events)
         if isinstance(msg, MissionAck):
+            if msg.type == MissionResult.ERROR and self._busy_credits > 0 and self._highest >= 0:
+                self._busy_credits -= 1         # the vehicle's "Busy" answer to a COUNT we repeated
+                return _NOTHING
             if msg.type != MissionResult.ACCEPTED:
                 return self._rejected(msg)
             if self._highest == n - 1:

@@ -25,7 +25,7 @@ from mission.messages import (  # noqa: E402
     MissionResult, items_wire_equal,
 )
 from mission.protocol import (  # noqa: E402
-    PX4_TIMING, Clear, Download, Finished, Outcome, Progress, ProtocolConfig, Upload,
+    PX4_TIMING, Clear, Download, Finished, Outcome, Output, Progress, ProtocolConfig, Upload,
 )
 from sitl_mock.mission_server import MissionServer  # noqa: E402
 
@@ -395,3 +395,37 @@ def test_config_rejects_nonsense():
         ProtocolConfig(retry_timeout_s=0)
     with pytest.raises(ValueError):
         ProtocolConfig(max_retries=-1)
+
+
+def test_busy_ack_to_a_repeated_count_is_ignored_as_px4_continues():
+    """PX4 (mavlink_mission.cpp handle_mission_count): a COUNT arriving after item 0 was
+    taken is answered MISSION_ACK ERROR "Busy" while the transfer goes on. Our resent
+    COUNT (first request late) can arrive so on a reordering link."""
+    items = make_items(3)
+    u = Upload(items, FAST)
+    assert u.start(0.0).send == (MissionCount(3),)
+    assert u.poll(0.25).send == (MissionCount(3),)                 # request 0 late: COUNT again
+    assert u.receive(MissionRequestInt(0), 0.3).send == (items[0],)
+    assert u.receive(MissionRequestInt(1), 0.3).send == (items[1],)
+    assert u.receive(MissionAck(MissionResult.ERROR), 0.31) == Output()   # ignored, nothing sent
+    assert not u.done
+    assert u.receive(MissionRequestInt(2), 0.32).send == (items[2],)
+    u.receive(MissionAck(MissionResult.ACCEPTED), 0.33)
+    assert u.result.ok
+
+
+def test_error_ack_beyond_the_repeated_counts_still_rejects():
+    items = make_items(3)
+    u = Upload(items, FAST)
+    u.start(0.0)
+    u.poll(0.25)                                                    # one COUNT resent: one credit
+    u.receive(MissionRequestInt(0), 0.3)
+    u.receive(MissionAck(MissionResult.ERROR), 0.3)                 # the Busy answer
+    assert not u.done
+    u.receive(MissionAck(MissionResult.ERROR), 0.3)                 # a real error
+    assert u.result.outcome is Outcome.REJECTED and u.result.ack is MissionResult.ERROR
+    v = Upload(items, FAST)
+    v.start(0.0)
+    v.poll(0.25)
+    v.receive(MissionAck(MissionResult.NO_SPACE), 0.3)              # before any request: real
+    assert v.result.outcome is Outcome.REJECTED and v.result.ack is MissionResult.NO_SPACE
