@@ -354,3 +354,30 @@ def test_any_command_params_never_raise():
         ap.update(0.06, AIR if airborne else GROUND)
 
     run()
+
+
+def test_commander_modules_do_no_io():
+    """STYLE "pure core, thin shells": the commander, navigator, offboard input, lockstep
+    bookkeeping, telemetry builder and world import nothing that does I/O or reads the
+    wall clock (sockets, select, time, threads, processes); sockets and pacing live in
+    link.py, runner.py and clock.py."""
+    import ast
+    from pathlib import Path
+
+    import sitl_mock
+
+    forbidden = {"socket", "select", "selectors", "time", "threading", "subprocess", "asyncio",
+                 "multiprocessing", "signal"}
+    root = Path(sitl_mock.__file__).parent
+    for name in ("autopilot", "navigator", "offboard_input", "lockstep", "telemetry", "world"):
+        tree = ast.parse((root / f"{name}.py").read_text())
+        imported = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                imported.add(node.module.split(".")[0])
+                if node.module in ("sitl_mock.runner", "sitl_mock.cli"):
+                    imported.add("shell")
+        bad = imported & (forbidden | {"shell"})
+        assert not bad, f"sitl_mock/{name}.py imports {sorted(bad)}"
