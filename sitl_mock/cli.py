@@ -57,24 +57,40 @@ class RunConfig:
 
 
 def _parser() -> _Parser:
-    p = _Parser(prog="sitl-mock", description="PX4-like MAVLink mock of N quadrotors.")
+    p = _Parser(
+        prog="sitl-mock", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="A world of N PX4-like quadrotors speaking MAVLink over UDP (PX4 SITL ports).",
+        epilog="""examples:
+  sitl-mock                                   one vehicle, real time; MAVSDK: udpin://0.0.0.0:14540
+  sitl-mock --vehicles 4 --speed 2            vehicle i sends its API link to 14540+i, GCS link to 14550
+  sitl-mock --clock lockstep --truth-log truth.csv --duration-s 60
+                                              companions (compid 191) answering each ATTITUDE_QUATERNION
+                                              with a SET_ATTITUDE_TARGET of the same time_boot_ms hold the clock
+  sitl-mock --mission missions/aerial_filming.yaml --clock lockstep --lockstep-wait-clients 7
+""")
     p.add_argument("--vehicles", type=int, default=None, help="number of vehicles (default 1)")
     p.add_argument("--mission", type=Path, default=None, help="mission YAML: vehicles, starts, wind")
-    p.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime")
+    p.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                   help="lockstep: registered companions (compid 191) hold the clock")
     p.add_argument("--speed", type=float, default=1.0, help="sim speed x wall time without lockstep clients")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--noise", choices=("on", "off"), default="on")
-    p.add_argument("--physics-hz", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0, help="seeds sensor noise and turbulence")
+    p.add_argument("--noise", choices=("on", "off"), default="on",
+                   help="off: published sensors are exact truth")
+    p.add_argument("--physics-hz", type=int, default=500, help="physics rate, a multiple of 50 Hz")
     p.add_argument("--duration-s", type=float, default=None, help="stop after this much sim time")
     p.add_argument("--api-port-base", type=int, default=API_PORT_BASE)
     p.add_argument("--api-local-port-base", type=int, default=API_LOCAL_PORT_BASE, help="0 = ephemeral")
     p.add_argument("--gcs-port", type=int, default=GCS_PORT)
     p.add_argument("--gcs-local-port-base", type=int, default=GCS_LOCAL_PORT_BASE, help="0 = ephemeral")
-    p.add_argument("--truth-log", type=Path, default=None)
-    p.add_argument("--lockstep-timeout-s", type=float, default=0.5)
-    p.add_argument("--lockstep-wait-clients", type=int, default=0)
-    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--start-ned", action="append", default=[], metavar="X,Y,Z[,YAW_DEG]")
+    p.add_argument("--truth-log", type=Path, default=None, help="ground-truth CSV, one row per vehicle per 20 ms")
+    p.add_argument("--lockstep-timeout-s", type=float, default=0.5,
+                   help="wall time a lockstep client may take per tick before it is dropped")
+    p.add_argument("--lockstep-wait-clients", type=int, default=0,
+                   help="hold sim time at 0 until this many lockstep clients registered (30 s max)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="initial PX4 parameter, e.g. MPC_THR_HOVER=0.42 (repeatable)")
+    p.add_argument("--start-ned", action="append", default=[], metavar="X,Y,Z[,YAW_DEG]",
+                   help="start pose per vehicle, NED metres (default: a ground grid)")
     return p
 
 
