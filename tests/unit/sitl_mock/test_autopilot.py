@@ -381,3 +381,47 @@ def test_commander_modules_do_no_io():
                     imported.add("shell")
         bad = imported & (forbidden | {"shell"})
         assert not bad, f"sitl_mock/{name}.py imports {sorted(bad)}"
+
+
+def test_navigator_flies_mission_items_in_order_with_hold():
+    """AUTO.MISSION sequencing on a perfectly tracking vehicle (position = setpoint).
+    Reference: the plan (takeoff 5 m, waypoint 10 m north holding 2 s, land) and PX4's
+    speeds MPC_TKO_SPEED 1.5, MPC_XY_CRUISE 5, MPC_LAND_SPEED 0.7 m/s: the waypoint is
+    reached 5/1.5 + 10/5 s after start, left 2 s later, the landing takes 5/0.7 s."""
+    import pymap3d
+
+    from companion.link.wire import MODE_MISSION
+    from sitl_mock.mission_items import MissionItem as Item  # what the mission server stores
+
+    lat0, lon0, h0 = DEFAULT_ORIGIN_LLA
+    lat1, lon1, _ = pymap3d.ned2geodetic(10.0, 0.0, -5.0, lat0, lon0, h0)
+    rel = 6  # MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    x0, y0, x1, y1 = round(lat0 * 1e7), round(lon0 * 1e7), round(float(lat1) * 1e7), round(float(lon1) * 1e7)
+    items = (Item(0, rel, 22, 1, 1, 0.0, 0.0, 0.0, NAN, x0, y0, 5.0),
+             Item(1, rel, 16, 0, 1, 2.0, 0.5, 0.0, NAN, x1, y1, 5.0),
+             Item(2, rel, 21, 0, 1, 0.0, 0.0, 0.0, NAN, x1, y1, 0.0))
+    table = {"MPC_TKO_SPEED": 1.5, "MPC_XY_CRUISE": 5.0, "MPC_LAND_SPEED": 0.7}
+    nav = Navigator(lambda n, d: table.get(n, d), lambda: items, DEFAULT_ORIGIN_LLA)
+    pos = np.zeros(3)
+    nav.set_home(pos, 0.0)
+    nav.enter(MODE_MISSION, pos, 0.0, 0.0)
+    reached_at: dict[int, float] = {}
+    left_wp_at = None
+    for k in range(1, 2000):
+        t = k * 0.02
+        landed = pos[2] >= 0.0 and t > 1.0
+        sp = nav.setpoint(MODE_MISSION, t, pos, np.zeros(3), landed)
+        for seq in nav.reached:
+            reached_at.setdefault(seq, t)
+        nav.reached.clear()
+        if left_wp_at is None and nav.current_seq == 2:
+            left_wp_at = t
+        if sp is None:
+            break
+        pos = np.array(sp.pos_ned)
+        pos[2] = min(pos[2], 0.0)  # the ground
+    assert sorted(reached_at) == [0, 1, 2] and nav.mission_finished
+    assert reached_at[1] == pytest.approx(5 / 1.5 + 10 / 5, abs=0.1)
+    assert left_wp_at - reached_at[1] == pytest.approx(2.0, abs=0.05)
+    assert reached_at[2] - left_wp_at == pytest.approx(5 / 0.7, abs=0.1)
+    assert pos == pytest.approx([10.0, 0.0, 0.0], abs=0.02)
