@@ -27,33 +27,15 @@ from sitl_mock.navigator import Navigator
 from sitl_mock.param_server import ParamServer
 from sitl_mock.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, VehicleStatus
 from sitl_mock.truthlog import TruthLog
-from sitl_mock.vehicle import MissionSink, VehicleNode, param_getter
+from sitl_mock.mission_server import MissionServer
+from sitl_mock.vehicle import VehicleNode, param_getter
 from sitl_mock.world import World
 
 HOLD_MAX_WALL_S = 30.0
 """--lockstep-wait-clients gives up waiting after this much wall time (COMMON.md)."""
 
-try:  # the mission protocol server, when present
-    from sitl_mock.mission_server import MissionServer  # type: ignore[attr-defined]
-except ImportError:  # pragma: no cover - until it lands
-    MissionServer = None  # type: ignore[assignment,misc]
-
-
 class SimIOError(OSError):
     """A socket or file the run needs could not be opened."""
-
-
-def _make_mission(sysid: int) -> Any:
-    if MissionServer is None:
-        return MissionSink()
-    return MissionServer(sysid=sysid, compid=1)
-
-
-def _mission_items(mission: Any) -> Callable[[], Any]:
-    items = getattr(mission, "items", None)
-    if callable(items):
-        return lambda: items()
-    return lambda: ()
 
 
 class Sim:
@@ -72,9 +54,9 @@ class Sim:
             for i in range(self.n):
                 sysid = i + 1
                 ps = ParamServer(sysid=sysid, compid=1, overrides=cfg.params)
-                mission = _make_mission(sysid)
+                mission = MissionServer(sysid=sysid, compid=1)
                 get = param_getter(ps)
-                nav = Navigator(get, _mission_items(mission), w.origin_lla)
+                nav = Navigator(get, mission.items, w.origin_lla)
                 ap = Autopilot(sysid, get, nav)
                 api = self._open(sysid, cfg.api_port_base + i,
                                  cfg.api_local_port_base + i if cfg.api_local_port_base else 0)
@@ -182,7 +164,7 @@ class Sim:
 
     def _status(self, ap: Autopilot, node: VehicleNode) -> VehicleStatus:
         nav = ap.nav
-        items = len(_mission_items(node.mission)())
+        items = len(node.mission.items())
         if not items:
             state = 1  # MISSION_STATE NO_MISSION
         elif nav.mission_finished:
@@ -195,7 +177,7 @@ class Sim:
             base_mode=ap.base_mode, custom_mode=ap.mode.custom_mode, system_status=ap.system_status,
             landed_state=int(ap.landed_state), home_lla=nav.home_lla(),
             home_ned=tuple(float(v) for v in nav.home_ned),  # type: ignore[arg-type]
-            mission_seq=getattr(node.mission, "current_seq", nav.current_seq),
+            mission_seq=node.mission.current_seq,
             mission_total=items if items else 0xFFFF, mission_state=state,
             mission_mode=int(ap.mode == MODE_MISSION))
 

@@ -14,6 +14,7 @@ from typing import Any, Callable
 from sitl_mock.autopilot import Autopilot
 from sitl_mock.link import MAV, UdpLink
 from sitl_mock.lockstep import LockstepTracker
+from sitl_mock.mission_server import MissionServer
 from sitl_mock.param_server import ParamServer, UnknownParamError
 from sitl_mock.telemetry import (
     LAST_ID,
@@ -39,25 +40,10 @@ def param_getter(server: ParamServer) -> Callable[[str, float], float]:
     return get
 
 
-class MissionSink:
-    """Mission-protocol seam: ``handle(msg, now_s, link_id) -> replies`` and ``items()``."""
-
-    HANDLED_TYPES: frozenset[str] = frozenset()
-
-    def handle(self, msg: Any, now_s: float, link_id: Any = 0) -> list[Any]:
-        return []
-
-    def poll(self, now_s: float, link_id: Any = 0) -> list[Any]:
-        return []
-
-    def items(self) -> list[Any]:
-        return []
-
-
 class VehicleNode:
     """Links + routing of vehicle ``index`` (sysid index+1)."""
 
-    def __init__(self, index: int, autopilot: Autopilot, params: ParamServer, mission: Any,
+    def __init__(self, index: int, autopilot: Autopilot, params: ParamServer, mission: MissionServer,
                  api: UdpLink, gcs: UdpLink, api_tel: Telemetry, gcs_tel: Telemetry,
                  lockstep: LockstepTracker) -> None:
         self.index = index
@@ -70,13 +56,10 @@ class VehicleNode:
         self.lockstep = lockstep
         self._status_fn: Callable[[], VehicleStatus] | None = None
         self.sample: TelemetrySample | None = None
-        self._mission_types = getattr(mission, "HANDLED_TYPES", frozenset())
         self._srv_seq = 0
         self._nav_seq = 0
         self._mission_changed = False
-        subscribe = getattr(mission, "subscribe", None)
-        if subscribe is not None:
-            subscribe(self._on_mission_changed)
+        mission.subscribe(self._on_mission_changed)
 
     def _on_mission_changed(self, mission_type: int) -> None:
         if mission_type == 0:
@@ -90,8 +73,6 @@ class VehicleNode:
         reported through the server (MISSION_ITEM_REACHED, MISSION_CURRENT).
         """
         srv = self.mission
-        if not hasattr(srv, "item_reached"):
-            return []
         nav = self.ap.nav
         out: list[Any] = []
         if self._mission_changed or srv.current_seq != self._srv_seq:
@@ -127,14 +108,13 @@ class VehicleNode:
         if mtype in IGNORED_TYPES:
             return
         if (mtype in ("COMMAND_LONG", "COMMAND_INT") and msg.command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT
-                and hasattr(self.mission, "handle_set_current_command")
                 and msg.target_component in (0, self.ap.compid)):
             link.send(self.mission.handle_set_current_command(msg))
             return
         if mtype in ParamServer.HANDLED_TYPES:
             link.send(self.params.handle(msg, t_s, link_id))
             return
-        if mtype in self._mission_types:
+        if mtype in MissionServer.HANDLED_TYPES:
             link.send(self.mission.handle(msg, t_s, link_id))
             return
         if mtype == "TIMESYNC":
@@ -174,11 +154,9 @@ class VehicleNode:
             out = self.params.poll(t_s, link_id)
             if out:
                 link.send(out)
-            poll = getattr(self.mission, "poll", None)
-            if poll is not None:
-                more = poll(t_s, link_id)
-                if more:
-                    link.send(more)
+            more = self.mission.poll(t_s, link_id)
+            if more:
+                link.send(more)
 
     def send_tick(self, sample: TelemetrySample, status: Callable[[], VehicleStatus],
                   extra: list[Any], schedule_us: int | None = None) -> None:
