@@ -62,8 +62,11 @@ class Sim:
                                  cfg.api_local_port_base + i if cfg.api_local_port_base else 0)
                 gcs = self._open(sysid, cfg.gcs_port,
                                  cfg.gcs_local_port_base + i if cfg.gcs_local_port_base else 0)
-                node = VehicleNode(i, ap, ps, mission, api, gcs, Telemetry(ONBOARD_RATES_HZ),
-                                   Telemetry(GCS_RATES_HZ), self.lockstep)
+                nz = w.noise
+                sigmas = ((nz.position_sigma_m, nz.attitude_sigma_rad, nz.velocity_sigma_m_s)
+                          if nz.enabled else (0.0, 0.0, 0.0))
+                node = VehicleNode(i, ap, ps, mission, api, gcs, Telemetry(ONBOARD_RATES_HZ, sigmas),
+                                   Telemetry(GCS_RATES_HZ, sigmas), self.lockstep)
                 self.nodes.append(node)
                 self.params.append(ps)
                 self.autopilots.append(ap)

@@ -111,6 +111,8 @@ class TelemetrySample:
     lon_deg: float
     alt_amsl_m: float
     rel_alt_m: float
+    vel_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Velocity in body FRD [m/s] (ODOMETRY's child frame), from the published attitude."""
 
 
 @dataclass(frozen=True)
@@ -132,11 +134,14 @@ class VehicleStatus:
 class Telemetry:
     """Stream scheduler and message builder for one vehicle on one link."""
 
-    def __init__(self, rates_hz: dict[int, float]) -> None:
+    def __init__(self, rates_hz: dict[int, float],
+                 sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """``sigmas``: the published position [m], attitude [rad] and velocity [m/s] noise
+        (1 sigma), reported as ODOMETRY's covariance diagonal (PX4 sends its EKF variances)."""
         self._default_us = {mid: _interval_us(hz) for mid, hz in rates_hz.items()}
         self._interval_us = dict(self._default_us)
         self._next_us: dict[int, int] = {mid: 0 for mid in self._interval_us}
-        self._msgs = _prebuilt()
+        self._msgs = _prebuilt(sigmas)
         self._order: list[int] = []
         self._reorder()
 
@@ -210,9 +215,19 @@ _ORDER = {
 }
 
 
-def _prebuilt() -> dict[int, Any]:
+def _covariance(var_xyz: float, var_rpy: float) -> list[float]:
+    """Upper triangle (21, row-major) of a diagonal 6x6 covariance (MAVLink ODOMETRY)."""
+    out = [0.0] * 21
+    for k, idx in enumerate((0, 6, 11, 15, 18, 20)):
+        out[idx] = var_xyz if k < 3 else var_rpy
+    return out
+
+
+def _prebuilt(sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[int, Any]:
     nan = float("nan")
     q0 = [1.0, 0.0, 0.0, 0.0]
+    pos_s, att_s, vel_s = sigmas
+    gyro_var = 0.0  # body-rate variance: the gyro noise is far below the other terms, not reported
     return {
         M.MAVLINK_MSG_ID_HEARTBEAT: M.MAVLink_heartbeat_message(
             M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 0, 0, M.MAV_STATE_STANDBY, 3),
@@ -232,7 +247,8 @@ def _prebuilt() -> dict[int, Any]:
             0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         M.MAVLINK_MSG_ID_ODOMETRY: M.MAVLink_odometry_message(
             0, M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_FRD, 0.0, 0.0, 0.0, q0, 0.0, 0.0, 0.0,
-            0.0, 0.0, 0.0, [nan] + [0.0] * 20, [nan] + [0.0] * 20, 0, M.MAV_ESTIMATOR_TYPE_GPS_INS, 100),
+            0.0, 0.0, 0.0, _covariance(pos_s ** 2, att_s ** 2), _covariance(vel_s ** 2, gyro_var),
+            0, M.MAV_ESTIMATOR_TYPE_GPS_INS, 100),
         M.MAVLINK_MSG_ID_ATTITUDE: M.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         M.MAVLINK_MSG_ID_HIGHRES_IMU: M.MAVLink_highres_imu_message(
             0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, SEA_LEVEL_HPA, 0.0, 0.0, 20.0, 0x1FFF, 0),
@@ -299,7 +315,7 @@ def _f_odometry(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
     m.time_usec = s.t_us
     m.x, m.y, m.z = s.pos_ned
     m.q = list(s.q_wxyz)
-    m.vx, m.vy, m.vz = s.vel_ned  # frame_id LOCAL_NED for pose, velocity in LOCAL_NED too
+    m.vx, m.vy, m.vz = s.vel_frd  # pose in frame_id LOCAL_NED, twist in child_frame_id BODY_FRD (PX4)
     m.rollspeed, m.pitchspeed, m.yawspeed = s.rates_frd
 
 

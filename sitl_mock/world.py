@@ -179,12 +179,13 @@ class World:
         home = np.full(n, h0) if home_alt_amsl_m is None else np.asarray(home_alt_amsl_m)
         rel = (alt - home).tolist()
         out = []
-        pl, vl, ql, rl = pos.tolist(), vel.tolist(), q.tolist(), rates.tolist()
+        vel_frd = (vel[:, None, :] @ physics.quat_to_dcm(q))[:, 0, :]  # R^T v (body FRD)
+        pl, vl, ql, rl, bl = pos.tolist(), vel.tolist(), q.tolist(), rates.tolist(), vel_frd.tolist()
         gl, al = gyro.tolist(), acc.tolist()
         for i in range(n):
             out.append(TelemetrySample(
                 self.t_us, tuple(pl[i]), tuple(vl[i]), tuple(ql[i]), tuple(rl[i]), tuple(al[i]),
-                tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), rel[i]))
+                tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), rel[i], tuple(bl[i])))
         return out
 
     def truth_rows(self, armed: Sequence[bool], landed: Sequence[bool]) -> list[list[float]]:

@@ -124,3 +124,45 @@ def test_timesync_reply_mirrors_ts1():
     reply = timesync_reply(req, 2_000_000)
     assert (reply.tc1, reply.ts1) == (2_000_000_000, 123456789)
     assert timesync_reply(MAV.MAVLink_timesync_message(5, 1), 0) is None  # a reply, not a request
+
+
+def test_odometry_frames_and_covariance():
+    """MAVLink ODOMETRY as PX4 sends it: pose in frame_id LOCAL_NED, twist in child_frame_id
+    BODY_FRD, covariance = the published noise variances (upper-triangle diagonal
+    indices 0, 6, 11, 15, 18, 20 of the 6x6 matrix, MAVLink common.xml)."""
+    import math
+
+    s, st = sample()
+    body = TelemetrySample(**{**s.__dict__, "vel_frd": (0.2, -0.1, -0.3)})
+    msg = Telemetry(ONBOARD_RATES_HZ, sigmas=(1.0, math.radians(0.5), 0.1)).build(
+        MAV.MAVLINK_MSG_ID_ODOMETRY, body, st)
+    sender = MAV.MAVLink(None, srcSystem=1, srcComponent=1)
+    (od,) = Codec(245).parse_datagram(msg.pack(sender))
+    assert (od.frame_id, od.child_frame_id) == (MAV.MAV_FRAME_LOCAL_NED, MAV.MAV_FRAME_BODY_FRD)
+    assert (od.x, od.y, od.z) == pytest.approx((1.0, -2.0, -5.0))
+    assert (od.vx, od.vy, od.vz) == pytest.approx((0.2, -0.1, -0.3))
+    cov = od.pose_covariance
+    assert [cov[i] for i in (0, 6, 11)] == pytest.approx([1.0] * 3)
+    assert [cov[i] for i in (15, 18, 20)] == pytest.approx([math.radians(0.5) ** 2] * 3)
+    assert [od.velocity_covariance[i] for i in (0, 6, 11)] == pytest.approx([0.01] * 3)
+
+
+def test_world_publishes_body_velocity_from_its_attitude():
+    """World.samples: v_frd = R(q)^T v_ned with the published attitude (DESIGN §3 frames);
+    a 90 deg yaw turns a north velocity into body -y (left), checked against scipy."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from sitl_mock.physics import BodyStates
+    from sitl_mock.sensors import SensorNoise
+    from sitl_mock.world import World, WorldConfig
+
+    w = World(WorldConfig(1, noise=SensorNoise(enabled=False)), [0.5])
+    yaw = np.pi / 2
+    st = BodyStates.at_rest(np.array([[0.0, 0.0, -5.0]]), np.array([yaw]))
+    w.states = BodyStates(st.pos_ned_m, np.array([[1.0, 0.0, 0.0]]), st.quat_wxyz,
+                          st.omega_frd_rad_s, st.rotor_thrust_n, np.array([False]))
+    (s,) = w.samples()
+    expected = Rotation.from_euler("z", yaw).inv().apply([1.0, 0.0, 0.0])
+    assert s.vel_frd == pytest.approx(tuple(expected), abs=1e-12)
+    assert s.vel_frd == pytest.approx((0.0, -1.0, 0.0), abs=1e-12)
