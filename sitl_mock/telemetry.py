@@ -30,6 +30,7 @@ ONBOARD_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,  # PX4 sends GPS_RAW_INT on change; the GPS runs at 5 Hz
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
     M.MAVLINK_MSG_ID_ODOMETRY: 30.0,
@@ -46,6 +47,7 @@ GCS_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 5.0,
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 10.0,
@@ -85,8 +87,10 @@ CAPABILITIES = (
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
 """PX4 v1.15.0 release, encoded major<<24 | minor<<16 | patch<<8 | type (255 = release)."""
 
-BATTERY_MV = 16200
-"""Battery voltage reported [mV]: a full 4S pack (4 x 4.05 V); the mock does not drain it."""
+BATTERY_CELL_MV = 4050
+BATTERY_CELLS = 4
+BATTERY_MV = BATTERY_CELL_MV * BATTERY_CELLS
+"""Battery voltage reported [mV]: a charged 4S LiPo (4 x 4.05 V); the mock does not drain it."""
 
 SEA_LEVEL_HPA = 1013.25
 """ISA sea-level pressure [hPa]; HIGHRES_IMU.abs_pressure from the ISA barometric formula."""
@@ -209,7 +213,7 @@ def _interval_us(hz: float) -> int:
 _ORDER = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 0, M.MAVLINK_MSG_ID_SYS_STATUS: 1,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 2, M.MAVLINK_MSG_ID_HOME_POSITION: 3,
-    M.MAVLINK_MSG_ID_MISSION_CURRENT: 4, M.MAVLINK_MSG_ID_GPS_RAW_INT: 5,
+    M.MAVLINK_MSG_ID_MISSION_CURRENT: 4, M.MAVLINK_MSG_ID_BATTERY_STATUS: 4, M.MAVLINK_MSG_ID_GPS_RAW_INT: 5,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 6, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 7,
     M.MAVLINK_MSG_ID_ODOMETRY: 8, M.MAVLINK_MSG_ID_ATTITUDE: 9, M.MAVLINK_MSG_ID_HIGHRES_IMU: 10,
 }
@@ -254,6 +258,10 @@ def _prebuilt(sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[int,
             0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, SEA_LEVEL_HPA, 0.0, 0.0, 20.0, 0x1FFF, 0),
         M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: M.MAVLink_attitude_quaternion_message(
             0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, [0.0, 0.0, 0.0, 0.0]),
+        M.MAVLINK_MSG_ID_BATTERY_STATUS: M.MAVLink_battery_status_message(
+            0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500,
+            [BATTERY_CELL_MV] * BATTERY_CELLS + [65535] * (10 - BATTERY_CELLS), -1, -1, -1, 100, 0,
+            M.MAV_BATTERY_CHARGE_STATE_OK, [0] * 4, 0, 0),
         M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: M.MAVLink_autopilot_version_message(
             CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x26AC, 0x0011, 0, [0] * 18),
     }
@@ -361,6 +369,7 @@ _FILLERS: dict[int, Callable[[Any, TelemetrySample, VehicleStatus], None]] = {
     M.MAVLINK_MSG_ID_HIGHRES_IMU: _f_imu,
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _f_att_q,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: _f_none,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: _f_none,  # constant: a full pack (BATTERY_MV)
 }
 
 

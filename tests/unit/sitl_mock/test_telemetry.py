@@ -42,7 +42,7 @@ def run_minute(tel: Telemetry) -> tuple[Counter, list[list[int]]]:
     (MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 50), (MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 30),
     (MAV.MAVLINK_MSG_ID_ODOMETRY, 30), (MAV.MAVLINK_MSG_ID_SYS_STATUS, 5),
     (MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 5), (MAV.MAVLINK_MSG_ID_HEARTBEAT, 1),
-    (MAV.MAVLINK_MSG_ID_HOME_POSITION, 0.5),
+    (MAV.MAVLINK_MSG_ID_HOME_POSITION, 0.5), (MAV.MAVLINK_MSG_ID_BATTERY_STATUS, 0.5),
 ])
 def test_onboard_rates_over_a_minute(msgid: int, hz: float):
     counts, _ = run_minute(Telemetry(ONBOARD_RATES_HZ))
