@@ -1,6 +1,6 @@
 """The swarm mission: frozen dataclasses and ``load_mission(path) -> Mission``.
 
-A mission YAML (format in mission/README_SECTION.md) gives the origin, the airframes, the
+A mission YAML (format in README.md, "Missions") gives the origin, the airframes, the
 vehicles with start poses and routes of target poses, the schedule (hop and hold
 times), the controller's parameters and the disturbances to simulate. Loading checks
 the schema: types, units (in the key names), ranges, unknown or duplicate keys,

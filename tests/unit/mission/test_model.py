@@ -132,10 +132,10 @@ def test_hop_distance_property(paper):
 
 
 def test_documented_example_is_a_valid_mission():
-    """The full example in mission/README_SECTION.md loads and validates (the docs stay true)."""
+    """The full example in README.md's mission format section loads and validates (the docs stay true)."""
     from mission.validate import validate
-    doc = (REPO / "mission" / "README_SECTION.md").read_text()
-    block = doc.split("```yaml\n", 1)[1].split("```", 1)[0]
+    doc = (REPO / "README.md").read_text()
+    block = doc.split("### Format (format_version 1)", 1)[1].split("```yaml\n", 1)[1].split("```", 1)[0]
     m = parse_mission(block, "README example")
     assert m.name == "headon_2" and len(m.vehicles) == 2
     assert validate(m).ok
