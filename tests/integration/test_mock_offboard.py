@@ -5,8 +5,10 @@ more than 1 s (>= 2 Hz); in OFFBOARD, no setpoint for COM_OF_LOSS_T triggers
 COM_OBL_RC_ACT (0 = Position: the vehicle holds where it is). Denied mode switches are
 acked TEMPORARILY_REJECTED (PX4 Commander). Times are the vehicle's own (time_boot_ms):
 HEARTBEAT is raised to 50 Hz with SET_MESSAGE_INTERVAL so the mode switch is seen to
-the tick; a failsafe time within +/- 0.1 s of COM_OF_LOSS_T after the last setpoint
-allows for the client's own scheduling (a few 20 ms ticks), far below the 1 s it tests.
+the tick. The failsafe must come COM_OF_LOSS_T after the last setpoint: not earlier than
+one tick of stamping skew (-0.05 s), not later than +0.3 s, which allows for the client
+and the vehicle being scheduled late on a loaded machine (the last setpoint is stamped
+when the vehicle reads it) and still separates 2 s from PX4's 1 s default.
 """
 
 from __future__ import annotations
@@ -125,7 +127,8 @@ def test_failsafe_when_setpoints_stop(procs, free_udp_ports, tmp_path):
         c.pump(LOSS_S + 1.5, lambda m: m.get_type() == "HEARTBEAT" and c.mode != MODE_OFFBOARD)
         assert c.mode == MODE_POSCTL, f"expected the Position failsafe, mode is {c.mode}"
         t_fail_ms = next(t for t, mode in c.mode_log if t > t_stop_ms and mode != MODE_OFFBOARD)
-        assert (t_fail_ms - t_stop_ms) / 1000.0 == pytest.approx(LOSS_S, abs=0.1)
+        dt_s = (t_fail_ms - t_stop_ms) / 1000.0
+        assert LOSS_S - 0.05 <= dt_s <= LOSS_S + 0.3, f"failsafe {dt_s:.2f} s after the last setpoint"
         assert c.armed
         c.pump(3.0)
     finally:
