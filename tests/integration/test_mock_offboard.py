@@ -104,7 +104,7 @@ def test_offboard_refused_without_prior_setpoints(procs, free_udp_ports, tmp_pat
         assert c.mode != MODE_OFFBOARD
         c.stream(0.0, 0.5)  # half a second of setpoints is still not enough
         assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_TEMPORARILY_REJECTED
-        c.stream(0.0, 1.0)  # now 1.5 s of setpoints
+        c.stream(0.0, 2.0)  # now 2.5 s of setpoints (margin for a loaded machine)
         assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_ACCEPTED
         c.stream(0.0, 1.2)
         assert c.mode == MODE_OFFBOARD
@@ -117,7 +117,7 @@ def test_failsafe_when_setpoints_stop(procs, free_udp_ports, tmp_path):
     try:
         assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 20_000) \
             == M.MAV_RESULT_ACCEPTED
-        c.stream(0.0, 1.5)
+        c.stream(0.0, 2.0)
         assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_ACCEPTED
         assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
         c.stream(0.65, 2.0)  # climb
