@@ -64,6 +64,9 @@ class CompanionConfig:
     sequence: SequenceConfig = field(default_factory=SequenceConfig)
     log_csv: Path | None = None
     tlog: Path | None = None
+    mission_file: Path | None = None
+    """Mission YAML: origin and controller parameters; the schedule itself is downloaded
+    from the vehicle (as on a real Pixhawk) and checked against this file."""
 
 
 class Companion:
@@ -96,8 +99,65 @@ class Companion:
         if hover is None:
             hover = link.read_param("MPC_THR_HOVER")
             self.report(f"MPC_THR_HOVER = {hover:.3f} (from vehicle)")
+        if cfg.mission_file is not None:
+            self.schedule = fetch_own_schedule(conn, ident.sysid, cfg.mission_file, self.report)
         loop = ControlLoop(cfg, hover, link, self.report)
         return loop.run(self.stop_event)
+
+
+class MissionFetchError(Exception):
+    """The vehicle's mission could not be read or does not fit the mission file."""
+
+
+def fetch_own_schedule(conn, sysid: int, mission_file: Path, report: Callable[[str], None]):  # type: ignore[no-untyped-def]
+    """Download this vehicle's mission over the onboard link and decode it to a schedule.
+
+    The mission file gives the origin (to decode global items to local NED) and the
+    controller's parameters; the items come from the vehicle. A schedule that differs
+    from the file's entry for this sysid is reported, and the vehicle's copy wins (it is
+    what the operator uploaded to this vehicle).
+    """
+    from mission.items import ItemsError, items_to_schedule
+    from mission.model import load_mission
+    from mission.protocol import ProtocolConfig
+    from mission.source import MissionError
+    from mission.transfer import TransferError, download
+
+    try:
+        mission = load_mission(mission_file)
+    except MissionError as exc:
+        raise MissionFetchError(str(exc).splitlines()[0]) from None
+    try:
+        items = download(conn, sysid, ProtocolConfig())
+    except TransferError as exc:
+        raise MissionFetchError(f"cannot read the mission of vehicle {sysid}: {exc}") from None
+    if not items:
+        raise MissionFetchError(
+            f"vehicle {sysid} holds no mission; upload one first: mission upload {mission_file}")
+    try:
+        schedule = items_to_schedule(items, mission.origin)
+    except ItemsError as exc:
+        raise MissionFetchError(f"vehicle {sysid} holds a mission that is not a swarm schedule: {exc}") from None
+    mine = next((v for v in mission.vehicles if v.sysid == sysid), None)
+    same = mine is not None and _same_schedule(schedule.hops, mine.hops)
+    report(
+        f"mission: {len(schedule.hops)} hops downloaded from vehicle {sysid}, "
+        f"{schedule.hops[0].depart_s:.1f}-{schedule.hops[-1].arrive_s:.1f} s; "
+        + (f"matches {mission_file}" if same else f"DIFFERS from {mission_file} (flying the vehicle's copy)")
+    )
+    return schedule
+
+
+def _same_schedule(a, b, tol_m: float = 0.05, tol_s: float = 0.01) -> bool:  # type: ignore[no-untyped-def]
+    """Same hops within the item encoding's resolution (degE7 ≈ 1 cm, times in ms)."""
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b):
+        if abs(x.depart_s - y.depart_s) > tol_s or abs(x.arrive_s - y.arrive_s) > tol_s:
+            return False
+        if np.max(np.abs(np.subtract(x.target.pos_ned_m, y.target.pos_ned_m))) > tol_m:
+            return False
+    return True
 
 
 class ControlLoop:

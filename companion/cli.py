@@ -13,7 +13,7 @@ import signal
 import sys
 from pathlib import Path
 
-from companion.app import EXIT_NO_VEHICLE, EXIT_USAGE, Companion, CompanionConfig
+from companion.app import EXIT_FAILED, EXIT_NO_VEHICLE, EXIT_USAGE, Companion, CompanionConfig, MissionFetchError
 from companion.link.connection import LinkError, parse_connection
 
 
@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--heartbeat-timeout-s", type=_positive, default=10.0, help="wait this long for the vehicle")
     p.add_argument("--log-csv", type=Path, default=None, help="write controller internals to this CSV")
     p.add_argument("--tlog", type=Path, default=None, help="write received MAVLink traffic to this .tlog")
+    p.add_argument("--mission", type=Path, default=None,
+                   help="mission YAML (origin, controller parameters); the schedule is downloaded from the vehicle")
     return p
 
 
@@ -55,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         connect=args.connect, vehicle_sysid=args.sysid, altitude_m=args.altitude_m,
         climb_rate_m_s=args.climb_rate_m_s, hold_s=args.hold_s, hover_throttle=args.hover_throttle,
         heartbeat_timeout_s=args.heartbeat_timeout_s, log_csv=args.log_csv, tlog=args.tlog,
+        mission_file=args.mission,
     )
 
     def say(line: str) -> None:
@@ -77,6 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     except LinkError as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return EXIT_NO_VEHICLE
+    except MissionFetchError as exc:
+        print(f"companion: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("companion: interrupted twice; exiting without waiting for the vehicle", file=sys.stderr)
         return 130
