@@ -383,13 +383,14 @@ class Autopilot:
 
     def _offboard_lost(self, t_s: float) -> None:
         action = int(self._param("COM_OBL_RC_ACT", 0.0))
-        self.failsafe_events.append((t_s, f"offboard lost, action {action}"))
+        why = f"offboard lost (no setpoint for COM_OF_LOSS_T), COM_OBL_RC_ACT {action}"
         if action == OffboardLossAction.DISARM:
+            self.failsafe_events.append((t_s, f"{why}: disarm"))
             self.armed = False
             self._enter(MODE_POSCTL, t_s)
             return
         if action == OffboardLossAction.TERMINATE:
-            self._terminate(t_s, "offboard lost: terminate")
+            self._terminate(t_s, f"{why}: terminate")
             self._enter(MODE_POSCTL, t_s)
             return
         target = {
@@ -402,6 +403,7 @@ class Autopilot:
         }.get(action, MODE_POSCTL)
         if self.landed and target in (MODE_LAND, MODE_RTL):
             target = MODE_LOITER
+        self.failsafe_events.append((t_s, f"{why}: {target.name}"))
         self._enter(target, t_s)
 
     def _auto_disarm(self, t_s: float) -> None:

@@ -245,12 +245,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"sitl-mock: error: {exc}", file=sys.stderr)
         return EXIT_IO
     print(sim.describe(), flush=True)
-    def _contact(ev: object) -> None:
-        print(f"sitl-mock: contact t={ev.t_s:.2f} s between sysid {ev.i + 1} and {ev.j + 1} "  # type: ignore[attr-defined]
-              f"({ev.distance_m:.2f} m)", flush=True)  # type: ignore[attr-defined]
+    def _event(text: str) -> None:
+        print(f"sitl-mock: {text}", flush=True)
 
     try:
-        sim.run(lambda: stop["flag"], on_contact=_contact)
+        sim.run(lambda: stop["flag"], on_event=_event)
     finally:
         sim.close()
     print(sim.summary(), flush=True)

@@ -24,6 +24,8 @@ class LockstepTracker:
         self._active = [False] * n_vehicles
         self._ever = [False] * n_vehicles
         self.drops = 0
+        self.events: list[tuple[str, int]] = []
+        """("joined" | "dropped", vehicle index) transitions since the shell last drained them."""
 
     def tick_sent(self, vehicle: int, time_boot_ms: int) -> None:
         """Record the time_boot_ms of the ATTITUDE_QUATERNION just sent to ``vehicle``."""
@@ -37,6 +39,8 @@ class LockstepTracker:
         if latest is None or time_boot_ms != latest:
             return False
         self._answered_ms[vehicle] = latest
+        if not self._active[vehicle]:
+            self.events.append(("joined", vehicle))
         self._active[vehicle] = True
         self._ever[vehicle] = True
         return True
@@ -53,6 +57,7 @@ class LockstepTracker:
         late = self.waiting()
         for i in late:
             self._active[i] = False
+            self.events.append(("dropped", i))
         self.drops += len(late)
         return late
 

@@ -86,6 +86,7 @@ class Sim:
         self.wall_start = time.monotonic()
         self.wall_end: float | None = None
         self.ticks = 0
+        self._events_seen = [0] * self.n
 
     def _open(self, sysid: int, target: int, local: int) -> UdpLink:
         try:
@@ -211,11 +212,11 @@ class Sim:
             self.truth.write(self.world.truth_rows([a.armed for a in self.autopilots],
                                                    [a.landed for a in self.autopilots]))
 
-    def run(self, stop: Callable[[], bool], on_contact: Callable[[Any], None] | None = None) -> None:
+    def run(self, stop: Callable[[], bool], on_event: Callable[[str], None] | None = None) -> None:
         """Run until ``stop()`` or --duration-s of sim time.
 
-        ``on_contact(event)`` is called for each truth contact between vehicles as it
-        happens (collision.ContactEvent, 0-based indices).
+        ``on_event(text)`` gets one line per notable event as it happens: truth contacts
+        between vehicles, lockstep clients joining or dropped, commander failsafes.
         """
         cfg = self.cfg
         end_us = None if cfg.duration_s is None else int(round(cfg.duration_s * 1e6))
@@ -251,12 +252,25 @@ class Sim:
             n_contacts = len(self.world.contacts)
             self.world.tick(cmds, np.array([a.landed for a in self.autopilots]))
             self.ticks += 1
-            if on_contact is not None and len(self.world.contacts) > n_contacts:
-                for ev in self.world.contacts[n_contacts:]:
-                    on_contact(ev)
+            if on_event is not None:
+                self._report(on_event, n_contacts)
             self._log_truth()
             self._send()
         self.wall_end = time.monotonic()
+
+    def _report(self, on_event: Callable[[str], None], n_contacts: int) -> None:
+        t_s = self.world.t_us / 1e6
+        for ev in self.world.contacts[n_contacts:]:
+            on_event(f"contact at t={ev.t_s:.2f} s between sysid {ev.i + 1} and {ev.j + 1} "
+                     f"({ev.distance_m:.2f} m)")
+        for what, i in self.lockstep.events:
+            on_event(f"t={t_s:.2f} s: lockstep client of sysid {i + 1} {what}")
+        self.lockstep.events.clear()
+        for i, ap in enumerate(self.autopilots):
+            seen = self._events_seen[i]
+            for t_ev, text in ap.failsafe_events[seen:]:
+                on_event(f"t={t_ev:.2f} s: sysid {i + 1}: {text}")
+            self._events_seen[i] = len(ap.failsafe_events)
 
     def close(self) -> None:
         """Flush the truth log and close every socket."""
