@@ -54,3 +54,16 @@ def test_timeout_drops_then_rejoins_on_a_fresh_answer():
     assert not tr.any_active()
     assert tr.setpoint(0, 1, 191, 40)
     assert tr.any_active() and tr.waiting() == []
+
+
+def test_join_and_drop_events_are_reported_once():
+    tr = LockstepTracker(1)
+    tr.tick_sent(0, 0)
+    tr.setpoint(0, 1, 191, 0)
+    tr.tick_sent(0, 20)
+    tr.setpoint(0, 1, 191, 20)      # answering again while active: no new event
+    tr.tick_sent(0, 40)
+    tr.drop_waiting()
+    tr.tick_sent(0, 60)
+    tr.setpoint(0, 1, 191, 60)
+    assert tr.events == [("joined", 0), ("dropped", 0), ("joined", 0)]
