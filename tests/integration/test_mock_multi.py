@@ -54,3 +54,46 @@ def test_one_gcs_port_each_vehicle_answers_only_its_own(procs, free_udp_ports):
     out, _ = procs.output(mock)
     assert mock.returncode == 0
     assert "other_system" in out.strip().splitlines()[-1]  # the others saw the requests and dropped them
+
+
+def test_truth_contact_between_vehicles_is_reported(procs, free_udp_ports):
+    """Vehicle 2 is flown (offboard position setpoints, pymavlink) to 0.3 m above vehicle 1,
+    which sits on the ground: closer than the 0.5 m contact distance (issue 3 default), so
+    the world must report exactly one contact between sysid 1 and 2."""
+    api, gcs = free_udp_ports(2)
+    mock = procs.start("sitl-mock", "--vehicles", "2", "--start-ned", "0,0,0", "--start-ned", "4,0,0",
+                       "--noise", "off", "--speed", "4", "--duration-s", "120",
+                       "--api-port-base", str(api - 1), "--api-local-port-base", "0",
+                       "--gcs-port", str(gcs), "--gcs-local-port-base", "0")
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{api}", source_system=245, source_component=190)
+    M = mavutil.mavlink
+    try:
+        assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=15) is not None
+
+        def setpoint(n: float, d: float) -> None:
+            conn.mav.set_position_target_local_ned_send(0, 2, 1, M.MAV_FRAME_LOCAL_NED, 0x9F8,
+                                                        n, 0.0, d, 0, 0, 0, 0, 0, 0, 0.0, 0.0)
+
+        def stream(n: float, d: float, seconds: float) -> None:
+            """Setpoints at 20 Hz wall (5 Hz of sim time at --speed 4, above PX4's 2 Hz) for ``seconds``."""
+            for _ in range(int(seconds * 20)):
+                setpoint(n, d)
+                slot_end = time.monotonic() + 0.05
+                for _ in range(10_000):  # drain telemetry until the next slot
+                    if time.monotonic() >= slot_end:
+                        break
+                    conn.recv_match(blocking=True, timeout=max(0.0, slot_end - time.monotonic()))
+
+        stream(4.0, -2.0, 1.0)
+        conn.mav.command_long_send(2, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        conn.mav.command_long_send(2, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        stream(4.0, -2.0, 2.0)   # climb to 2 m beside vehicle 1
+        stream(0.0, -2.0, 2.0)   # fly over it
+        stream(0.0, -0.3, 3.0)   # and down to 0.3 m above it
+    finally:
+        conn.close()
+    mock.send_signal(signal.SIGINT)
+    mock.wait(timeout=10)
+    out, _ = procs.output(mock)
+    assert "contact at t=" in out and "between sysid 1 and 2" in out, out
+    assert "contacts 1," in out.strip().splitlines()[-1]
