@@ -38,6 +38,23 @@ class SimIOError(OSError):
     """A socket or file the run needs could not be opened."""
 
 
+def _warm_up(cfg: Any) -> None:
+    """Compile or load every kernel the world calls, with the argument types it uses
+    (a fresh checkout compiles for seconds; a served link must not stall mid-run)."""
+    from sitl_mock import kernels
+    from sitl_mock.autopilot import ControlCommand, ControlKind
+    from sitl_mock.world import WorldConfig
+
+    kernels.warm_up()
+    scratch = World(WorldConfig(1, physics_hz=cfg.physics_hz, physics=cfg.physics,
+                                flight_control=cfg.flight_control, wind=cfg.wind), [0.5])
+    for cmd in (ControlCommand(ControlKind.POSITION, pos_ned=(0.0, 0.0, -1.0)),
+                ControlCommand(ControlKind.ATTITUDE, thrust_norm=0.5),
+                ControlCommand(ControlKind.RATES, thrust_norm=0.5), ControlCommand(ControlKind.OFF)):
+        scratch.tick([cmd], np.array([False]))
+    scratch.samples()
+
+
 class Sim:
     """A running world of N vehicles with their MAVLink links."""
 
@@ -74,9 +91,7 @@ class Sim:
         except OSError as exc:
             self.close()
             raise SimIOError(str(exc)) from exc
-        from sitl_mock import kernels
-
-        kernels.warm_up()  # compile (or load) the physics kernels before serving MAVLink
+        _warm_up(w)  # compile (or load) the physics kernels before serving MAVLink
         self.world = World(w, self._hover())
         self._fd_map = {}
         for node in self.nodes:
