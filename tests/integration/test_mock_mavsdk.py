@@ -162,3 +162,50 @@ def test_mavsdk_flies_vehicle_3_of_4(procs, free_udp_ports, tmp_path):
     for sysid in (1, 2, 4):
         assert np.all(truth[sysid]["z_m"] == 0.0) and np.all(truth[sysid]["armed"] == 0), \
             f"vehicle {sysid} moved though only vehicle 3 was commanded"
+
+
+def test_mavsdk_mission_raw_flight(procs, free_udp_ports, tmp_path):
+    """MAVSDK mission_raw uploads takeoff (5 m) -> waypoint 15 m N, 5 m E (acceptance radius
+    1 m) -> land there, arms and starts the mission; PX4 flies it in AUTO.MISSION and
+    disarms after landing. Reference: the plan, converted with pymap3d; the truth must
+    pass within the item's 1 m acceptance radius and land within 0.3 m of the waypoint
+    (the position loop holds its truth with noise off)."""
+    import pymap3d
+    from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+
+    api, gcs = free_udp_ports(2)
+    truth = tmp_path / "truth.csv"
+    mock = procs.start("sitl-mock", "--speed", "4", "--noise", "off", "--duration-s", "300",
+                       "--api-port-base", str(api), "--api-local-port-base", "0",
+                       "--gcs-port", str(gcs), "--gcs-local-port-base", "0", "--truth-log", str(truth))
+    lat0, lon0, h0 = DEFAULT_ORIGIN_LLA
+    wp_ned = (15.0, 5.0, -5.0)
+    lat1, lon1, _ = pymap3d.ned2geodetic(*wp_ned, lat0, lon0, h0)
+    x0, y0 = round(lat0 * 1e7), round(lon0 * 1e7)
+    x1, y1 = round(float(lat1) * 1e7), round(float(lon1) * 1e7)
+    nan = float("nan")
+    items = [MissionItem(0, 6, 22, 1, 1, 0.0, 0.0, 0.0, nan, x0, y0, 5.0, 0),
+             MissionItem(1, 6, 16, 0, 1, 0.0, 1.0, 0.0, nan, x1, y1, 5.0, 0),
+             MissionItem(2, 6, 21, 0, 1, 0.0, 0.0, 0.0, nan, x1, y1, 0.0, 0)]
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{api}")
+        system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
+        assert system is not None
+        tel, action, mission = Telemetry(system), Action(system), MissionRaw(system)
+        wait_for(tel.health_all_ok, 10.0, "health_all_ok")
+        mission.upload_mission(items)
+        action.arm()
+        mission.start_mission()
+        wait_for(lambda: tel.flight_mode() == FlightMode.MISSION, 5.0, "MISSION mode")
+        wait_for(lambda: mission.mission_progress().current == 3, 40.0, "all items done")
+        wait_for(lambda: not tel.armed(), 20.0, "disarm after the mission's landing")
+    finally:
+        sdk.destroy()
+    mock.send_signal(signal.SIGINT)
+    mock.wait(timeout=10)
+    with truth.open() as f:
+        pos = np.array([[float(r["x_m"]), float(r["y_m"]), float(r["z_m"])] for r in csv.DictReader(f)])
+    closest = np.min(np.linalg.norm(pos - wp_ned, axis=1))
+    assert closest <= 1.0, f"passed the waypoint at {closest:.2f} m"
+    assert np.hypot(*(pos[-1, :2] - wp_ned[:2])) <= 0.3 and pos[-1, 2] == 0.0, f"landed at {pos[-1]}"
