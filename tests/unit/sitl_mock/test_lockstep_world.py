@@ -1,0 +1,83 @@
+"""The world the lockstep clock steps: wind and disturbances reach the physics, the truth
+log records what was applied, and a seed fixes every random draw.
+
+References: a point mass with quadratic drag integrated independently by scipy's
+solve_ivp (motors off: no thrust, no rotor drag — params.Aero's rotor drag scales with
+rotor speed), Newton's F = m a in closed form, and equality of two runs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from companion.units import G0_M_S2
+from sitl_mock.autopilot import ControlCommand, ControlKind
+from sitl_mock.disturbance import DisturbanceEvent
+from sitl_mock.params import PhysicsConfig
+from sitl_mock.sensors import SensorNoise
+from sitl_mock.truthlog import HEADER
+from sitl_mock.wind import WindConfig
+from sitl_mock.world import World, WorldConfig
+
+OFF = ControlCommand(ControlKind.OFF)
+
+
+def falling_world(**kw) -> World:
+    cfg = WorldConfig(1, start_ned=((0.0, 0.0, -100.0),), noise=SensorNoise(enabled=False), **kw)
+    return World(cfg, [0.5])
+
+
+def test_disturbance_force_accelerates_and_is_logged():
+    """1.3 N north on 1.3 kg for 0.2 s: x = F t^2 / (2 m) = 0.02 m. Drag at <= 2 m/s is
+    below 1 % of the force here, hence the 2 % tolerance."""
+    force = (1.3, 0.0, 0.0)
+    w = falling_world(disturbances=(DisturbanceEvent(start_s=0.0, force_ned_n=force),))
+    for _ in range(10):
+        w.tick([OFF], np.array([False]))
+    x = w.states.pos_ned_m[0, 0]
+    assert x == pytest.approx(1.3 * 0.2**2 / (2 * 1.3), rel=0.02)
+    (row,) = w.truth_rows([False], [False])
+    cols = HEADER.split(",")
+    assert [row[cols.index(c)] for c in ("fdist_x_n", "fdist_y_n", "fdist_z_n")] == list(force)
+    assert row[cols.index("t_s")] == pytest.approx(0.2)
+
+
+def test_mean_wind_drags_a_falling_vehicle_as_a_point_mass():
+    """Mean wind 3 m/s east, motors off, 1 s of fall: the trajectory of the quadratic-drag
+    point mass m v' = m g e_z - k |v - w| (v - w) from solve_ivp (rtol 1e-10). The mock
+    holds drag over each 2 ms step (first order in dt): 2 mm over 1 s bounds that error."""
+    wind = np.array([0.0, 3.0, 0.0])
+    w = falling_world(wind=WindConfig(mean_ned_m_s=tuple(wind)))
+    for _ in range(50):
+        w.tick([OFF], np.array([False]))
+    aero = PhysicsConfig().aero
+    k = 0.5 * aero.air_density_kg_m3 * aero.parasitic_cd_area_m2
+    m = PhysicsConfig().airframe.mass_kg
+
+    def f(_t, y):
+        v = y[3:]
+        rel = v - wind
+        a = -k * np.linalg.norm(rel) * rel / m
+        a[2] += G0_M_S2
+        return np.concatenate([v, a])
+
+    ref = solve_ivp(f, (0.0, 1.0), [0.0, 0.0, -100.0, 0.0, 0.0, 0.0], rtol=1e-10, atol=1e-12)
+    assert w.states.pos_ned_m[0] == pytest.approx(ref.y[:3, -1], abs=2e-3)
+    assert w.states.pos_ned_m[0, 1] > 0.01  # the wind really moved it east
+
+
+def test_seed_fixes_noise_and_differs_between_seeds():
+    def run(seed: int) -> list:
+        cfg = WorldConfig(2, seed=seed, wind=WindConfig())
+        w = World(cfg, [0.5, 0.5])
+        out = []
+        for _ in range(20):
+            w.tick([OFF, OFF], np.array([True, True]))
+            out.append(w.samples())
+        return out
+
+    a, b, c = run(3), run(3), run(4)
+    assert a == b
+    assert a != c
