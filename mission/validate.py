@@ -19,6 +19,10 @@
 - for information (not an error): where the nominal straight-line paths come closer
   than the safety distance (:mod:`mission.paths`), which the controller must resolve.
 
+A check that cannot run is an error, never a silent pass: when ``companion.core.navfn``
+is missing, has another interface than documented, or returns a G that is not a number,
+the report carries an issue on ``controller`` saying that G_i > X could not be checked.
+
 ``validate(mission) -> Report``; ``Report.issues`` are :class:`mission.source.Issue`.
 """
 
@@ -40,14 +44,18 @@ GFunction = Callable[[int, Sequence[Pose], Mission], float]
 
 
 class GCheckUnavailable(Exception):
-    """The navigation-function library cannot evaluate G (not installed or incompatible)."""
+    """The navigation-function library cannot evaluate G (not installed, incompatible, or no number)."""
+
+
+_G_FAILURES = (ImportError, AttributeError, TypeError, ValueError, ArithmeticError, IndexError, KeyError)
+"""What a missing or incompatible companion.core.navfn raises when called as documented."""
 
 
 @dataclass(frozen=True)
 class Report:
     issues: tuple[Issue, ...]
     notes: tuple[str, ...] = ()
-    """Warnings that do not make the mission invalid (e.g. a check that could not run)."""
+    """Warnings that do not make the mission invalid (a check that could not run is an issue, not a note)."""
     close_passes: tuple[ClosePass, ...] = ()
     """Encounters of the nominal straight-line paths below the safety distance (informational)."""
 
@@ -100,14 +108,17 @@ def navfn_g_function(mission: Mission) -> GFunction:
         params = navfn_params(mission.controller, camera=False)
         g_value = navfn.G_value
     except (ImportError, AttributeError, TypeError) as exc:
-        raise GCheckUnavailable(f"companion.core.navfn cannot evaluate G ({exc})") from exc
+        raise GCheckUnavailable(f"companion.core.navfn cannot evaluate G ({type(exc).__name__}: {exc})") from exc
     except ValueError as exc:       # NavParamsError: the parameters themselves are inconsistent
         raise ValueError(str(exc)) from exc
 
     def g_of(i: int, poses: Sequence[Pose], _mission: Mission) -> float:
         q = np.array(poses[i].pos_ned_m)
         others = np.array([p.pos_ned_m for j, p in enumerate(poses) if j != i]).reshape(-1, 3)
-        return float(g_value(yaw_rotation_ned(poses[i].yaw_deg), q, others, params, include_camera=False))
+        try:
+            return float(g_value(yaw_rotation_ned(poses[i].yaw_deg), q, others, params, include_camera=False))
+        except _G_FAILURES as exc:
+            raise GCheckUnavailable(f"companion.core.navfn.G_value failed ({type(exc).__name__}: {exc})") from exc
 
     return g_of
 
@@ -121,16 +132,19 @@ def validate(mission: Mission, g_function: GFunction | None = None) -> Report:
         _check_vehicle(mission, i, v, issues)
     _check_params(mission, issues)
     _check_separation(mission, issues)
-    if g_function is None:
-        try:
-            g_function = navfn_g_function(mission)
-        except GCheckUnavailable as exc:
-            notes.append(f"G_i > X not checked: {exc}")
-        except ValueError as exc:
-            issues.append(mission.issue("controller", f"parameters rejected by the navigation function: {exc}",
-                                        "consistent controller parameters"))
-    if g_function is not None:
-        _check_g(mission, g_function, issues)
+    try:
+        if g_function is None:
+            try:
+                g_function = navfn_g_function(mission)
+            except ValueError as exc:
+                issues.append(mission.issue("controller", f"parameters rejected by the navigation function: {exc}",
+                                            "consistent controller parameters"))
+        if g_function is not None:
+            _check_g(mission, g_function, issues)
+    except GCheckUnavailable as exc:
+        issues.append(mission.issue(
+            "controller", f"G_i > X could not be checked: {exc}",
+            "an installed companion.core.navfn with the documented G_value (the check is required, not optional)"))
     return Report(issues=tuple(issues), notes=tuple(notes), close_passes=tuple(close_passes(mission)))
 
 
@@ -255,6 +269,8 @@ def _check_g(mission: Mission, g_function: GFunction, issues: list[Issue]) -> No
             if i in reported:
                 continue
             g = g_function(i, poses, mission)
+            if not math.isfinite(g):
+                raise GCheckUnavailable(f"G_{v.sysid} evaluated to {g} at the target configuration of t = {t:g} s")
             if not g > x:
                 reported.add(i)
                 issues.append(mission.issue(

@@ -86,12 +86,37 @@ def test_g_function_is_pluggable():
     assert "G_2 = 0.05 <= X = 0.3" in report.issues[0].message
 
 
-def test_missing_navfn_is_reported_as_a_note(monkeypatch):
-    def unavailable(mission):
-        raise V.GCheckUnavailable("companion.core.navfn cannot evaluate G (test)")
-    monkeypatch.setattr(V, "navfn_g_function", unavailable)
+def _raise_type_error(*args, **kwargs):
+    raise TypeError("G_value() got an unexpected keyword argument 'include_camera'")
+
+
+@pytest.mark.parametrize("broken", [
+    pytest.param(lambda mp: mp.setattr(navfn, "G_value", _raise_type_error), id="signature-changed"),
+    pytest.param(lambda mp: mp.delattr(navfn, "G_value"), id="G_value-missing"),
+    pytest.param(lambda mp: mp.setattr(navfn, "G_value", lambda *a, **k: float("nan")), id="returns-nan"),
+])
+def test_g_check_that_cannot_run_is_an_error_not_a_pass(monkeypatch, broken):
+    """An incompatible navfn must make the mission invalid: the G_i > X requirement (paper
+    §III) was not verified, so the file cannot be called valid."""
+    broken(monkeypatch)
     report = V.validate(load_mission(REPO / "missions" / "headon_2.yaml"))
-    assert report.ok and report.notes == ("G_i > X not checked: companion.core.navfn cannot evaluate G (test)",)
+    assert not report.ok and report.notes == ()
+    assert [i.field for i in report.issues] == ["controller"]
+    assert report.issues[0].message.startswith("G_i > X could not be checked: ")
+
+
+def test_g_check_that_cannot_run_exits_2_in_one_line(monkeypatch, capsys):
+    from mission.cli import main
+    monkeypatch.setattr(navfn, "G_value", _raise_type_error)
+    path = str(REPO / "missions" / "headon_2.yaml")
+    assert main(["validate", path]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith(f"{path}:")
+    assert (": controller: G_i > X could not be checked: companion.core.navfn.G_value failed (TypeError: "
+            "G_value() got an unexpected keyword argument 'include_camera')") in lines[0]
 
 
 def test_yaw_rotation_is_body_to_ned():
