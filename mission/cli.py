@@ -1,7 +1,8 @@
 """`mission` command line: validate, upload and download swarm missions.
 
-Exit codes: 0 success; 1 a link or transfer failed (vehicle not heard, timeout, vehicle
-refused, verification mismatch); 2 the mission file or the command line is invalid.
+Exit codes: 0 success; 1 a link or transfer failed (vehicle not heard, connection
+cannot be opened, timeout, vehicle refused, verification mismatch); 2 the mission file
+or the command line is invalid (including a malformed --connect string).
 Errors are one line each on stderr (``file:line:col: field: message; expected ...`` for
 mission files), never a traceback.
 """
@@ -72,6 +73,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _config(args: argparse.Namespace) -> ProtocolConfig:
+    """The protocol timing of the command line; also refuses a malformed --connect (both exit 2)."""
+    from mission.transfer import ConnectionStringError, check_connection_string
+    try:
+        check_connection_string(args.connect)
+    except ConnectionStringError as exc:
+        raise UsageError(f"mission: {exc}") from None
     try:
         return ProtocolConfig(retry_timeout_s=args.retry_timeout_s, max_retries=args.retries)
     except ValueError as exc:
@@ -210,7 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mission`` console script."""
-    from mission.transfer import LinkError, TransferError
+    from mission.transfer import ConnectionStringError, LinkError, TransferError
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
@@ -225,6 +232,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INVALID
     except UsageError as exc:
         _err(str(exc))
+        return EXIT_INVALID
+    except ConnectionStringError as exc:
+        _err(f"mission: {exc}")
         return EXIT_INVALID
     except (LinkError, TransferError) as exc:
         _err(f"mission: {exc}")

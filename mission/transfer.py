@@ -50,10 +50,29 @@ class LinkError(Exception):
     """The connection could not be opened or a vehicle was not heard."""
 
 
+class ConnectionStringError(ValueError):
+    """The connection string itself is malformed (unknown scheme, bad port, no such form)."""
+
+
+def check_connection_string(url: str) -> None:
+    """Raise ConnectionStringError, saying what a valid string looks like, unless ``url`` parses."""
+    from companion.link.connection import LinkError as _CompanionLinkError
+    from companion.link.connection import parse_connection
+    try:
+        parse_connection(url)
+    except _CompanionLinkError as exc:
+        raise ConnectionStringError(str(exc)) from None
+
+
 def open_gcs(url: str, sysid: int = GCS_SYSID, compid: int = GCS_COMPID) -> Any:
-    """Open a pymavlink connection as a GCS; raise LinkError with a hint on a bad string."""
+    """Open a pymavlink connection as a GCS.
+
+    A malformed ``url`` raises ConnectionStringError (with a hint); a well-formed one that
+    cannot be opened (no such serial device, address not available) raises LinkError.
+    """
     from companion.link.connection import LinkError as _CompanionLinkError
     from companion.link.connection import open_connection, parse_connection
+    check_connection_string(url)
     try:
         return open_connection(parse_connection(url), source_system=sysid, source_component=compid)
     except _CompanionLinkError as exc:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import socket
 from pathlib import Path
 
+import pytest
 import yaml
 
 from mission.cli import items_to_yaml, main
@@ -48,9 +49,24 @@ def test_upload_of_a_sysid_not_in_the_file(capsys):
     assert _one_line(capsys) == f"mission upload: vehicle 9 is not in {HEADON} (sysids 1, 2)"
 
 
-def test_bad_connection_string(capsys):
-    assert main(["download", "--vehicle", "1", "--connect", "udpn:1.2.3.4"]) == 1
-    assert "invalid connection string 'udpn:1.2.3.4'" in _one_line(capsys)
+@pytest.mark.parametrize("url,message", [
+    ("udpn:1.2.3.4", "invalid connection string 'udpn:1.2.3.4'"),
+    ("udpn:127.0.0.1:14550", "unknown connection scheme 'udpn'"),
+    ("udpin:127.0.0.1:70000", "port 70000 out of range"),
+])
+@pytest.mark.parametrize("command", ["download", "upload"])
+def test_malformed_connection_string_is_a_command_line_error(capsys, command, url, message):
+    """A malformed --connect is a mistake on the command line: exit 2, as `companion` does."""
+    args = ["download", "--vehicle", "1"] if command == "download" else ["upload", HEADON]
+    assert main([*args, "--connect", url, "--wait-s", "0.1"]) == 2
+    line = _one_line(capsys)
+    assert line.startswith("mission: ") and message in line
+
+
+def test_well_formed_connection_that_cannot_open_is_a_link_failure(capsys):
+    """A valid string for a device that is not there: the vehicle is unreachable, exit 1."""
+    assert main(["download", "--vehicle", "1", "--connect", "/dev/swarmnav-no-such-tty,57600"]) == 1
+    assert _one_line(capsys) == "mission: serial device /dev/swarmnav-no-such-tty does not exist"
 
 
 def test_download_from_nobody_times_out_in_one_line(capsys):
