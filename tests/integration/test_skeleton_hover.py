@@ -3,13 +3,18 @@
 The verdict comes from the mock's own truth log (DESIGN §7), never from the companion's
 belief. Pass: the UAV reaches 5 m and holds it for 20 s of sim time.
 
+The 20 s hold window starts when the vehicle first comes within 0.3 m of 5 m (the
+issue's band), in both cases.
+
 Tolerances:
 - noise off: ±0.3 m (the issue's figure); the controller's steady state is exact here,
   the band covers the take-off transient settling.
-- noise on (position σ = 1 m, attitude σ = 0.5°, the paper's figures): the companion's
-  IMU-driven filter has a steady-state altitude σ ≈ 0.09 m by its own covariance with
-  these sensors (0.074 m measured offline); ±0.5 m is ≈ 5σ, so that the max over 1000
-  correlated samples of a 20 s window is not a coin toss, and RMS ≤ 0.2 m (≈ 2σ).
+- noise on (position σ = 1 m, attitude σ = 0.5°, the paper's figures, white, at 30 Hz):
+  the companion's filter (IMU-driven, with accelerometer bias) has a steady-state
+  altitude σ ≈ 0.09 m by its own covariance, correlated over seconds, so a 20 s window
+  mean of ±0.07 m is ordinary (measured over seeds 1, 2, 7: window RMS 0.07–0.13 m, max
+  0.14–0.23 m). ±0.5 m is ≈ 5σ, so the max over a 20 s window is not a coin toss, and
+  RMS ≤ 0.2 m (≈ 2σ).
 """
 
 from __future__ import annotations
@@ -59,12 +64,12 @@ def fly_hover(procs, free_udp_ports, tmp_path: Path, noise: str) -> dict[str, np
     return read_truth(truth)
 
 
-def hold_window(tr: dict[str, np.ndarray], tol_m: float) -> tuple[np.ndarray, float]:
-    """Altitude errors over the 20 s after the vehicle first comes within ``tol_m`` of 5 m."""
+def hold_window(tr: dict[str, np.ndarray], band_m: float = 0.3) -> tuple[np.ndarray, float]:
+    """Altitude errors over the 20 s after the vehicle first comes within ``band_m`` of 5 m."""
     alt = -tr["z_m"]
     t = tr["t_s"]
-    near = np.nonzero(np.abs(alt - ALT_M) <= tol_m)[0]
-    assert near.size, f"never within {tol_m} m of {ALT_M} m; max altitude {alt.max():.2f} m"
+    near = np.nonzero(np.abs(alt - ALT_M) <= band_m)[0]
+    assert near.size, f"never within {band_m} m of {ALT_M} m; max altitude {alt.max():.2f} m"
     t0 = t[near[0]]
     win = (t >= t0) & (t <= t0 + HOLD_S)
     assert t[win][-1] - t0 >= HOLD_S - 0.05, "truth log ends before the 20 s hold window"
@@ -73,7 +78,7 @@ def hold_window(tr: dict[str, np.ndarray], tol_m: float) -> tuple[np.ndarray, fl
 
 def test_hover_5m_noise_off(procs, free_udp_ports, tmp_path):
     tr = fly_hover(procs, free_udp_ports, tmp_path, "off")
-    err, t0 = hold_window(tr, 0.3)
+    err, t0 = hold_window(tr)
     assert np.max(np.abs(err)) <= 0.3, f"max altitude error {np.max(np.abs(err)):.3f} m after t={t0:.1f} s"
     horiz = np.hypot(tr["x_m"] - tr["x_m"][0], tr["y_m"] - tr["y_m"][0])
     assert horiz.max() < 0.3, f"drifted {horiz.max():.2f} m horizontally"
@@ -81,6 +86,6 @@ def test_hover_5m_noise_off(procs, free_udp_ports, tmp_path):
 
 def test_hover_5m_paper_noise(procs, free_udp_ports, tmp_path):
     tr = fly_hover(procs, free_udp_ports, tmp_path, "on")
-    err, t0 = hold_window(tr, 0.5)
+    err, t0 = hold_window(tr)
     assert np.max(np.abs(err)) <= 0.5, f"max altitude error {np.max(np.abs(err)):.3f} m after t={t0:.1f} s"
     assert np.sqrt(np.mean(err**2)) <= 0.2

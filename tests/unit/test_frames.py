@@ -22,10 +22,20 @@ def test_90_deg_yaw_maps_body_x_to_east():
 
 
 def test_thrust_along_body_minus_z_lifts():
-    R = np.eye(3)  # level
-    thrust_frd = np.array([0.0, 0.0, -10.0])
-    force_ned = R @ thrust_frd
-    assert force_ned[2] < 0.0  # NED z is down: negative z force is upward
+    """Below its target the controller asks for more than hover thrust, with the body z
+    axis pointing down, so the rotor force R·(0, 0, −T) points up (negative NED z)."""
+    from companion.core.position_control import PositionGains, Reference, position_control_step
+
+    m = 1.3
+    cmd, _ = position_control_step(
+        np.zeros(3), np.zeros(3), Reference(pos_ned_m=np.array([0.0, 0.0, -5.0])), np.zeros(3), 0.02, m,
+        PositionGains(),
+    )
+    R = matrix_from_quat_wxyz(cmd.quat_wxyz)
+    assert cmd.thrust_n > m * G0_M_S2
+    assert_allclose(R @ [0, 0, 1], [0, 0, 1], atol=1e-12)  # level, body z down
+    force_ned = R @ np.array([0.0, 0.0, -cmd.thrust_n])
+    assert force_ned[2] < -m * G0_M_S2  # net upward beyond gravity: it climbs
 
 
 def test_hover_force_gives_level_attitude_at_heading():
