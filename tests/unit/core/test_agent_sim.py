@@ -105,11 +105,20 @@ def test_set_point_convergence_with_attitude():
 
 def _swap_worlds(n_worlds: int, seed: int, n: int = 7, radius_m: float = 12.0):
     """Random 7-agent swaps through a common region: starts on a circle at evenly spaced
-    angles with a random rotation and +-0.09 rad jitter (chords >= 8.2 m, so every target
-    satisfies G > X), targets a random derangement of the starts (paths cross the middle),
-    heights uniform in [-12, -8] m NED."""
+    angles with a random rotation and +-0.09 rad jitter (chords >= 8.2 m), targets a random
+    derangement of the starts (paths cross the middle), heights uniform in [-12, -8] m NED,
+    and a target yaw per agent, uniform, redrawn until the target configuration is
+    camera-compatible: G_i > X at every target WITH the camera relation the controller
+    flies with (navfn.G_value, include_camera=True). Why: with f = 0 for G > X,
+    psi = gamma/(gamma + G) vanishes only at gamma = 0, so g_d is the exact minimum; where
+    the target attitude films a neighbour (G_i <= X, most targets of a circle with every
+    camera north), f > 0 at g_d and the minimum legitimately moves away from it (the
+    camera turns away, test_camera_turns_away_from_the_neighbour_it_films), so such a
+    target cannot be a convergence target. Returns starts, goals (N,3), goal attitudes
+    (N,3,3) and the number of yaw redraws."""
     rng = np.random.default_rng(seed)
-    S, Gl = [], []
+    S, Gl, Rd = [], [], []
+    redraws = 0
     while len(S) < n_worlds:
         ang = rng.uniform(0, 2 * np.pi) + 2 * np.pi * np.arange(n) / n + rng.uniform(-0.09, 0.09, n)
         start = np.stack([radius_m * np.cos(ang), radius_m * np.sin(ang), rng.uniform(-12, -8, n)], 1)
@@ -117,38 +126,56 @@ def _swap_worlds(n_worlds: int, seed: int, n: int = 7, radius_m: float = 12.0):
         if np.any(perm == np.arange(n)):
             continue
         goal = start[perm]
-        assert all(navfn.G_value(np.eye(3), goal[i], np.delete(goal, i, 0), NAV, include_camera=False) > NAV.x_threshold
-                   for i in range(n))
+        R_goal = np.empty((n, 3, 3))
+        for i in range(n):
+            others = np.delete(goal, i, 0)
+            assert navfn.G_value(np.eye(3), goal[i], others, NAV, include_camera=False) > NAV.x_threshold
+            while True:  # G_i depends on agent i's own attitude only: redraw its yaw alone
+                R_goal[i] = se3.so3_exp(np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)]))
+                if navfn.G_value(R_goal[i], goal[i], others, NAV, include_camera=True) > NAV.x_threshold:
+                    break
+                redraws += 1
         S.append(start)
         Gl.append(goal)
-    return np.concatenate(S), np.concatenate(Gl)
+        Rd.append(R_goal)
+    return np.concatenate(S), np.concatenate(Gl), np.concatenate(Rd), redraws
 
 
 @pytest.mark.slow
 def test_100_random_swaps_no_pair_closer_than_safety_distance():
-    """100 seeded 7-agent swaps (moving reference, 10 s hops, run 40 s), batched: no pair ever
-    closer than r_i + r_j = 1.5 m; every agent ends within 0.5 m of its target. Control at
-    50 Hz with zero-order hold (dt = 20 ms), as the companion flies it."""
+    """100 seeded 7-agent swaps (moving reference, 10 s hops, run 40 s, camera relation on),
+    batched: no pair ever closer than r_i + r_j = 1.5 m, and every agent converges to its
+    camera-compatible target (see _swap_worlds). Convergence criterion at t = 40 s (30 s
+    after the reference stopped, ~50 translational time constants 1/(zeta w_n)): every
+    agent within 5 cm and 0.05 rad of g_d with speed < 5 cm/s and rate < 0.05 rad/s; a
+    limit cycle or a displaced minimum (camera-incompatible targets wandered 0.1-0.3 m and
+    up to 0.7 rad at 40 s) fails it. Control at 50 Hz with zero-order hold (dt = 20 ms),
+    as the companion flies it."""
     W = 100
-    S, Gl = _swap_worlds(W, seed=2024)
+    S, Gl, Rd, redraws = _swap_worlds(W, seed=2024)
     sim = asim.SwarmSim(NAV, CTRL, W, 7)
     sch = reference.MinJerkSchedule(np.array([0.0, 10.0]), np.stack([S, Gl]))
     I = np.broadcast_to(np.eye(3), (7 * W, 3, 3)).copy()
 
     def tf(t):
         r = reference.sample(sch, t)
-        return asim.Targets(I, r.pos_ned, r.vel_ned, r.acc_ned)
+        return asim.Targets(Rd, r.pos_ned, r.vel_ned, r.acc_ned)
 
     tr = asim.simulate(sim, asim.rest_state(S, I), tf, 40.0, 0.02)
     min_sep = tr.min_sep_m.min()
     err = np.linalg.norm(tr.q_ned - Gl[None], axis=-1)
-    done = err < 0.5
+    att = np.linalg.norm(se3.so3_log(np.swapaxes(Rd, -1, -2)[None] @ tr.R), axis=-1)
+    speed = np.linalg.norm(tr.v_frd[-1], axis=-1)
+    rate = np.linalg.norm(tr.omega_frd[-1], axis=-1)
+    done = (err < 0.05) & (att < 0.05)
     t_all = [tr.t_s[np.argmax(np.all(done[:, w * 7:(w + 1) * 7], axis=1))] for w in range(W)]
-    print(f"100 swaps: min separation {min_sep:.3f} m; per-world time to all within 0.5 m: "
-          f"median {np.median(t_all):.1f} s, max {np.max(t_all):.1f} s; final max err {err[-1].max():.3f} m; "
-          f"worlds not done {int(np.sum(~np.all(done[-1].reshape(W, 7), axis=1)))}")
+    print(f"100 swaps ({redraws} target yaws redrawn for camera compatibility): min separation {min_sep:.3f} m; "
+          f"per-world time to all within 5 cm / 0.05 rad: median {np.median(t_all):.1f} s, max {np.max(t_all):.1f} s; "
+          f"final max err {err[-1].max():.4f} m, {att[-1].max():.4f} rad, speed {speed.max():.4f} m/s, "
+          f"rate {rate.max():.4f} rad/s")
     assert min_sep > SAFETY_M
-    assert np.all(err[-1] < 0.5)
+    assert np.all(err[-1] < 0.05) and np.all(att[-1] < 0.05)
+    assert np.all(speed < 0.05) and np.all(rate < 0.05)
 
 
 PAPER_Q = np.array([(130, -40, 10), (140, -40, 10), (140, -50, 10), (140, -60, 10),
