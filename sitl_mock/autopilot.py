@@ -16,7 +16,10 @@ Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
   setpoints without thrust are not proof of life (PX4 PR 27627). SET_ATTITUDE_TARGET
   (attitude or body rates + thrust) and SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED
   position and/or velocity, yaw) are flown. In OFFBOARD, no
-  setpoint for COM_OF_LOSS_T s triggers COM_OBL_RC_ACT.
+  setpoint for COM_OF_LOSS_T s triggers COM_OBL_RC_ACT at once (PX4's mode fallback has
+  no COM_FAIL_ACT_T hold). The mock has no RC, so the stick modes 0 Position,
+  1 Altitude, 2 Stabilized become the manual-control-loss action NAV_RCL_ACT (default
+  Return), as PX4 does without manual control; 6 Terminate cuts the motors for good.
 - Landed detection with hysteresis; auto-disarm COM_DISARM_LAND s after landing and
   COM_DISARM_PRFLT s after arming without takeoff.
 - AUTO modes are flown by :class:`sitl_mock.navigator.Navigator`.
@@ -67,6 +70,18 @@ GROUND_SPEED_M_S = 0.3
 """Speed below which a vehicle in ground contact may be landed."""
 MAX_ARM_TILT_DEG = 60.0
 """Arming refused beyond this tilt (PX4 COM_ARM_IMU / attitude check, rounded)."""
+
+_NEEDS_STICKS = (OffboardLossAction.POSITION, OffboardLossAction.ALTITUDE, OffboardLossAction.MANUAL)
+"""COM_OBL_RC_ACT choices that are manual (stick) modes in PX4."""
+_RCL_TO_OBL = {
+    1: OffboardLossAction.HOLD,
+    2: OffboardLossAction.RETURN,
+    3: OffboardLossAction.LAND,
+    5: OffboardLossAction.TERMINATE,
+    6: OffboardLossAction.DISARM,
+}
+"""NAV_RCL_ACT (1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm; PX4 parameter reference)
+as the equivalent loss action; any other value holds (no stick-free choice is left)."""
 
 
 class LandedState(enum.IntEnum):
@@ -384,6 +399,13 @@ class Autopilot:
     def _offboard_lost(self, t_s: float) -> None:
         action = int(self._param("COM_OBL_RC_ACT", 0.0))
         why = f"offboard lost (no setpoint for COM_OF_LOSS_T), COM_OBL_RC_ACT {action}"
+        if action in _NEEDS_STICKS:
+            # Position / Altitude / Stabilized need a manual control source, which the mock
+            # never has: PX4 then takes the manual-control-loss action NAV_RCL_ACT instead
+            # of entering a stick mode (failsafe.cpp checkModeFallback, PX4 PR 26289).
+            rcl = int(self._param("NAV_RCL_ACT", 2.0))
+            action = _RCL_TO_OBL.get(rcl, OffboardLossAction.HOLD)
+            why += f", no manual control: NAV_RCL_ACT {rcl}"
         if action == OffboardLossAction.DISARM:
             self.failsafe_events.append((t_s, f"{why}: disarm"))
             self.armed = False

@@ -2,7 +2,9 @@
 
 Reference: PX4_NOTES "Offboard" — offboard is accepted only after setpoints streamed for
 more than 1 s (>= 2 Hz); in OFFBOARD, no setpoint for COM_OF_LOSS_T triggers
-COM_OBL_RC_ACT (0 = Position: the vehicle holds where it is). Denied mode switches are
+COM_OBL_RC_ACT; its default 0 (Position) is a stick mode and the mock has no RC, so PX4
+takes the manual-control-loss action NAV_RCL_ACT instead (PX4 PR 26289), set here to
+1 (Hold: AUTO.LOITER, the vehicle holds where it is). Denied mode switches are
 acked TEMPORARILY_REJECTED (PX4 Commander). Times are the vehicle's own (time_boot_ms):
 HEARTBEAT is raised to 50 Hz with SET_MESSAGE_INTERVAL so the mode switch is seen to
 the tick. The failsafe must come COM_OF_LOSS_T after the last setpoint: not earlier than
@@ -22,7 +24,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from companion.link.wire import MODE_OFFBOARD, MODE_POSCTL, Px4Mode
+from companion.link.wire import MODE_LOITER, MODE_OFFBOARD, Px4Mode
 
 pytestmark = [pytest.mark.integration, pytest.mark.filterwarnings("ignore::ResourceWarning")]
 
@@ -113,7 +115,8 @@ def test_offboard_refused_without_prior_setpoints(procs, free_udp_ports, tmp_pat
 
 
 def test_failsafe_when_setpoints_stop(procs, free_udp_ports, tmp_path):
-    mock, c, truth = start(procs, free_udp_ports, tmp_path, "--param", f"COM_OF_LOSS_T={LOSS_S}")
+    mock, c, truth = start(procs, free_udp_ports, tmp_path, "--param", f"COM_OF_LOSS_T={LOSS_S}",
+                           "--param", "NAV_RCL_ACT=1")
     try:
         assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 20_000) \
             == M.MAV_RESULT_ACCEPTED
@@ -125,7 +128,7 @@ def test_failsafe_when_setpoints_stop(procs, free_udp_ports, tmp_path):
         assert c.mode == MODE_OFFBOARD and c.armed
         t_stop_ms = c.last_setpoint_ms  # vehicle time when the last setpoint was sent
         c.pump(LOSS_S + 1.5, lambda m: m.get_type() == "HEARTBEAT" and c.mode != MODE_OFFBOARD)
-        assert c.mode == MODE_POSCTL, f"expected the Position failsafe, mode is {c.mode}"
+        assert c.mode == MODE_LOITER, f"expected the Hold failsafe, mode is {c.mode}"
         t_fail_ms = next(t for t, mode in c.mode_log if t > t_stop_ms and mode != MODE_OFFBOARD)
         dt_s = (t_fail_ms - t_stop_ms) / 1000.0
         assert LOSS_S - 0.05 <= dt_s <= LOSS_S + 0.3, f"failsafe {dt_s:.2f} s after the last setpoint"
@@ -139,6 +142,6 @@ def test_failsafe_when_setpoints_stop(procs, free_udp_ports, tmp_path):
         rows = [r for r in csv.DictReader(f)]
     t = np.array([float(r["t_s"]) for r in rows])
     alt = -np.array([float(r["z_m"]) for r in rows])
-    after = t >= t_fail_ms / 1000.0 + 2.0  # the Position hold has settled
+    after = t >= t_fail_ms / 1000.0 + 2.0  # the hold has settled
     assert alt.max() > 1.0, "the vehicle never climbed"
-    assert np.ptp(alt[after]) < 0.3, "Position failsafe did not hold the altitude"
+    assert np.ptp(alt[after]) < 0.3, "Hold failsafe did not hold the altitude"

@@ -15,10 +15,13 @@ import numpy as np
 import pytest
 
 from companion.link.wire import (
+    MODE_ALTCTL,
     MODE_LAND,
     MODE_LOITER,
     MODE_OFFBOARD,
     MODE_POSCTL,
+    MODE_RTL,
+    MODE_STABILIZED,
     MODE_TAKEOFF,
     Px4Mode,
 )
@@ -42,8 +45,8 @@ def from_client(msg, sysid: int = 245, compid: int = 190):
 
 
 def make(params: dict[str, float] | None = None) -> Autopilot:
-    table = {"COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 0, "MIS_TAKEOFF_ALT": 2.5,
-             "MPC_THR_HOVER": 0.5, **(params or {})}
+    table = {"COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 0, "NAV_RCL_ACT": 2, "MIS_TAKEOFF_ALT": 2.5,
+             "MPC_THR_HOVER": 0.5, **(params or {})}  # PX4 defaults
 
     def get(name: str, default: float) -> float:
         return float(table.get(name, default))
@@ -145,19 +148,87 @@ def _flying_offboard(params: dict[str, float] | None = None) -> tuple[Autopilot,
 
 @pytest.mark.parametrize("loss_s", [1.0, 2.5])
 def test_failsafe_after_com_of_loss_t(loss_s: float):
+    """PX4 defaults COM_OBL_RC_ACT 0 (Position) and NAV_RCL_ACT 2 (Return): with no
+    manual control PX4 does not enter Position but takes NAV_RCL_ACT (failsafe.cpp
+    checkModeFallback, PX4 PR 26289), with no COM_FAIL_ACT_T hold (mode fallback)."""
     ap, last = _flying_offboard({"COM_OF_LOSS_T": loss_s})
     ap.update(last + loss_s - 0.02, AIR)
     assert ap.mode == MODE_OFFBOARD, "failsafe fired before COM_OF_LOSS_T"
     ap.update(last + loss_s + 0.02, AIR)
-    assert ap.mode == MODE_POSCTL  # COM_OBL_RC_ACT 0 = Position
+    assert ap.mode == MODE_RTL
     assert ap.update(last + loss_s + 0.04, AIR).kind is ControlKind.POSITION
 
 
-@pytest.mark.parametrize("action,mode", [(4, MODE_LAND), (5, MODE_LOITER)])
+@pytest.mark.parametrize("action,mode", [(3, MODE_RTL), (4, MODE_LAND), (5, MODE_LOITER)])
 def test_failsafe_action_from_com_obl_rc_act(action: int, mode: Px4Mode):
-    ap, last = _flying_offboard({"COM_OBL_RC_ACT": action})
+    """Auto-mode choices are entered as set: 3 Return, 4 Land, 5 Hold (PX4 parameter
+    reference, COM_OBL_RC_ACT); NAV_RCL_ACT plays no part (here 3 Land, to tell apart)."""
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": action, "NAV_RCL_ACT": 3 if action != 4 else 1})
     ap.update(last + 1.1, AIR)
     assert ap.mode == mode
+    assert ap.armed and ap.update(last + 1.12, AIR).kind is ControlKind.POSITION
+
+
+@pytest.mark.parametrize("action", [0, 1, 2])  # Position, Altitude, Stabilized
+@pytest.mark.parametrize("rcl,mode", [(1, MODE_LOITER), (2, MODE_RTL), (3, MODE_LAND)])
+def test_stick_mode_choice_without_rc_takes_nav_rcl_act(action: int, rcl: int, mode: Px4Mode):
+    """PX4 (PR 26289 "Prevent Offboard to Position without RC", failsafe.cpp
+    checkModeFallback): when COM_OBL_RC_ACT names a manual mode (0 Position, 1 Altitude,
+    2 Stabilized) and manual control is lost, the manual-control-loss action NAV_RCL_ACT
+    (1 Hold, 2 Return, 3 Land) is taken instead; the mock never has RC. The safety docs
+    say the same for position loss: "If manual control is lost as well ... Return mode"."""
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": action, "NAV_RCL_ACT": rcl})
+    ap.update(last + 1.1, AIR)
+    assert ap.mode == mode and ap.mode not in (MODE_POSCTL, MODE_ALTCTL, MODE_STABILIZED)
+    assert ap.armed and ap.update(last + 1.12, AIR).kind is ControlKind.POSITION
+    assert f"NAV_RCL_ACT {rcl}" in ap.failsafe_events[-1][1]
+
+
+@pytest.mark.parametrize("rcl", [5, 6])  # NAV_RCL_ACT 5 Terminate, 6 Disarm
+def test_stick_mode_choice_without_rc_can_terminate_or_disarm(rcl: int):
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": 1, "NAV_RCL_ACT": rcl})
+    ap.update(last + 1.1, AIR)
+    assert not ap.armed and ap.update(last + 1.12, AIR).kind is ControlKind.OFF
+    assert ap.terminated is (rcl == 5)
+
+
+def test_return_failsafe_climbs_flies_home_and_lands():
+    """COM_OBL_RC_ACT 3: PX4 Return mode (docs, flight_modes_mc/return): climb to
+    RTL_RETURN_ALT above home at MPC_Z_V_AUTO_UP, fly home, land. Home is the arming
+    point (0, 0, 0), the vehicle 5 m straight above it, RTL_RETURN_ALT 8 m: the climb
+    to -8 m takes 3 m / 3 m/s = 1 s; then the way home is 0 m and the landing follows."""
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": 3, "RTL_RETURN_ALT": 8.0, "MPC_Z_V_AUTO_UP": 3.0})
+    t_fail = last + 1.1
+    ap.update(t_fail, AIR)
+    assert ap.mode == MODE_RTL
+    sp = ap.update(t_fail + 0.5, AIR)
+    assert sp.vel_ned[2] == pytest.approx(-3.0) and sp.pos_ned[2] == pytest.approx(-6.5)
+    assert ap.landed_state == LandedState.IN_AIR
+    top = VehicleView(np.array([0.0, 0.0, -8.0]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+    for k in range(1, 6):  # climb done at t_fail + 1 s; return leg (0 m), then descend
+        sp = ap.update(t_fail + 1.0 + 0.02 * k, top)
+    assert ap.nav.descending() and sp.vel_ned[2] > 0.0  # descending (NED z down)
+    assert sp.pos_ned[:2] == pytest.approx((0.0, 0.0))
+    ap.update(t_fail + 1.2, top)
+    assert ap.landed_state == LandedState.LANDING
+
+
+def test_terminate_failsafe_cuts_motors_for_good():
+    """COM_OBL_RC_ACT 6 Terminate: PX4 flight termination turns off all controllers and
+    sets the outputs to their failsafe values (docs config/safety "Flight termination");
+    it never clears (framework.cpp: "Terminate never clears", ClearCondition::Never), so
+    arming stays refused even back on the ground, and HEARTBEAT reports
+    MAV_STATE_FLIGHT_TERMINATION."""
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": 6})
+    ap.update(last + 1.1, AIR)
+    assert ap.terminated and not ap.armed
+    assert ap.system_status == MAV.MAV_STATE_FLIGHT_TERMINATION
+    assert ap.update(last + 1.12, AIR).kind is ControlKind.OFF
+    for k in range(60):  # fell and lies on the ground for 1.2 s
+        ap.update(last + 2.0 + 0.02 * k, GROUND)
+    assert ap.landed
+    assert result(ap.handle(arm(), last + 3.3)) == REJECTED
+    assert ap.arming_check(last + 3.3) == "flight terminated" and not ap.armed
 
 
 def test_failsafe_disarm_action():
