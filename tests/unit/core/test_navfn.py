@@ -5,8 +5,9 @@ six group directions g exp(h e_k) (left-trivialized differential, DESIGN section
 along the Euclidean axes of each neighbour position. Step h = 1e-6: truncation
 ~h^2 |f'''| ~ 1e-12 and round-off ~eps |f| / h ~ 2e-10 for |f| ~ 1; so we assert
 |analytic - fd| <= 1e-6 (1 + |analytic|) which is far below any sign, factor or
-missing-term error (those are O(|gradient|)). Configurations keep every neighbour at
-least 1.7 m away (outside the 1.5 m safety distance) and, for the piecewise parts
+missing-term error (those are O(|gradient|)). The generic configurations keep every
+neighbour at least 1.7 m away; the steep band (r_i + r_j, 1.7 m] has its own tests
+(*_near_contact) with the conditioning there stated; for the piecewise parts
 (saturation knee at x0 and at d_c, f at X), a test that its pieces join C^1.
 """
 
@@ -176,6 +177,77 @@ def test_logG_gradients(seed, n):
     out = navfn.log_G_batch(R[None], q[None], nbr[None], P)
     _close(out[1][0], _group_fd(lg, R, q))
     _close(out[2][0], _nbr_fd(lambda nb: navfn.log_G(R, q, nb, P), nbr))
+
+
+# ----------------------------------------------------------------------------- steep band
+# Near contact the barrier is log b ~ log(gap): with gap = d - (r_i + r_j), d log b/dd ~ 1/gap
+# and the central difference's relative truncation error is h^2 |f'''|/(6 |f'|) ~ h^2/(3 gap^2).
+# With h = 1e-6 m and gap >= 1e-3 m that is <= 3.3e-7, inside the 1e-6 (1 + |analytic|)
+# tolerance, and round-off stays ~eps |log G|/h ~ 1e-8 against gradients >= 1. Below the
+# contact floor (gap < ~1.5 cm here) b is exponential in y, so the log-gradient is bounded
+# (~65 per m); the sampled gaps, log-uniform in [1e-3, 0.2] m, cover both sides of that joint.
+GAP_M = (1e-3, 0.2)
+
+
+def _near_contact_config(seed: int, n: int, n_near: int):
+    """_config with n_near neighbours (after the camera one when n_near < n) moved to
+    d = r_i + r_j + gap, gap log-uniform in GAP_M: the band (1.5, 1.7] m."""
+    R, q, R_d, q_d, nbr = _config(seed, n)
+    rng = np.random.default_rng(seed + 1)
+    r_sum = 2 * P.radius_m
+    first = 1 if n_near < n else 0
+    for j in range(first, first + n_near):
+        u = rng.normal(size=3)
+        gap = math.exp(rng.uniform(math.log(GAP_M[0]), math.log(GAP_M[1])))
+        nbr[j] = q + (r_sum + gap) * u / np.linalg.norm(u)
+    return R, q, R_d, q_d, nbr
+
+
+@given(seeds, st.integers(min_value=1, max_value=7), st.integers(min_value=1, max_value=2))
+@settings(max_examples=40, deadline=None)
+def test_logG_gradients_near_contact(seed, n, n_near):
+    """log G (relations + camera; beta and h_R in the steep band) vs central differences."""
+    n_near = min(n_near, n)
+    R, q, _, _, nbr = _near_contact_config(seed, n, n_near)
+    d = np.linalg.norm(nbr - q, axis=1)
+    assert np.sum((d > 2 * P.radius_m) & (d <= 1.7 + 1e-12)) >= n_near  # the band is sampled
+    out = navfn.log_G_batch(R[None], q[None], nbr[None], P)
+    _close(out[1][0], _group_fd(lambda R_, q_: navfn.log_G(R_, q_, nbr, P), R, q))
+    _close(out[2][0], _nbr_fd(lambda nb: navfn.log_G(R, q, nb, P), nbr))
+
+
+@given(seeds, st.integers(min_value=1, max_value=7), st.integers(min_value=1, max_value=2),
+       st.sampled_from(["default", "nocam", "k3"]))
+@settings(max_examples=40, deadline=None)
+def test_psi_gradients_near_contact(seed, n, n_near, which):
+    """dpsi and dpsi/dq_j in the steep band: G < X there, so f is active (psi -> 1)."""
+    p = {"default": P, "nocam": P_NOCAM, "k3": P_K3}[which]
+    n_near = min(n_near, n)
+    R, q, R_d, q_d, nbr = _near_contact_config(seed, n, n_near)
+    ev = navfn.evaluate(R[None], q[None], R_d[None], q_d[None], nbr[None], p)
+    assert ev.G[0] < p.x_threshold
+    _close(ev.dpsi[0], _group_fd(lambda R_, q_: navfn.potential(R_, q_, R_d, q_d, nbr, p), R, q))
+    _close(ev.dpsi_dnbr[0], _nbr_fd(lambda nb: navfn.potential(R, q, R_d, q_d, nb, p), nbr))
+
+
+@given(seeds, st.integers(min_value=1, max_value=6))
+@settings(max_examples=40, deadline=None)
+def test_rvf_gradient_wrt_slot_rpfs_near_contact(seed, m):
+    """d(sum log h_R)/d b_j with slot RPFs down to the band's values (b log-uniform in
+    [3e-4, 0.98]; b(1.5 m + 1 mm) ~ 3.7e-4). log h ~ log b has |f'''/f'| ~ 2/b^2, so the step
+    is relative, h_j = 1e-4 b_j: truncation ~ 3e-9 relative, round-off ~ 1e-11."""
+    rng = np.random.default_rng(seed)
+    b = np.exp(rng.uniform(math.log(3e-4), math.log(0.98), size=(1, m)))
+    _, g, _ = navfn.rvf_log(b, m, P.lambda_rvf, P.sigma_rvf)
+    fd = np.zeros(m)
+    for j in range(m):
+        hj = 1e-4 * b[0, j]
+        bp, bm = b.copy(), b.copy()
+        bp[0, j] += hj
+        bm[0, j] -= hj
+        fd[j] = (navfn.rvf_log(bp, m, P.lambda_rvf, P.sigma_rvf)[0][0]
+                 - navfn.rvf_log(bm, m, P.lambda_rvf, P.sigma_rvf)[0][0]) / (2 * hj)
+    _close(g[0], fd)
 
 
 @given(st.floats(min_value=0.0, max_value=1.5))
