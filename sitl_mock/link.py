@@ -13,13 +13,22 @@ counted per reason in :class:`LinkStats` and dropped.
 Signing seam: :class:`Codec` accepts ``signing_key``; when given, outgoing frames
 are signed and incoming frames must carry a valid signature (pymavlink's MAVLink 2
 signing). Not enabled by the CLI yet.
+
+Encoding: :func:`encode_frame` builds the same bytes as pymavlink's ``msg.pack`` (same
+payload ``Struct``, MAVLink 2 trailing-zero truncation, header, CRC-16/MCRF4XX with the
+message's CRC extra) at C speed: the CRC is the reflected form of CRC-16/CCITT, so it is
+``binascii.crc_hqx`` over bit-reversed bytes, bit-reversed back. Messages with char
+fields and signed links go through pymavlink itself.
 """
 
 from __future__ import annotations
 
+import binascii
 import socket
+import struct
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+import operator
+from typing import Any, Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -34,6 +43,72 @@ _CRC_LEN = 2
 _SIGNATURE_LEN = 13
 _IFLAG_SIGNED = 0x01
 _RECV_BYTES = 65535
+
+
+_REV8 = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
+"""Each byte with its bit order reversed."""
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+
+
+def crc_mcrf4xx(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/MCRF4XX (MAVLink's X.25 checksum) of ``data`` from register ``crc``.
+
+    MCRF4XX is CRC-16/CCITT (poly 0x1021) with reflected input and output; reflecting the
+    input bytes and the register turns it into the unreflected CRC that
+    ``binascii.crc_hqx`` computes."""
+    r = binascii.crc_hqx(data.translate(_REV8), (_REV8[crc & 0xFF] << 8) | _REV8[crc >> 8])
+    return (_REV8[r & 0xFF] << 8) | _REV8[r >> 8]
+
+
+def _field_getter(cls: type) -> Callable[[Any], tuple] | None:
+    """Payload values of a message of ``cls`` in wire order (arrays flattened), or None
+    when the type has char fields (pymavlink encodes those)."""
+    if "s" in cls.unpacker.format:
+        return None
+    names = list(cls.ordered_fieldnames)
+    lengths = list(cls.array_lengths)
+    if not any(lengths):
+        get = operator.attrgetter(*names)
+        return (lambda m: get(m)) if len(names) > 1 else (lambda m: (get(m),))
+
+    def values(m: Any) -> tuple:
+        out: list = []
+        for name, n in zip(names, lengths):
+            v = getattr(m, name)
+            if n:
+                out.extend(v[:n])
+            else:
+                out.append(v)
+        return tuple(out)
+    return values
+
+
+_GETTERS: dict[type, tuple[Callable[[Any], tuple], int, int, struct.Struct] | None] = {}
+
+
+def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
+    """MAVLink 2 frame of ``msg`` (unsigned), byte-identical to pymavlink's ``pack``;
+    None for types this path does not cover (char fields)."""
+    cls = type(msg)
+    spec = _GETTERS.get(cls, False)
+    if spec is False:
+        getter = _field_getter(cls)
+        spec = None if getter is None else (getter, cls.id, cls.crc_extra, cls.unpacker)
+        _GETTERS[cls] = spec
+    if spec is None:
+        return None
+    getter, msgid, crc_extra, packer = spec
+    payload = packer.pack(*getter(msg))
+    plen = len(payload)
+    while plen > 1 and payload[plen - 1] == 0:
+        plen -= 1
+    if plen != len(payload):
+        payload = payload[:plen]
+    frame = _HEADER_V2.pack(_MAGIC_V2, plen, 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16) \
+        + payload
+    crc = crc_mcrf4xx(frame[1:] + bytes((crc_extra,)))
+    return frame + _CRC.pack(crc)
 
 
 @dataclass
@@ -62,17 +137,22 @@ class Codec:
 
     def __init__(self, sysid: int, compid: int = 1, signing_key: bytes | None = None) -> None:
         self.sysid = sysid
+        self.compid = compid
         self.mav = MAV.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.stats = LinkStats()
+        self._signed = signing_key is not None
         if signing_key is not None:
             self.mav.signing.secret_key = signing_key
             self.mav.signing.sign_outgoing = True
 
     def encode(self, msg: Any) -> bytes:
         """Pack ``msg`` as a MAVLink 2 frame from this vehicle (advances the sequence)."""
-        buf = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) & 0xFF
+        mav = self.mav
+        buf = None if self._signed else encode_frame(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+        if buf is None:
+            buf = msg.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF
         self.stats.sent += 1
         return buf
 

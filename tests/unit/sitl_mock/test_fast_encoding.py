@@ -1,0 +1,121 @@
+"""The mock's own MAVLink encoder puts the same bytes on the wire as pymavlink.
+
+Reference: pymavlink's generated ``msg.pack(mav)`` (the MAVLink 2 reference encoder in
+Python: payload struct, trailing-zero truncation, header, CRC-16/MCRF4XX with CRC_EXTRA)
+and pymavlink's pure-Python X.25 accumulator for the checksum alone; the CRC catalogue
+check value of CRC-16/MCRF4XX ("123456789" -> 0x6F91). Comparisons are exact (bytes
+equal): an encoder is either byte-identical or wrong, there is no tolerance.
+"""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from sitl_mock.link import MAV, Codec, crc_mcrf4xx, encode_frame
+from sitl_mock.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, TelemetrySample, VehicleStatus
+
+_INT_RANGES = {
+    "uint8_t": (0, 0xFF), "int8_t": (-0x80, 0x7F), "uint16_t": (0, 0xFFFF),
+    "int16_t": (-0x8000, 0x7FFF), "uint32_t": (0, 0xFFFFFFFF), "int32_t": (-0x80000000, 0x7FFFFFFF),
+    "uint64_t": (0, 0xFFFFFFFFFFFFFFFF), "int64_t": (-0x8000000000000000, 0x7FFFFFFFFFFFFFFF),
+}
+
+
+def _value(ftype: str, rng: random.Random, zero: bool) -> float | int:
+    if ftype in ("float", "double"):
+        return 0.0 if zero else rng.uniform(-1e4, 1e4)
+    lo, hi = _INT_RANGES[ftype]
+    return 0 if zero else rng.randint(lo, hi)
+
+
+def _random_message(cls: type, rng: random.Random, zero_tail: bool) -> object:
+    """An instance of ``cls`` with random field values; with ``zero_tail`` the last wire
+    fields are zero (exercises MAVLink 2 payload truncation)."""
+    by_name = dict(zip(cls.fieldnames, cls.fieldtypes))
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+    n_wire = len(cls.ordered_fieldnames)
+    zero_from = rng.randint(0, n_wire) if zero_tail else n_wire
+    zero_names = set(cls.ordered_fieldnames[zero_from:])
+    args = []
+    for name in cls.fieldnames:
+        ftype, n, zero = by_name[name], lengths[name], name in zero_names
+        args.append([_value(ftype, rng, zero) for _ in range(n)] if n else _value(ftype, rng, zero))
+    return cls(*args)
+
+
+def _covered_types() -> list[type]:
+    return sorted((c for c in MAV.mavlink_map.values() if "s" not in c.unpacker.format),
+                  key=lambda c: c.id)
+
+
+def test_crc_matches_catalogue_check_value_and_pymavlink():
+    assert crc_mcrf4xx(b"123456789") == 0x6F91  # CRC RevEng catalogue, CRC-16/MCRF4XX "check"
+    rng = random.Random(3)
+    for _ in range(500):
+        data = bytes(rng.randrange(256) for _ in range(rng.randint(0, 300)))
+        start = rng.randrange(0x10000)
+        ref = MAV._x25crc_slow()
+        ref.crc = start
+        ref.accumulate(data)
+        assert crc_mcrf4xx(data, start) == ref.crc
+
+
+@pytest.mark.parametrize("zero_tail", [False, True])
+def test_every_dialect_message_without_strings_packs_identically(zero_tail: bool):
+    types = _covered_types()
+    assert len(types) > 150  # the common dialect: most message types have no char fields
+    rng = random.Random(11 + zero_tail)
+    for cls in types:
+        for _ in range(3):
+            msg = _random_message(cls, rng, zero_tail)
+            seq, sysid, compid = rng.randrange(256), rng.randint(1, 255), rng.randint(0, 255)
+            mav = MAV.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+            mav.seq = seq
+            ref = msg.pack(mav)
+            assert encode_frame(msg, seq, sysid, compid) == ref, cls.msgname
+
+
+def test_string_messages_fall_back_to_pymavlink():
+    msg = MAV.MAVLink_param_value_message(b"MPC_THR_HOVER", 0.5, 9, 100, 3)
+    assert encode_frame(msg, 0, 1, 1) is None
+    codec, ref = Codec(4), MAV.MAVLink(None, srcSystem=4, srcComponent=1)
+    assert codec.encode(msg) == msg.pack(ref)
+
+
+def _sample(rng: random.Random, t_us: int) -> TelemetrySample:
+    def v(k: int, s: float = 10.0) -> tuple:
+        return tuple(rng.uniform(-s, s) for _ in range(k))
+    return TelemetrySample(t_us, v(3), v(3), v(4, 1.0), v(3, 1.0), v(3), v(3, 1.0),
+                           47.39 + rng.uniform(-1e-3, 1e-3), 8.54 + rng.uniform(-1e-3, 1e-3),
+                           488.0 + rng.uniform(0, 20), rng.uniform(0, 20), v(3))
+
+
+def test_telemetry_stream_bytes_equal_pymavlink_over_seq_wrap():
+    """A minute of both links' streams: same frames as pymavlink, sequence numbers included."""
+    rng = random.Random(5)
+    status = VehicleStatus(157, 0x04030000, 4, 2, (47.39, 8.54, 488.0), (0.0, 0.0, 0.0), 2, 5, 3, 1)
+    for rates in (ONBOARD_RATES_HZ, GCS_RATES_HZ):
+        tel = Telemetry(rates, (1.0, 0.0087, 0.1))
+        codec = Codec(3)
+        ref = MAV.MAVLink(None, srcSystem=3, srcComponent=1)
+        for k in range(3000):
+            t_us = k * 20_000
+            s = _sample(rng, t_us)
+            for mid in tel.due(t_us):
+                msg = tel.build(mid, s, status)
+                expected = msg.pack(ref)
+                ref.seq = (ref.seq + 1) & 0xFF
+                assert codec.encode(msg) == expected, (k, mid)
+        assert codec.mav.seq == ref.seq
+
+
+def test_signed_link_uses_pymavlink_signing():
+    key = bytes(range(32))
+    codec = Codec(2, signing_key=key)
+    ref = MAV.MAVLink(None, srcSystem=2, srcComponent=1)
+    ref.signing.secret_key, ref.signing.sign_outgoing = key, True
+    msg = MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)
+    ref.signing.timestamp = codec.mav.signing.timestamp
+    assert codec.encode(msg) == msg.pack(ref)
