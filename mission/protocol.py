@@ -22,13 +22,18 @@ current step. Protocol as in the MAVLink mission-protocol docs and PX4_NOTES.md:
 
 - Upload: COUNT -> the vehicle requests each seq (MISSION_REQUEST_INT) -> we answer
   with that MISSION_ITEM_INT -> MISSION_ACK from the vehicle. Requests are served in
-  any order already reached (duplicates are re-served); a request beyond the next
+  any order already reached (duplicates are re-served; a late request for an earlier
+  item does not change what a timeout resends, the current step's item); a request beyond the next
   unsent item or past the end is InvalidSequence. An ACCEPTED ack before the last item
   was requested is a protocol error. On failure we send MISSION_ACK(OPERATION_CANCELLED)
   so the vehicle drops the partial transfer and keeps its old mission. PX4 answers a
   repeated COUNT that reaches it after the transfer has moved on with MISSION_ACK ERROR
   ("Busy") and carries on with the transfer (mavlink_mission.cpp, handle_mission_count),
-  so one ERROR ack per COUNT we resent is ignored once items are flowing.
+  and a late copy of an item that reaches it after it took the whole mission with
+  MISSION_ACK ERROR ("IGN MISSION_ITEM: No transfer", handle_mission_item) while the
+  new mission stays. So once items are flowing, one ERROR ack per COUNT or item we sent
+  more than once (resent or served again) is taken as such an echo and ignored: the
+  transfer goes on (a resend of the last item draws the vehicle's ACCEPTED again).
 - Download: REQUEST_LIST -> COUNT -> we request each seq in order -> items -> our
   MISSION_ACK(ACCEPTED). Duplicate items are ignored; an item with a later seq than
   requested makes us request the expected one again (a retry).
@@ -312,7 +317,7 @@ class Upload(_Transfer):
             raise ValueError(f"{len(self.items)} items exceed the {config.max_items} a mission may hold")
         self._highest = -1          # highest seq sent so far
         self._last_seq: int | None = None
-        self._busy_credits = 0      # COUNTs resent: each may draw one "Busy" ERROR ack
+        self._echo_credits = 0      # COUNTs/items sent more than once: each may draw one stale ERROR ack
 
     def _position(self) -> tuple[int | None, int | None]:
         return self._last_seq, len(self.items)
@@ -329,8 +334,8 @@ class Upload(_Transfer):
         return self._send(MissionCount(len(self.items), self.mission_type), now_s, progress=True)
 
     def _on_resend(self, msg: MissionMessage) -> None:
-        if isinstance(msg, MissionCount):
-            self._busy_credits += 1
+        if isinstance(msg, (MissionCount, MissionItemInt)):
+            self._echo_credits += 1
 
     def _on_message(self, msg: MissionMessage, now_s: float) -> Output:
         n = len(self.items)
@@ -343,13 +348,17 @@ class Upload(_Transfer):
                     f"vehicle requested item {seq} but the next is {self._highest + 1} of {n}",
                     notify_vehicle=True)
             new = seq > self._highest
-            self._highest = max(self._highest, seq)
+            if not new:
+                self._echo_credits += 1         # an item served again: its late copy may draw an ERROR
+            if seq < self._highest:             # a late request: serve it, keep retrying the current step
+                return Output(send=(self.items[seq],))
+            self._highest = seq
             self._last_seq = seq
             events: tuple[Event, ...] = (Progress(self.operation, seq + 1, n),) if new else ()
             return self._send(self.items[seq], now_s, progress=new, events=events)
         if isinstance(msg, MissionAck):
-            if msg.type == MissionResult.ERROR and self._busy_credits > 0 and self._highest >= 0:
-                self._busy_credits -= 1         # the vehicle's "Busy" answer to a COUNT we repeated
+            if msg.type == MissionResult.ERROR and self._echo_credits > 0 and self._highest >= 0:
+                self._echo_credits -= 1         # "Busy" / "No transfer" for a COUNT or item we repeated
                 return _NOTHING
             if msg.type != MissionResult.ACCEPTED:
                 return self._rejected(msg)

@@ -76,13 +76,68 @@ class ServerVehicle:
         return [d for d in (wire.decode(m) for m in msgs) if d is not None]
 
 
-def drive(transfer, vehicle, *, drop=None, max_t_s=120.0):
-    """Run ``transfer`` against ``vehicle`` on a fake clock; ``drop(direction, msg) -> bool`` loses messages.
+class LossyLink:
+    """A seeded link that loses a fraction ``loss`` of the messages each way and holds back a
+    fraction ``hold`` of the rest, releasing each 1 clock step to ``max_hold_s`` later, after
+    messages sent behind it (real reordering, also across retries: the hold can exceed the
+    retry timeout). ``inversions`` counts messages delivered after a later-sent one."""
+
+    def __init__(self, rng: np.random.Generator, loss: float, hold: float = 0.0, max_hold_s: float = 0.5):
+        self.rng, self.loss, self.hold, self.max_hold_s = rng, loss, hold, max_hold_s
+        self.held: list[tuple[float, int, str, object]] = []       # (release t, send index, direction, msg)
+        self.lost = self.inversions = 0
+        self._index = 0
+        self._last_delivered = {"up": -1, "down": -1}
+
+    def passes(self, direction, m, t) -> bool:
+        """True: deliver now; False: lost, or held for :meth:`release`."""
+        self._index += 1
+        if self.rng.random() < self.loss:
+            self.lost += 1
+            return False
+        if self.rng.random() < self.hold:
+            delay_s = DT_S * int(self.rng.integers(1, round(self.max_hold_s / DT_S) + 1))
+            self.held.append((round(t + delay_s, 9), self._index, direction, m))
+            return False
+        self._delivered(direction, self._index)
+        return True
+
+    def release(self, t) -> list[tuple[str, object]]:
+        due = sorted((h for h in self.held if h[0] <= t), key=lambda h: h[:2])
+        self.held = [h for h in self.held if h[0] > t]
+        for _, index, direction, _ in due:
+            self._delivered(direction, index)
+        return [(direction, m) for _, _, direction, m in due]
+
+    def _delivered(self, direction, index) -> None:
+        if index < self._last_delivered[direction]:
+            self.inversions += 1
+        self._last_delivered[direction] = max(self._last_delivered[direction], index)
+
+
+class _DropOnly:
+    def __init__(self, drop):
+        self.drop = drop
+
+    def passes(self, direction, m, t) -> bool:
+        return not self.drop(direction, m)
+
+    def release(self, t):
+        return []
+
+
+def drive(transfer, vehicle, *, drop=None, link=None, max_t_s=120.0, settle_s=0.0):
+    """Run ``transfer`` against ``vehicle`` on a fake clock. ``drop(direction, msg) -> bool``
+    loses messages; ``link`` (a :class:`LossyLink`) also delays and reorders them. After the
+    transfer finished the link and the vehicle run ``settle_s`` more (late messages arrive,
+    the vehicle times out its side).
 
     Returns (result, events, sent) with sent = [(t, msg)] of everything the GCS sent.
     """
     t = 0.0
     events, sent = [], []
+    if link is None and drop is not None:
+        link = _DropOnly(drop)
 
     def exchange(to_vehicle, to_gcs):
         """Deliver instantly, within one clock step, until nothing is in flight."""
@@ -91,27 +146,41 @@ def drive(transfer, vehicle, *, drop=None, max_t_s=120.0):
                 return
             for m in to_vehicle:
                 sent.append((t, m))
-                if drop is None or not drop("up", m):
+                if link is None or link.passes("up", m, t):
                     to_gcs += vehicle.handle(m, t)
             to_vehicle = []
             for m in to_gcs:
-                if drop is None or not drop("down", m):
+                if link is None or link.passes("down", m, t):
                     out = transfer.receive(m, t)
                     to_vehicle += out.send
                     events.extend(out.events)
             to_gcs = []
         raise AssertionError("message storm: no quiescence within one step")
 
+    def step():
+        to_vehicle, to_gcs = [], []
+        for direction, m in (link.release(t) if link is not None else []):
+            if direction == "up":
+                to_gcs += vehicle.handle(m, t)
+            else:
+                out = transfer.receive(m, t)
+                to_vehicle += out.send
+                events.extend(out.events)
+        exchange(to_vehicle, to_gcs + vehicle.poll(t))
+        out = transfer.poll(t)
+        events.extend(out.events)
+        exchange(list(out.send), [])
+
     exchange(list(transfer.start(t).send), [])
     for _ in range(int(max_t_s / DT_S)):
         if transfer.done:
             break
         t = round(t + DT_S, 9)
-        exchange([], vehicle.poll(t))
-        out = transfer.poll(t)
-        events.extend(out.events)
-        exchange(list(out.send), [])
+        step()
     assert transfer.done, "transfer did not finish within the fake-clock bound"
+    for _ in range(int(settle_s / DT_S)):
+        t = round(t + DT_S, 9)
+        step()
     return transfer.result, events, sent
 
 
@@ -355,39 +424,67 @@ def test_cancel_tells_the_vehicle():
 
 # ----------------------------------------------------------------------------- loss
 
-@pytest.mark.parametrize("loss", [0.25, 0.6])
-@pytest.mark.parametrize("seed", range(8))
-def test_lossy_reordering_link_succeeds_or_keeps_old_mission(seed, loss):
-    """Random loss each way and swapped neighbours: either the vehicle ends up with exactly
-    the new items, or the transfer reports a failure and it holds the old ones (PX4's atomic
-    replace), or, only when the final ACK never came back, the new ones. Never a mix.
-    At 25 % loss a round trip succeeds with p = 0.56, so one step exhausts 1 + 8 tries with
-    p = 0.44^9 = 6e-4: about 1 % per 22-step upload; these seeded runs all succeed."""
-    rng = np.random.default_rng(seed)
-    veh = ServerVehicle()
-    old, new = make_items(3, lat0=470000000), make_items(20)
-    assert drive(Upload(old, FAST), veh)[0].ok
+SEEDS = range(16)
+OLD_ITEMS, NEW_ITEMS = make_items(3, lat0=470000000), make_items(20)
 
-    def drop(direction, m):
-        return bool(rng.random() < 0.25)
 
-    class Reorder(ServerVehicle):
-        def _replies(self, msgs):   # type: ignore[override]
-            out = ServerVehicle._replies(msgs)
-            if len(out) > 1 and rng.random() < 0.5:
-                out[0], out[1] = out[1], out[0]
-            return out
-    veh.__class__ = Reorder
-    res, _, _ = drive(Upload(new, ProtocolConfig(retry_timeout_s=0.25, max_retries=8)), veh, drop=drop)
-    held = [MissionItemInt(**{f: getattr(i, f) for f in MissionItemInt.__dataclass_fields__})
+def _stored(veh):
+    return [MissionItemInt(**{f: getattr(i, f) for f in MissionItemInt.__dataclass_fields__})
             for i in veh.server.items()]
-    if loss == 0.25:
-        assert res.ok, res
+
+
+def _lossy_upload(seed: int, loss: float, max_retries: int):
+    """Upload 20 items over a LossyLink (loss each way, 20 % of the rest held up to 0.5 s)
+    to a vehicle holding 3 other items; the link and vehicle then run 6 s more (beyond the
+    server's 5 s transfer timeout) so that late messages arrive. -> (result, stored, link)."""
+    veh = ServerVehicle()
+    assert drive(Upload(OLD_ITEMS, FAST), veh)[0].ok
+    link = LossyLink(np.random.default_rng(seed), loss=loss, hold=0.2, max_hold_s=0.5)
+    res, _, _ = drive(Upload(NEW_ITEMS, ProtocolConfig(retry_timeout_s=0.25, max_retries=max_retries)), veh,
+                      link=link, settle_s=6.0)
+    return res, _stored(veh), link
+
+
+def _check_outcome(res, stored):
+    """Success holds exactly the new items; a failure is named and, unless only the final
+    ACK was missing (the vehicle may have committed: two generals), leaves the old ones."""
     if res.ok:
-        assert items_wire_equal(new, held)
-    else:
-        assert res.outcome is Outcome.TIMEOUT
-        assert items_wire_equal(new, held) or items_wire_equal(old, held)
+        assert items_wire_equal(NEW_ITEMS, stored), res
+        return "success"
+    assert res.outcome in (Outcome.TIMEOUT, Outcome.INVALID_SEQUENCE, Outcome.PROTOCOL_ERROR, Outcome.REJECTED)
+    assert res.detail and res.total == len(NEW_ITEMS)
+    if items_wire_equal(OLD_ITEMS, stored):
+        return "failed, old kept"
+    assert "final MISSION_ACK" in res.detail and items_wire_equal(NEW_ITEMS, stored), res
+    return "failed at the final ACK, new committed"
+
+
+def test_lossy_reordering_link_low_loss_always_succeeds():
+    """25 % loss each way: a round trip gets through with p >= 0.75^2 = 0.56 (held messages
+    arrive late but still count), so a step exhausts 1 + 15 tries with p <= 0.44^16 = 2e-6:
+    over 21 steps and 16 seeds p(any failure) < 1e-3. Every seed must succeed, and in
+    every run messages must have arrived out of order (late requests, late item copies
+    that draw "No transfer" ERROR acks after the commit)."""
+    for seed in SEEDS:
+        res, stored, link = _lossy_upload(seed, loss=0.25, max_retries=15)
+        assert res.ok, (seed, res)
+        assert _check_outcome(res, stored) == "success"
+        assert link.inversions > 0 and link.lost > 0, seed
+
+
+def test_lossy_reordering_link_high_loss_succeeds_or_keeps_old_mission():
+    """60 % loss each way: a try gets through with p = 0.4^2 = 0.16, so with 1 + 8 tries of
+    ours and the vehicle's own re-requests a step fails with a few %, and a 21-step upload
+    succeeds about half the time (26 of 40 seeds). Over 16 seeds both outcomes must occur,
+    so both branches of the invariant are checked (p(all alike) ~ 0.6^16 + 0.4^16 < 1e-3
+    for fresh seeds), and the link must have reordered."""
+    outcomes, inversions = [], 0
+    for seed in SEEDS:
+        res, stored, link = _lossy_upload(seed, loss=0.6, max_retries=8)
+        outcomes.append(_check_outcome(res, stored))
+        inversions += link.inversions
+    assert {"success", "failed, old kept"} <= set(outcomes), outcomes
+    assert inversions > 0
 
 
 def test_config_rejects_nonsense():
@@ -429,3 +526,39 @@ def test_error_ack_beyond_the_repeated_counts_still_rejects():
     v.poll(0.25)
     v.receive(MissionAck(MissionResult.NO_SPACE), 0.3)              # before any request: real
     assert v.result.outcome is Outcome.REJECTED and v.result.ack is MissionResult.NO_SPACE
+
+
+def test_late_request_for_an_earlier_item_does_not_change_the_retry():
+    """A reordering link delivers the vehicle's request for item 0 after the one for item 2:
+    item 0 is served again, but a timeout still resends item 2 (the current step)."""
+    items = make_items(3)
+    u = Upload(items, FAST)
+    u.start(0.0)
+    for k in range(3):
+        assert u.receive(MissionRequestInt(k), 0.0).send == (items[k],)
+    assert u.receive(MissionRequestInt(0), 0.1).send == (items[0],)
+    assert u.deadline_s == pytest.approx(0.25)              # armed by item 2, not by the late request
+    assert u.poll(0.25).send == (items[2],)
+
+
+def test_no_transfer_error_for_a_late_item_copy_after_the_commit_is_ignored():
+    """PX4 (mavlink_mission.cpp handle_mission_item) answers an item that arrives when no
+    transfer runs with MISSION_ACK ERROR "No transfer". A resent item 0 arriving late, after
+    the vehicle took the whole mission and its ACCEPTED was lost, must not fail the upload:
+    the last item is resent and the vehicle's repeated ACCEPTED completes it."""
+    items = make_items(2)
+    u = Upload(items, FAST)
+    u.start(0.0)
+    u.receive(MissionRequestInt(0), 0.0)
+    assert u.poll(0.25).send == (items[0],)                 # item 0 resent: one late copy possible
+    u.receive(MissionRequestInt(1), 0.3)
+    assert u.receive(MissionAck(MissionResult.ERROR), 0.4) == Output()   # the late copy's answer
+    assert not u.done and u.poll(0.55).send == (items[1],)
+    u.receive(MissionAck(MissionResult.ACCEPTED), 0.56)
+    assert u.result.ok
+    v = Upload(items, FAST)                                   # nothing repeated: an ERROR is real
+    v.start(0.0)
+    v.receive(MissionRequestInt(0), 0.0)
+    v.receive(MissionRequestInt(1), 0.0)
+    v.receive(MissionAck(MissionResult.ERROR), 0.1)
+    assert v.result.outcome is Outcome.REJECTED
