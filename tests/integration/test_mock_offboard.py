@@ -11,6 +11,8 @@ the tick. The failsafe must come COM_OF_LOSS_T after the last setpoint: not earl
 one tick of stamping skew (-0.05 s), not later than +0.3 s, which allows for the client
 and the vehicle being scheduled late on a loaded machine (the last setpoint is stamped
 when the vehicle reads it) and still separates 2 s from PX4's 1 s default.
+The same client also checks the services around offboard flight (TIMESYNC,
+AUTOPILOT_VERSION, HOME_POSITION, EXTENDED_SYS_STATE); references in that test.
 """
 
 from __future__ import annotations
@@ -145,3 +147,93 @@ def test_failsafe_when_setpoints_stop(procs, free_udp_ports, tmp_path):
     after = t >= t_fail_ms / 1000.0 + 2.0  # the hold has settled
     assert alt.max() > 1.0, "the vehicle never climbed"
     assert np.ptp(alt[after]) < 0.3, "Hold failsafe did not hold the altitude"
+
+
+def test_timesync_version_home_and_landed_state(procs, free_udp_ports, tmp_path):
+    """Vehicle services a MAVSDK-like client relies on, through the real process.
+
+    References: PX4_NOTES "Timesync" (a request has tc1 = 0; the reply mirrors ts1 and
+    carries the vehicle's time in ns in tc1) — the reply must lie, in vehicle time,
+    between the last stamp the client saw before asking and the first stamp after the
+    reply (causality, no tolerance); a TIMESYNC with tc1 != 0 is a reply and is not
+    answered. MAVLink REQUEST_MESSAGE: COMMAND_ACK ACCEPTED to the requester, then the
+    message; AUTOPILOT_VERSION capabilities must include MISSION_INT (PX4_NOTES, MAVSDK).
+    HOME_POSITION: PX4 sets home at the arming point; the vehicle starts at NED (3, -4, 0)
+    and takes off straight up, so home is that point converted with pymap3d from the
+    world origin, before and after the takeoff (one degE7 / one mm of rounding).
+    EXTENDED_SYS_STATE: PX4's stream reports ON_GROUND, TAKEOFF while the takeoff
+    setpoint is active, IN_AIR, LANDING under a land setpoint, ON_GROUND (MAV_LANDED_STATE);
+    at 20 Hz of sim time every state lasts several samples."""
+    import pymap3d
+
+    from sitl_mock.world import DEFAULT_ORIGIN_LLA
+
+    mock, c, _ = start(procs, free_udp_ports, tmp_path, "--start-ned", "3,-4,0", "--speed", "4",
+                       "--param", "MIS_TAKEOFF_ALT=3")
+    try:
+        # --- TIMESYNC
+        c.pump(0.5)
+        ts1 = 1_234_567_890_123
+        before_ms = c.t_ms
+        c.conn.mav.timesync_send(0, ts1)
+        reply = c.pump(3.0, lambda m: m.get_type() == "TIMESYNC" and m.ts1 == ts1)
+        assert reply is not None, "no TIMESYNC reply"
+        after = c.pump(1.0, lambda m: hasattr(m, "time_boot_ms"))
+        assert after is not None
+        assert before_ms > 0 and before_ms <= reply.tc1 / 1e6 <= after.time_boot_ms, \
+            f"tc1 {reply.tc1} ns outside the vehicle's clock {before_ms}..{after.time_boot_ms} ms"
+        c.conn.mav.timesync_send(5_000, ts1 + 1)  # tc1 != 0: a reply, not a request
+        assert c.pump(1.0, lambda m: m.get_type() == "TIMESYNC" and m.ts1 == ts1 + 1) is None
+
+        # --- AUTOPILOT_VERSION, on REQUEST_MESSAGE and on the legacy capabilities request
+        for cmd, params in ((M.MAV_CMD_REQUEST_MESSAGE, (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,)),
+                            (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1,))):
+            p = list(params) + [float("nan")] * (7 - len(params))
+            c.conn.mav.command_long_send(1, 1, cmd, 0, *p)
+            ack = c.pump(3.0, lambda m, cmd=cmd: m.get_type() == "COMMAND_ACK" and m.command == cmd)
+            assert ack is not None and ack.result == M.MAV_RESULT_ACCEPTED
+            assert (ack.target_system, ack.target_component) == (245, 190)
+            ver = c.pump(2.0, lambda m: m.get_type() == "AUTOPILOT_VERSION")
+            assert ver is not None, f"no AUTOPILOT_VERSION after command {cmd}"
+            assert ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            assert ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+        # --- HOME_POSITION at the start point
+        lat, lon, alt = (float(v) for v in pymap3d.ned2geodetic(3.0, -4.0, 0.0, *DEFAULT_ORIGIN_LLA))
+
+        def home():
+            assert c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION) == M.MAV_RESULT_ACCEPTED
+            h = c.pump(2.0, lambda m: m.get_type() == "HOME_POSITION")
+            assert h is not None, "no HOME_POSITION"
+            assert abs(h.latitude - round(lat * 1e7)) <= 1 and abs(h.longitude - round(lon * 1e7)) <= 1
+            assert abs(h.altitude - round(alt * 1000)) <= 1
+            assert (h.x, h.y, h.z) == pytest.approx((3.0, -4.0, 0.0), abs=1e-6)
+
+        home()
+
+        # --- EXTENDED_SYS_STATE through takeoff and landing
+        assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 50_000) \
+            == M.MAV_RESULT_ACCEPTED
+        states: list[int] = []
+
+        def watch(m, until_state: int) -> bool:
+            if m.get_type() == "EXTENDED_SYS_STATE":
+                if not states or states[-1] != m.landed_state:
+                    states.append(m.landed_state)
+                return m.landed_state == until_state
+            return False
+
+        assert c.pump(3.0, lambda m: watch(m, M.MAV_LANDED_STATE_ON_GROUND)) is not None
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_NAV_TAKEOFF) == M.MAV_RESULT_ACCEPTED  # NaN: MIS_TAKEOFF_ALT
+        assert c.pump(15.0, lambda m: watch(m, M.MAV_LANDED_STATE_IN_AIR)) is not None
+        c.pump(15.0, lambda m: m.get_type() == "HEARTBEAT" and c.mode == MODE_LOITER)
+        assert c.mode == MODE_LOITER, "takeoff did not finish in Hold"
+        home()  # home stays at the arming point (ground), not at the vehicle's 3 m
+        assert c.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+        assert c.pump(20.0, lambda m: watch(m, M.MAV_LANDED_STATE_ON_GROUND)) is not None
+        assert states == [M.MAV_LANDED_STATE_ON_GROUND, M.MAV_LANDED_STATE_TAKEOFF,
+                          M.MAV_LANDED_STATE_IN_AIR, M.MAV_LANDED_STATE_LANDING,
+                          M.MAV_LANDED_STATE_ON_GROUND], f"landed states {states}"
+    finally:
+        c.close()
