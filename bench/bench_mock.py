@@ -5,9 +5,12 @@ Two figures per vehicle count (1 and 7 vehicles hovering at 5 m in AUTO.LOITER):
   and sent over UDP to a sink, truth log) with no clock waiting (--speed very large);
 - ``lockstep``: the same with ``--clock lockstep`` and one lockstep client per vehicle in
   a second process (answers every ATTITUDE_QUATERNION with a SET_ATTITUDE_TARGET stamped
-  with its time_boot_ms, parsing with pymavlink), i.e. what a swarm run pays for the clock.
+  with its time_boot_ms), i.e. what a swarm run pays for the clock. The default client reads
+  only the ATTITUDE_QUATERNION stamp (message id and CRC checked) with struct; ``--client
+  pymavlink`` parses every message with pymavlink (a generic, slower client); the wall
+  share the mock spends waiting for its clients is printed.
 
-Run: python bench/bench_mock.py [--sim-s 20] [--vehicles 1 7]
+Run: python bench/bench_mock.py [--sim-s 20] [--vehicles 1 7] [--client fast|pymavlink|both]
 """
 
 from __future__ import annotations
@@ -34,12 +37,47 @@ def _free_ports(k: int) -> list[int]:
     return ports
 
 
-def _client(ports: list[int], stop_after_s: float, ready: "mp.Event") -> None:  # type: ignore[name-defined]
-    """Lockstep clients for every vehicle: answer each ATTITUDE_QUATERNION once."""
+_ATT_Q_ID = 31  # ATTITUDE_QUATERNION
+_ATT_Q_CRC_EXTRA = 246
+
+
+def _last_att_q_ms(data: bytes) -> int | None:
+    """time_boot_ms of the last ATTITUDE_QUATERNION frame in a datagram (CRC checked), else None.
+
+    Walks the MAVLink 2 frames by their header lengths; only the frame whose message id is
+    ATTITUDE_QUATERNION is checked and read (its time_boot_ms is the first payload field)."""
+    import struct
+
+    from sitl_mock.link import crc_mcrf4xx
+
+    i, n, found = 0, len(data), None
+    while i + 12 <= n and data[i] == 0xFD:
+        plen = data[i + 1]
+        end = i + 12 + plen + (13 if data[i + 2] & 1 else 0)
+        msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
+        if msgid == _ATT_Q_ID and end <= n:
+            body = data[i + 1 : i + 10 + plen]
+            crc = struct.unpack_from("<H", data, i + 10 + plen)[0]
+            if crc == crc_mcrf4xx(body + bytes((_ATT_Q_CRC_EXTRA,))):
+                payload = data[i + 10 : i + 10 + plen] + bytes(max(0, 4 - plen))
+                found = struct.unpack_from("<I", payload)[0]
+        i = end
+    return found
+
+
+def _client(ports: list[int], stop_after_s: float, ready: "mp.Event", fast: bool) -> None:  # type: ignore[name-defined]
+    """Lockstep clients for every vehicle: answer each ATTITUDE_QUATERNION once.
+
+    ``fast``: read only the ATTITUDE_QUATERNION stamp with struct (:func:`_last_att_q_ms`)
+    and encode the reply with the mock's encoder (byte-identical to pymavlink, tested);
+    otherwise parse every message of every datagram with pymavlink as a generic client."""
     import select
 
     from pymavlink.dialects.v20 import common as mav2
 
+    from sitl_mock.link import encode_frame
+
+    assert mav2.MAVLink_attitude_quaternion_message.crc_extra == _ATT_Q_CRC_EXTRA
     socks, mavs = [], []
     for i, port in enumerate(ports):
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -49,21 +87,35 @@ def _client(ports: list[int], stop_after_s: float, ready: "mp.Event") -> None:  
         m = mav2.MAVLink(None, srcSystem=i + 1, srcComponent=191)
         m.robust_parsing = True
         mavs.append(m)
+    index = {s.fileno(): i for i, s in enumerate(socks)}
     ready.set()
     end = time.monotonic() + stop_after_s
+
+    def answer(i: int, s: socket.socket, ms: int, addr: tuple) -> None:
+        sp = mav2.MAVLink_set_attitude_target_message(ms, i + 1, 1, 7, [1.0, 0.0, 0.0, 0.0],
+                                                      0.0, 0.0, 0.0, 0.5)
+        mav = mavs[i]
+        frame = encode_frame(sp, mav.seq, i + 1, 191) if fast else sp.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF
+        s.sendto(frame, addr)
+
     while time.monotonic() < end:
         r, _, _ = select.select(socks, [], [], 0.5)
         for s in r:
-            i = socks.index(s)
-            try:
-                data, addr = s.recvfrom(65535)
-            except BlockingIOError:
-                continue
-            for msg in mavs[i].parse_buffer(data) or []:
-                if msg.get_type() == "ATTITUDE_QUATERNION":
-                    sp = mav2.MAVLink_set_attitude_target_message(
-                        msg.time_boot_ms, i + 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.5)
-                    s.sendto(sp.pack(mavs[i]), addr)
+            i = index[s.fileno()]
+            while True:
+                try:
+                    data, addr = s.recvfrom(65535)
+                except BlockingIOError:
+                    break
+                if fast:
+                    ms = _last_att_q_ms(data)
+                    if ms is not None:
+                        answer(i, s, ms, addr)
+                    continue
+                for msg in mavs[i].parse_buffer(data) or []:
+                    if msg.get_type() == "ATTITUDE_QUATERNION":
+                        answer(i, s, msg.time_boot_ms, addr)
 
 
 def _hovering_sim(n: int, lockstep: bool, ports: list[int], gcs: int, truth: Path) -> Sim:
@@ -75,27 +127,27 @@ def _hovering_sim(n: int, lockstep: bool, ports: list[int], gcs: int, truth: Pat
     return sim
 
 
-def _run(sim: Sim, sim_s: float) -> tuple[float, float]:
-    """(sim/wall, sim/CPU of this process) over ``sim_s`` of sim time."""
+def _run(sim: Sim, sim_s: float) -> dict[str, float]:
+    """Figures over ``sim_s`` of sim time: sim/wall, sim/CPU of this process, and the share
+    of wall time the mock spent waiting for lockstep clients."""
     end_us = sim.world.t_us + int(sim_s * 1e6)
+    w0 = sim.lockstep_wait_s
     t0, c0 = time.perf_counter(), time.process_time()
     sim.run(lambda: sim.world.t_us >= end_us)
-    return sim_s / (time.perf_counter() - t0), sim_s / (time.process_time() - c0)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"wall": sim_s / wall, "cpu": sim_s / cpu, "wait": (sim.lockstep_wait_s - w0) / wall}
 
 
-def bench(n: int, sim_s: float, lockstep: bool) -> tuple[float, float]:
+def bench(n: int, sim_s: float, lockstep: bool, fast_client: bool = True) -> dict[str, float]:
     """Real-time factor for n vehicles hovering (after a takeoff that is not timed)."""
-    ports = _free_ports(n + 1)
-    api, gcs = ports[:n], ports[n]
-    api = list(range(api[0], api[0] + n)) if n == 1 else api
+    gcs = _free_ports(1)[0]
     with tempfile.TemporaryDirectory() as tmp:
-        # fresh consecutive ports for the api base
-        base = _free_ports(1)[0]
+        base = _free_ports(1)[0]  # the api ports are consecutive from a free base
         api = [base + i for i in range(n)]
         sim = _hovering_sim(n, False, api, gcs, Path(tmp) / "truth.csv")
         t = 0.0
-        for ap in sim.autopilots:
-            ap.update(t, _view(sim, sim.autopilots.index(ap)))
+        for i, ap in enumerate(sim.autopilots):
+            ap.update(t, _view(sim, i))
             assert ap.arm(t), ap.arming_check(t)
             ap._request_mode(MODE_TAKEOFF, t)  # noqa: SLF001 - bench drives the commander directly
         _run(sim, 8.0)  # take off to 5 m (untimed; also compiles any JIT kernels)
@@ -105,19 +157,21 @@ def bench(n: int, sim_s: float, lockstep: bool) -> tuple[float, float]:
         if lockstep:
             sim.cfg = type(sim.cfg)(**{**sim.cfg.__dict__, "clock": "lockstep"})
             ready = mp.Event()
-            proc = mp.Process(target=_client, args=(api, sim_s * 10 + 30, ready), daemon=True)
+            proc = mp.Process(target=_client, args=(api, sim_s * 10 + 30, ready, fast_client),
+                              daemon=True)
             proc.start()
             ready.wait(10)
             _run(sim, 1.0)  # clients register
-        rtf = _run(sim, sim_s)
+        out = _run(sim, sim_s)
         if lockstep:
             waiting = sum(sim.lockstep.is_active(i) for i in range(n))
             assert waiting == n, f"only {waiting}/{n} lockstep clients active"
+            assert sim.lockstep.drops == 0, f"{sim.lockstep.drops} lockstep drops"
         if proc is not None:
             proc.terminate()
             proc.join(5)
         sim.close()
-    return rtf
+    return out
 
 
 def _view(sim: Sim, i: int):  # type: ignore[no-untyped-def]
@@ -131,15 +185,22 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sim-s", type=float, default=20.0)
     p.add_argument("--vehicles", type=int, nargs="+", default=[1, 7])
+    p.add_argument("--client", choices=["fast", "pymavlink", "both"], default="fast",
+                   help="lockstep client: struct stamp reader (fast) or full pymavlink parsing")
     a = p.parse_args()
     print("real-time factor = sim time / wall time (and / CPU time of the mock process; "
-          "the CPU figure does not depend on other load on the machine)")
+          "the CPU figure does not depend on other load on the machine); 'waiting' is the "
+          "share of wall time the mock waits for its lockstep clients")
+    clients = ["fast", "pymavlink"] if a.client == "both" else [a.client]
     for n in a.vehicles:
         free = bench(n, a.sim_s, lockstep=False)
-        lock = bench(n, a.sim_s, lockstep=True)
         print(f"{n} vehicle(s) hovering, {a.sim_s:g} s sim: "
-              f"world {free[0]:5.1f}x wall ({free[1]:5.1f}x CPU); "
-              f"lockstep with {n} client(s) {lock[0]:5.1f}x wall ({lock[1]:5.1f}x CPU)")
+              f"world {free['wall']:5.1f}x wall ({free['cpu']:5.1f}x CPU)", flush=True)
+        for c in clients:
+            lock = bench(n, a.sim_s, lockstep=True, fast_client=c == "fast")
+            print(f"{n} vehicle(s) hovering, {a.sim_s:g} s sim: lockstep with {n} {c} "
+                  f"client(s) {lock['wall']:5.1f}x wall ({lock['cpu']:5.1f}x CPU), "
+                  f"waiting {100 * lock['wait']:4.1f} %", flush=True)
 
 
 if __name__ == "__main__":

@@ -101,6 +101,8 @@ class Sim:
         self.wall_start = time.monotonic()
         self.wall_end: float | None = None
         self.ticks = 0
+        self.lockstep_wait_s = 0.0
+        """Wall time spent waiting for lockstep clients to answer [s] (for benchmarks)."""
         self._events_seen = [0] * self.n
 
     def _open(self, sysid: int, target: int, local: int) -> UdpLink:
@@ -249,7 +251,9 @@ class Sim:
             if end_us is not None and self.world.t_us >= end_us:
                 break
             if lockstep and self.lockstep.any_active():
+                t_wait = time.perf_counter()
                 self._wait_lockstep(stop)
+                self.lockstep_wait_s += time.perf_counter() - t_wait
                 held = True
             else:
                 if held:
