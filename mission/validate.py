@@ -9,7 +9,8 @@
   to or holding at, at t = 0 and at every departure) each pair is at least the safety
   distance r_i + r_j apart;
 - the paper's condition (§III) G_i(g_1, ..., g_s) > X for every agent at every target
-  configuration, computed with ``companion.core.navfn.G_value`` on the collision
+  configuration (where its target keeps the safety distance: inside it the separation
+  error says it all), computed with ``companion.core.navfn.G_value`` on the collision
   relations, as the paper's G_i (§III) has only those. The camera relation is our
   addition (PAPER_NOTES 5), a soft objective the potential resolves in flight (the
   paper's own targets put the UAV at q2 on the boresight of the one at q1, §V), so it
@@ -171,7 +172,7 @@ def _check_ids(mission: Mission, issues: list[Issue]) -> None:
 def _check_vehicle(mission: Mission, i: int, v: Vehicle, issues: list[Issue]) -> None:
     af = v.airframe
     if -v.start.pos_ned_m[2] < -mission.ground_tolerance_m:
-        issues.append(mission.issue(_vpath(i, "start"), f"start {-v.start.pos_ned_m[2]:.2f} m below the ground",
+        issues.append(mission.issue(_vpath(i, "start"), f"start {v.start.pos_ned_m[2]:.2f} m below the ground",
                                     "a height >= 0 (z = 0 is the origin's ground)"))
     reported: set[str] = set()
     for hop in v.hops:
@@ -260,13 +261,28 @@ def _check_separation(mission: Mission, issues: list[Issue]) -> None:
                         f"at least the safety distance {c.safety_distance_m:g} m (r_i + r_j)"))
 
 
+def g_text(g: float) -> str:
+    """G for an operator: three digits, or for a G below 1e-3 "≈ 0" with its log10."""
+    if g >= 1e-3:
+        return f"= {g:.3g}"
+    if g > 0:
+        return f"≈ 0 (log10 G = {math.log10(g):.1f})"
+    return "= 0"
+
+
 def _check_g(mission: Mission, g_function: GFunction, issues: list[Issue]) -> None:
+    """G_i > X at every target configuration, except for an agent whose target is inside
+    the safety distance of another there: the separation check reports that, and G is
+    ~0 there by construction (the barrier is at its contact floor), which says nothing more."""
     x = mission.controller.X
+    safety_m = mission.controller.safety_distance_m
     reported: set[int] = set()
     for t in mission.configuration_times_s():
         poses = [v.target_at(t) for v in mission.vehicles]
         for i, v in enumerate(mission.vehicles):
             if i in reported:
+                continue
+            if any(j != i and math.dist(poses[i].pos_ned_m, p.pos_ned_m) < safety_m for j, p in enumerate(poses)):
                 continue
             g = g_function(i, poses, mission)
             if not math.isfinite(g):
@@ -275,5 +291,5 @@ def _check_g(mission: Mission, g_function: GFunction, issues: list[Issue]) -> No
                 reported.add(i)
                 issues.append(mission.issue(
                     _config_source(mission, i, t),
-                    f"G_{v.sysid} = {g:.3g} <= X = {x:g} at the target configuration of t = {t:g} s",
+                    f"G_{v.sysid} {g_text(g)} <= X = {x:g} at the target configuration of t = {t:g} s",
                     "targets far enough apart that every G_i > X (paper §III), or a smaller controller.X"))

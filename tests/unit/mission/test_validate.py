@@ -148,3 +148,18 @@ def test_paper_head_on_encounter_is_found_where_paper_notes_7_put_it():
     assert first.midpoint_ned_m == pytest.approx((-32.0, 130.0, -6.0), abs=1e-9)
     assert [p.t_s for p in passes] == pytest.approx([4.8 + 8 * k for k in range(21)], abs=0.02)
     assert V.validate(m).close_passes == tuple(passes)
+
+
+def test_g_is_not_checked_where_targets_break_the_safety_distance():
+    """Targets 1 m apart (safety distance 1.5 m): the separation error is the one issue;
+    G there is ~0 by construction, so a G error would only repeat it unreadably."""
+    m = parse_mission(HEADON.replace("east: {enu_m: [20, 0, 10]", "east: {enu_m: [1, 0, 10]"))
+    report = V.validate(m)
+    assert [i.message for i in report.issues] == ["targets of sysid 1 and 2 are 1.00 m apart at t = 0 s"]
+
+
+def test_tiny_g_reads_as_about_zero_with_its_log10():
+    m = load_mission(REPO / "missions" / "headon_2.yaml")
+    report = V.validate(m, g_function=lambda i, poses, mission: 1.1e-300 if i == 0 else 1.0)
+    assert [i.message for i in report.issues] == [
+        "G_1 ≈ 0 (log10 G = -300.0) <= X = 0.3 at the target configuration of t = 0 s"]

@@ -51,3 +51,4 @@ disturbances:
   wrenches:
     - {start_s: 5.0, duration_s: 4.0, sysids: [1], force_enu_n: [0.5, 0, 0], torque_frd_nm: [0, 0, 0.01]}
 safety: {contact_distance_m: 0.5, ground_tolerance_m: 0.1}
+# also: 18:39: vehicles[1].start: G_2 = 0.17 <= X = 0.3 at the target configuration of t = 0 s

@@ -51,3 +51,4 @@ disturbances:
   wrenches:
     - {start_s: 5.0, duration_s: 4.0, sysids: [1], force_enu_n: [0.5, 0, 0], torque_frd_nm: [0, 0, 0.01]}
 safety: {contact_distance_m: 0.5, ground_tolerance_m: 0.1}
+# also: 18:50: vehicles[1].route[0]: targets of sysid 1 and 2 are 0.00 m apart at t = 2 s

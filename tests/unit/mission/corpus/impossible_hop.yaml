@@ -51,3 +51,6 @@ disturbances:
   wrenches:
     - {start_s: 5.0, duration_s: 4.0, sysids: [1], force_enu_n: [0.5, 0, 0], torque_frd_nm: [0, 0, 0.01]}
 safety: {contact_distance_m: 0.5, ground_tolerance_m: 0.1}
+# also: 17:53: vehicles[0].route[1]: impossible hop 1: 20.0 m in 8 s needs at least 20.25 s
+# also: 18:50: vehicles[1].route[0]: impossible hop 0: 20.0 m in 8 s needs at least 20.25 s
+# also: 18:53: vehicles[1].route[1]: impossible hop 1: 20.0 m in 8 s needs at least 20.25 s

@@ -51,3 +51,4 @@ disturbances:
   wrenches:
     - {start_s: 5.0, duration_s: 4.0, sysids: [1], force_enu_n: [0.5, 0, 0], torque_frd_nm: [0, 0, 0.01]}
 safety: {contact_distance_m: 0.5, ground_tolerance_m: 0.1}
+# also: 20:3: controller: parameters rejected by the navigation function: sensing_radius_m must exceed the safety distance

@@ -51,3 +51,5 @@ disturbances:
   wrenches:
     - {start_s: 5.0, duration_s: 4.0, sysids: [1], force_enu_n: [0.5, 0, 0], torque_frd_nm: [0, 0, 0.01]}
 safety: {contact_distance_m: 0.5, ground_tolerance_m: 0.1}
+# also: 18:39: vehicles[1].start: start 3.00 m below the ground
+# also: 18:53: vehicles[1].route[1]: target 3.00 m below the ground
