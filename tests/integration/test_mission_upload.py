@@ -70,6 +70,24 @@ def test_upload_paper_mission_to_seven_vehicles(procs, free_udp_ports, tmp_path)
     assert r.stdout.splitlines()[-1] == "vehicle 4 holds its schedule of mission 'aerial_filming' (21 hops)"
 
 
+def test_download_without_out_prints_what_the_vehicle_holds(procs, free_udp_ports):
+    """`mission download --vehicle N` with no --out: stdout is the saved-download YAML
+    (sysid and the MISSION_ITEM_INT fields) of exactly what vehicle N holds, nothing else."""
+    _, gcs = start_mock(procs, free_udp_ports, HEADON)
+    r = procs.run("mission", "upload", str(HEADON), "--connect", f"udpin:127.0.0.1:{gcs}", "--wait-s", "30",
+                  timeout_s=60)
+    assert r.returncode == 0, r.stderr
+    r = procs.run("mission", "download", "--connect", f"udpin:127.0.0.1:{gcs}", "--vehicle", "2", "--wait-s", "30",
+                  timeout_s=60)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    doc = yaml.safe_load(r.stdout)
+    assert set(doc) == {"sysid", "items"} and doc["sysid"] == 2
+    printed = [MissionItemInt(**row) for row in doc["items"]]
+    want = mission_items(load_mission(HEADON), 2)
+    assert len(printed) == len(want) and items_wire_equal(printed, want)
+    assert not items_wire_equal(printed, mission_items(load_mission(HEADON), 1))   # vehicle 2's own items
+
+
 def test_upload_without_vehicle_fails_in_one_line(procs, free_udp_ports):
     (port,) = free_udp_ports(1)
     r = procs.run("mission", "upload", str(HEADON), "--connect", f"udpin:127.0.0.1:{port}", "--wait-s", "1",
