@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
@@ -191,6 +192,75 @@ def test_fitted_lml_at_least_sklearn_optimizer(ard: bool) -> None:
     # Sanity: the optimum is interior for the noise ratio, so the boxes did not decide it.
     lo, hi = cfg.noise_ratio_bounds
     assert lo * 1.01 < hyp.noise_ratio < hi / 1.01
+
+
+def _sklearn_sum_objective(x_std: np.ndarray, y: np.ndarray, ard: bool):
+    """-(sum of six scikit-learn LMLs) and its gradient in the UNprofiled parameters
+    p = [log a_j² (6), log ℓ (1 or d), log ρ²]: output j is C(a_j²)·RBF(ℓ) + White(a_j² ρ²),
+    one ℓ and one ρ shared by the six (the default model), amplitudes free (not profiled).
+    sklearn's theta_j = [log a_j², log ℓ, log(a_j² ρ²)]; its analytic gradient is mapped by
+    the chain rule."""
+    d = x_std.shape[1]
+    n_ls = d if ard else 1
+    # optimizer=None: sklearn only stores the data; the wide boxes keep every theta admissible
+    kernel = Const(1.0, (1e-300, 1e300)) * RBF(np.ones(d) if ard else 1.0, (1e-300, 1e300)) \
+        + WhiteKernel(0.01, (1e-300, 1e300))
+    refs = [GaussianProcessRegressor(kernel, optimizer=None).fit(x_std, y[:, j]) for j in range(6)]
+
+    def obj(p: np.ndarray) -> tuple[float, np.ndarray]:
+        s, L, r = p[:6], p[6:6 + n_ls], p[-1]
+        total, grad = 0.0, np.zeros_like(p)
+        for j, ref in enumerate(refs):
+            lml, g = ref.log_marginal_likelihood(np.concatenate([[s[j]], L, [s[j] + r]]), eval_gradient=True)
+            total += lml
+            grad[j] += g[0] + g[-1]
+            grad[6:6 + n_ls] += g[1:-1]
+            grad[-1] += g[-1]
+        return -total, -grad
+
+    return obj
+
+
+@pytest.mark.parametrize("ard", [False, True])
+def test_fitted_lml_at_least_scipy_optimizer_default_per_output_amplitude(ard: bool) -> None:
+    """Default model (per-output amplitudes a_j, shared ℓ and ρ): our fit, which profiles the
+    a_j out in closed form, reaches at least the best LML that scipy.optimize.minimize
+    (L-BFGS-B, scikit-learn's analytic LML gradients, chain rule) finds on the UNprofiled
+    objective (the sum of six scikit-learn single-output LMLs over a_j², ℓ, ρ²) from 12 seeded
+    random starts (4 with ARD) plus the config's initial point, within the same ℓ and ρ
+    boxes. Both LMLs are evaluated by scikit-learn. Tolerance 1e-6 nats as above (stopping
+    tests of both optimizers)."""
+    rng = np.random.default_rng(6)
+    x, y = _window(rng, 150, noise=0.15)
+    cfg = GPConfig(ard=ard)
+    assert cfg.per_output_amplitude  # the default
+    gp = SlidingWindowGP(cfg)
+    for xi, yi in zip(x, y):
+        gp.add(xi, yi)
+    fit = gp.fit_hyperparameters(rng=np.random.default_rng(0))
+    hyp = fit.hyperparameters
+    x_std = (x - hyp.input_center) / hyp.input_scale
+    obj = _sklearn_sum_objective(x_std, y, ard)
+    n_ls = x.shape[1] if ard else 1
+    ls_lo, ls_hi = np.log(cfg.length_scale_bounds)
+    r_lo, r_hi = 2 * np.log(cfg.noise_ratio_bounds)
+    bounds = [(-20.0, 20.0)] * 6 + [(ls_lo, ls_hi)] * n_ls + [(r_lo, r_hi)]
+    starts = [np.concatenate([2 * np.log(cfg.init_signal_std), np.full(n_ls, np.log(cfg.init_length_scale)),
+                              [2 * np.log(cfg.init_noise_ratio)]])]
+    srng = np.random.default_rng(1)
+    for _ in range(4 if ard else 12):
+        starts.append(np.concatenate([srng.uniform(-4, 4, 6), srng.uniform(np.log(0.2), np.log(20.0), n_ls),
+                                      [srng.uniform(r_lo, 0.0)]]))
+    with threadpool_limits(limits=1):
+        best = max(-minimize(obj, p0, jac=True, method="L-BFGS-B", bounds=bounds,
+                             options={"maxiter": 1000}).fun for p0 in starts)
+        p_ours = np.concatenate([2 * np.log(hyp.signal_std), np.log(hyp.length_scale), [2 * np.log(hyp.noise_ratio)]])
+        ours_by_sklearn = -obj(p_ours)[0]
+    print(f"default GP (ard={ard}): our fitted LML {ours_by_sklearn:.6f}, scipy multi-start on the sklearn sum {best:.6f}")
+    assert ours_by_sklearn == pytest.approx(fit.log_marginal_likelihood, rel=1e-9)
+    assert ours_by_sklearn >= best - 1e-6
+    lo, hi = cfg.noise_ratio_bounds
+    assert lo * 1.01 < hyp.noise_ratio < hi / 1.01  # interior optimum: the boxes did not decide it
 
 
 @pytest.mark.parametrize("n_extra", [1, 300])
