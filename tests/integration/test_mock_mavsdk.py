@@ -4,7 +4,9 @@ MAVSDK connects with ``udpin://`` to the vehicle's API port, discovers it, reads
 telemetry and health, arms, takes off to 5 m, flies offboard attitude + thrust, lands
 and disarms; the heights are checked in the mock's truth log (DESIGN §7), not in
 MAVSDK's view. The same flight is flown by vehicle 3 of a 4-vehicle world on its own
-port, while the other three must stay on the ground.
+port, while the other three must stay on the ground; before that flight MAVSDK's param
+and mission_raw plugins read, write, upload, download and clear on vehicle 3, and a
+pymavlink GCS checks that vehicles 1, 2, 4 kept their parameters and missions.
 
 References and tolerances:
 - takeoff height MIS_TAKEOFF_ALT = 5 m set through MAVSDK (PX4: takeoff to
@@ -23,15 +25,20 @@ from __future__ import annotations
 import csv
 import math
 import signal
+import struct
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pytest
 from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
+from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
 from mavsdk.plugins.offboard import Attitude, Offboard
+from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry
+from pymavlink import mavutil
 
 from sitl_mock.world import DEFAULT_ORIGIN_LLA, grid_start
 
@@ -68,7 +75,10 @@ def read_truth(path: Path) -> dict[int, dict[str, np.ndarray]]:
     return out
 
 
-def fly(procs, free_udp_ports, tmp_path: Path, n_vehicles: int, index: int) -> dict:
+def fly(procs, free_udp_ports, tmp_path: Path, n_vehicles: int, index: int,
+        before_flight: Callable[[object, int], None] | None = None) -> dict:
+    """Fly vehicle ``index`` with MAVSDK; ``before_flight(system, gcs_port)`` runs after
+    discovery and health, before arming."""
     api_base = free_udp_ports(1)[0]
     (gcs,) = free_udp_ports(1)
     truth = tmp_path / "truth.csv"
@@ -86,6 +96,8 @@ def fly(procs, free_udp_ports, tmp_path: Path, n_vehicles: int, index: int) -> d
 
         # --- telemetry: health, position at the expected start, level attitude
         wait_for(tel.health_all_ok, 10.0, "health_all_ok")
+        if before_flight is not None:
+            before_flight(system, gcs)
         def known_position():
             p = tel.position()
             return None if math.isnan(p.latitude_deg) else p
@@ -155,8 +167,139 @@ def test_mavsdk_flies_single_vehicle(procs, free_udp_ports, tmp_path):
     check_takeoff(truth[1])
 
 
+class Gcs:
+    """Independent pymavlink ground station (sysid 255) on the shared GCS port: it asks
+    each vehicle over that vehicle's own GCS link, so it sees what the vehicle holds,
+    not what MAVSDK cached. Every wait is bounded in time and in retries."""
+
+    def __init__(self, port: int) -> None:
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
+                                               source_component=190)
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def wait_vehicles(self, sysids: set[int], timeout_s: float = 10.0) -> None:
+        """Wait for a HEARTBEAT of each (pymavlink udpin sends only to peers it heard)."""
+        heard: set[int] = set()
+        deadline = time.monotonic() + timeout_s
+        while not sysids <= heard and time.monotonic() < deadline:
+            m = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2)
+            if m is not None and m.get_srcComponent() == 1:
+                heard.add(m.get_srcSystem())
+        assert sysids <= heard, f"GCS heard only {sorted(heard)}"
+
+    def ask(self, sysid: int, send: Callable[[], None], mtype: str, match=lambda m: True,
+            timeout_s: float = 5.0, resend: bool = True):
+        """send(), then the first ``mtype`` from ``sysid`` that matches; resent every 0.5 s."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            send()
+            end = min(deadline, time.monotonic() + (0.5 if resend else timeout_s))
+            while time.monotonic() < end:
+                m = self.conn.recv_match(type=mtype, blocking=True, timeout=0.1)
+                if m is not None and m.get_srcSystem() == sysid and match(m):
+                    return m
+        raise AssertionError(f"no {mtype} from vehicle {sysid} within {timeout_s} s")
+
+    def param(self, sysid: int, name: str) -> float | int:
+        m = self.ask(sysid, lambda: self.conn.mav.param_request_read_send(sysid, 1, name.encode(), -1),
+                     "PARAM_VALUE", lambda m: m.param_id == name)
+        if m.param_type == mavutil.mavlink.MAV_PARAM_TYPE_INT32:  # bytewise in the float (PX4)
+            return struct.unpack("<i", struct.pack("<f", m.param_value))[0]
+        return m.param_value
+
+    def upload(self, sysid: int, items: list[MissionItem]) -> int:
+        """MISSION_COUNT -> (MISSION_REQUEST_INT -> MISSION_ITEM_INT)* -> MISSION_ACK type."""
+        mav = self.conn.mav
+        req = self.ask(sysid, lambda: mav.mission_count_send(sysid, 1, len(items), 0),
+                       "MISSION_REQUEST_INT", lambda m: m.seq == 0)
+        for it in items:
+            assert req.seq == it.seq
+
+            def send(it=it) -> None:
+                mav.mission_item_int_send(sysid, 1, it.seq, it.frame, it.command, it.current,
+                                          it.autocontinue, it.param1, it.param2, it.param3,
+                                          it.param4, it.x, it.y, it.z, 0)
+
+            if it.seq + 1 < len(items):
+                req = self.ask(sysid, send, "MISSION_REQUEST_INT", lambda m, n=it.seq + 1: m.seq == n)
+        ack = self.ask(sysid, send, "MISSION_ACK")
+        return ack.type
+
+    def download(self, sysid: int) -> list:
+        mav = self.conn.mav
+        count = self.ask(sysid, lambda: mav.mission_request_list_send(sysid, 1, 0), "MISSION_COUNT")
+        items = [self.ask(sysid, lambda s=seq: mav.mission_request_int_send(sysid, 1, s, 0),
+                          "MISSION_ITEM_INT", lambda m, s=seq: m.seq == s)
+                 for seq in range(count.count)]
+        mav.mission_ack_send(sysid, 1, 0, 0)
+        return items
+
+
+MISSION_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2",
+                  "param3", "param4", "x", "y", "z", "mission_type")
+
+
+def as_tuple(item) -> tuple:
+    """Item fields for exact comparison (NaN, MAVSDK's "unset" yaw, compares equal to NaN)."""
+    return tuple("nan" if isinstance(v, float) and math.isnan(v) else v
+                 for v in (getattr(item, f) for f in MISSION_FIELDS))
+
+
+def marker_mission(sysid: int) -> list[MissionItem]:
+    """A one-waypoint mission that names its vehicle (latitude offset sysid x 100 degE7)."""
+    lat0, lon0, _ = DEFAULT_ORIGIN_LLA
+    return [MissionItem(0, 6, 16, 1, 1, 0.0, 1.0, 0.0, 0.0, round(lat0 * 1e7) + 100 * sysid,
+                        round(lon0 * 1e7), 10.0 + sysid, 0)]
+
+
+def vehicle_3_services(system, gcs_port: int) -> None:
+    """MAVSDK's param and mission_raw plugins against sysid 3 on its own API port, with a
+    pymavlink GCS checking vehicle 3 and that vehicles 1, 2, 4 kept their state.
+
+    References: PX4 multi-vehicle SITL (MAV_SYS_ID = instance + 1, parameters and missions
+    per instance); PX4 defaults COM_OBL_RC_ACT 0 and NAV_ACC_RAD 10 m (parameter reference);
+    mission items compare exactly (ints on the wire, float32 floats, NaN stays NaN)."""
+    gcs = Gcs(gcs_port)
+    others = (1, 2, 4)
+    try:
+        gcs.wait_vehicles({1, 2, 3, 4})
+        for sysid in others:  # give the others a mission of their own, to see it survive
+            assert gcs.upload(sysid, marker_mission(sysid)) == mavutil.mavlink.MAV_MISSION_ACCEPTED
+
+        param = Param(system)
+        assert param.get_param_int("MAV_SYS_ID") == 3
+        assert param.get_param_int("COM_OBL_RC_ACT") == 0 and param.get_param_float("NAV_ACC_RAD") == 10.0
+        param.set_param_int("COM_OBL_RC_ACT", 4)
+        param.set_param_float("NAV_ACC_RAD", 3.5)
+        assert param.get_param_int("COM_OBL_RC_ACT") == 4 and param.get_param_float("NAV_ACC_RAD") == 3.5
+        assert gcs.param(3, "COM_OBL_RC_ACT") == 4 and gcs.param(3, "NAV_ACC_RAD") == 3.5
+
+        lat0, lon0, _ = DEFAULT_ORIGIN_LLA
+        x0, y0, nan = round(lat0 * 1e7), round(lon0 * 1e7), float("nan")
+        items = [MissionItem(0, 6, 22, 1, 1, 0.0, 0.0, 0.0, nan, x0, y0, 5.0, 0),
+                 MissionItem(1, 6, 16, 0, 1, 2.0, 0.5, 0.0, 90.0, x0 + 900, y0 - 300, 7.5, 0),
+                 MissionItem(2, 6, 21, 0, 1, 0.0, 0.0, 0.0, nan, x0 + 900, y0 - 300, 0.0, 0)]
+        mission = MissionRaw(system)
+        mission.upload_mission(items)
+        assert [as_tuple(i) for i in mission.download_mission()] == [as_tuple(i) for i in items]
+        assert [as_tuple(i) for i in gcs.download(3)] == [as_tuple(i) for i in items]
+        mission.clear_mission()
+        assert mission.download_mission() == [] and gcs.download(3) == []
+
+        for sysid in others:
+            assert gcs.param(sysid, "MAV_SYS_ID") == sysid
+            assert gcs.param(sysid, "COM_OBL_RC_ACT") == 0, f"vehicle {sysid} param changed"
+            assert gcs.param(sysid, "NAV_ACC_RAD") == 10.0, f"vehicle {sysid} param changed"
+            assert [as_tuple(i) for i in gcs.download(sysid)] == \
+                [as_tuple(i) for i in marker_mission(sysid)], f"vehicle {sysid} mission changed"
+    finally:
+        gcs.close()
+
+
 def test_mavsdk_flies_vehicle_3_of_4(procs, free_udp_ports, tmp_path):
-    truth = fly(procs, free_udp_ports, tmp_path, n_vehicles=4, index=2)
+    truth = fly(procs, free_udp_ports, tmp_path, n_vehicles=4, index=2, before_flight=vehicle_3_services)
     assert sorted(truth) == [1, 2, 3, 4]
     check_takeoff(truth[3])
     for sysid in (1, 2, 4):
