@@ -119,7 +119,7 @@ def fly(compensate: bool, seed: int) -> dict[str, np.ndarray]:
             "covered": np.array(covered)}
 
 
-def _check(base: dict[str, np.ndarray], comp: dict[str, np.ndarray]) -> None:
+def _check_rms(base: dict[str, np.ndarray], comp: dict[str, np.ndarray]) -> None:
     sel = base["t"] >= T_EVAL_S
     # The disturbance really hurts without compensation (so the test can fail).
     assert np.sqrt(np.mean(base["pos"][sel] ** 2)) > 0.2
@@ -127,8 +127,28 @@ def _check(base: dict[str, np.ndarray], comp: dict[str, np.ndarray]) -> None:
         rms_base = np.sqrt(np.mean(base[key][sel] ** 2))
         rms_comp = np.sqrt(np.mean(comp[key][sel] ** 2))
         assert rms_comp <= 0.5 * rms_base, (key, rms_base, rms_comp)
-    coverage = comp["covered"].mean()
-    assert coverage >= 0.90, (coverage, comp["covered"].mean(axis=0))
+
+
+# Coverage claim, exactly: at every 50 Hz tick from the first one at which the window holds
+# its 250 points (t ~ 25 s, right after the first hyperparameter fit) to the end, switch-on
+# transient at T_ON_S included, the LATENT truth f_uk(R, v) (unknown_accel at the tick's
+# state, no noise) is compared with the LATENT band mu_j +- 2 sigma_j (sigma_j the posterior
+# std of the function, no observation noise; the GP's targets carry the xi_dot noise, its
+# band does not, and neither does the truth compared). Per component, >= 90% of the ticks
+# of SEEDS pooled. Why pooled over seeds: consecutive ticks are nearly the same event (the
+# posterior changes slowly and the window turns over in 25 s), so one run of one component
+# holds only a few independent coverage events; over 13 seeds the independent plant gave
+# per-run, per-component coverage 0.81-1.00 with per-component means 0.95-0.99, i.e. the
+# band is calibrated near its nominal 95.4%, and the per-run spread is sampling noise.
+SEEDS = (0, 1, 2)
+
+
+def _check_coverage(covered: list[np.ndarray]) -> None:
+    per_run = np.array([c.mean(axis=0) for c in covered])  # (seeds, 6)
+    pooled = np.concatenate(covered).mean(axis=0)
+    print(f"coverage of f_uk by mu +- 2 sigma per component, pooled over seeds {SEEDS}: {np.round(pooled, 3)}; "
+          f"per seed: {np.round(per_run, 3).tolist()}")
+    assert np.all(pooled >= 0.90), (pooled, per_run)
 
 
 def _unknown_accel_batch(t_s: float, R: np.ndarray, q: np.ndarray, omega: np.ndarray,
@@ -183,17 +203,28 @@ def fly_agent_sim(seed: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarra
 
 @pytest.mark.slow
 def test_gp_compensation_with_agent_sim() -> None:
-    """companion.core.agent_sim plant, same seed, with and without μ_GP: RMS position and
-    attitude error over [38, 50] s drop by ≥ 50% (the issue's criterion); the true f_uk lies
-    inside μ ± 2σ for ≥ 90% of the samples (six components pooled) once the window is full.
+    """companion.core.agent_sim plant, per seed with and without mu_GP (same seed): RMS
+    position and attitude error over [38, 50] s drop by >= 50% (the issue's criterion); the
+    true f_uk lies inside mu +- 2 sigma for >= 90% of the samples once the window is full,
+    for each of the six components over SEEDS (see _check_coverage for what is compared).
     BLAS is pinned to one thread as in the companion's loop (PAPER_NOTES: two OpenBLAS
     copies on two cores oversubscribe; an O(n²) window update then took 10 ms, not 0.2 ms)."""
+    covered = []
     with threadpool_limits(limits=1):
-        _check(*fly_agent_sim(seed=0))
+        for seed in SEEDS:
+            base, comp = fly_agent_sim(seed=seed)
+            _check_rms(base, comp)
+            covered.append(comp["covered"])
+    _check_coverage(covered)
 
 
 @pytest.mark.slow
 def test_gp_compensation_with_independent_plant() -> None:
     """The same criteria on the plant of this file (independent of control.py's terms)."""
+    covered = []
     with threadpool_limits(limits=1):
-        _check(fly(compensate=False, seed=0), fly(compensate=True, seed=0))
+        for seed in SEEDS:
+            comp = fly(compensate=True, seed=seed)
+            _check_rms(fly(compensate=False, seed=seed), comp)
+            covered.append(comp["covered"])
+    _check_coverage(covered)
