@@ -201,6 +201,10 @@ class World:
 
 
 # ---------------------------------------------------------------------- flight control
+_KIND_OFF, _KIND_IDLE = int(ControlKind.OFF), int(ControlKind.IDLE)
+_KIND_RATES, _KIND_POSITION = int(ControlKind.RATES), int(ControlKind.POSITION)
+"""Plain ints: numpy compares an int array with an IntEnum member several times slower."""
+
 class _FlightControl:
     """Per-vehicle setpoints -> rotor commands through sitl_mock.flight_control (vectorized).
 
@@ -234,30 +238,40 @@ class _FlightControl:
     def set_commands(self, commands: Sequence[ControlCommand], s: physics.BodyStates,
                      hover: np.ndarray, landed: np.ndarray) -> None:
         """Latch this tick's setpoints; position setpoints become attitude + thrust here."""
-        pos_idx = []
+        # grouped by kind: one fancy-indexed write per array instead of one per vehicle
+        att_idx: list[int] = []
+        rate_idx: list[int] = []
+        pos_idx: list[int] = []
+        groups = {ControlKind.ATTITUDE: att_idx, ControlKind.RATES: rate_idx,
+                  ControlKind.POSITION: pos_idx}
         for i, c in enumerate(commands):
-            k = c.kind
-            self.kind[i] = int(k)
-            if k is ControlKind.ATTITUDE:
-                self.q_sp[i] = c.q_wxyz
-                self.rates_ff[i] = c.rates_frd
-                self.thrust_norm[i] = c.thrust_norm
-            elif k is ControlKind.RATES:
-                self.rates_sp[i] = c.rates_frd
-                self.thrust_norm[i] = c.thrust_norm
-            elif k is ControlKind.POSITION:
-                self._pos_sp[i] = c.pos_ned
-                self._vel_ff[i] = c.vel_ned
-                self._yaw[i] = c.yaw_rad
-                self._weight[i] = c.pos_weight
-                self.rates_ff[i] = 0.0
-                pos_idx.append(i)
+            g = groups.get(c.kind)
+            if g is not None:
+                g.append(i)
+        self.kind[:] = [int(c.kind) for c in commands]
+        if att_idx:
+            cs = [commands[i] for i in att_idx]
+            self.q_sp[att_idx] = [c.q_wxyz for c in cs]
+            self.rates_ff[att_idx] = [c.rates_frd for c in cs]
+            self.thrust_norm[att_idx] = [c.thrust_norm for c in cs]
+        if rate_idx:
+            cs = [commands[i] for i in rate_idx]
+            self.rates_sp[rate_idx] = [c.rates_frd for c in cs]
+            self.thrust_norm[rate_idx] = [c.thrust_norm for c in cs]
+        if pos_idx:
+            cs = [commands[i] for i in pos_idx]
+            self._pos_sp[pos_idx] = [c.pos_ned for c in cs]
+            self._vel_ff[pos_idx] = [c.vel_ned for c in cs]
+            self._yaw[pos_idx] = [c.yaw_rad for c in cs]
+            self._weight[pos_idx] = [c.pos_weight for c in cs]
+            self.rates_ff[pos_idx] = 0.0
         kind = self.kind
-        self.rates_mode = kind == ControlKind.RATES
-        self.off = kind == ControlKind.OFF
-        self.idle = kind == ControlKind.IDLE
-        not_pos = kind != ControlKind.POSITION
-        self.pos_state = fcl.reset_position_integral(self.pos_state, not_pos | landed)
+        self.rates_mode = kind == _KIND_RATES
+        self.off = kind == _KIND_OFF
+        self.idle = kind == _KIND_IDLE
+        reset_pos = (kind != _KIND_POSITION) | landed
+        if reset_pos.any():  # zeroing nowhere would leave the integral as it is
+            self.pos_state = fcl.reset_position_integral(self.pos_state, reset_pos)
         grounded = self.off | self.idle | landed
         if grounded.any():
             self.rate_state = fcl.reset_rate_integral(self.rate_state, grounded)
