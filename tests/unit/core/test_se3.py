@@ -11,6 +11,7 @@ factor error (those are O(1)).
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -35,6 +36,20 @@ def test_hat_vee_cross_product():
     w, x = rng.normal(size=(2, 50, 3))
     np.testing.assert_allclose(np.einsum("nij,nj->ni", se3.hat(w), x), np.cross(w, x), atol=1e-14)
     np.testing.assert_allclose(se3.vee(se3.hat(w)), w, atol=1e-15)
+
+
+@pytest.mark.parametrize("shape_a, shape_b", [((3,), (3,)), ((50, 3), (50, 3)), ((4, 6, 3), (4, 6, 3)),
+                                              ((3,), (4, 6, 3)), ((4, 1, 3), (1, 6, 3))])
+def test_cross_matches_numpy_cross(shape_a, shape_b):
+    """se3.cross (explicit components, used on the hot path instead of numpy.cross) equals
+    numpy.cross, broadcasting included. Same products and differences in the same order, so
+    the results agree to rounding: asserted 1e-15 on O(1) values."""
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(size=shape_a), rng.normal(size=shape_b)
+    got = se3.cross(a, b)
+    ref = np.cross(a, b)
+    assert got.shape == ref.shape
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-15)
 
 
 @given(vec3)
