@@ -34,6 +34,15 @@ the defaults), inside the margin band. Exactly on the boresight the gradient van
 by symmetry (any smooth function of c.u does), a critical point that attitude noise
 (sigma 0.5 deg) leaves within ~3 s.
 
+Known limit (measured, 7-agent swaps with every camera north, 50 Hz zero-order hold):
+when the target itself films a neighbour (G_i <= X there), the displaced minimum lies on
+the edge where G crosses X and f switches on; on that side the attitude stiffness
+K psi''/J_z gives w_n ~ 900 rad/s (w_n dt ~ 18 at 20 ms) against ~4-10 rad/s on the
+other, so a held control chatters against it (up to 0.3 m and 0.7 rad off, still up to
+0.5 m/s at 40 s). With the law evaluated continuously (5 ms, every RK stage) the same
+agents slow to < 1 cm/s by 40 s. Camera-compatible targets (G_i > X with this term) are
+the exact minimum and are reached (test_agent_sim, 100 swaps: errors < 1e-4 m).
+
 Gradients are left-trivialized in the rotation (body rate direction omega, R -> R exp(e
 hat omega)) and Euclidean in the NED positions:
     d(c.u)/d omega = e x (R^T u),   d(c.u)/d q_j = (c - (c.u) u)/d = -d(c.u)/d q.
