@@ -111,6 +111,65 @@ def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
     return frame + _CRC.pack(crc)
 
 
+def _decoder(cls: type) -> tuple | None:
+    """(unpacker, size, tuple-builder) to decode ``cls`` payloads as pymavlink does, or None
+    for types with char fields (pymavlink decodes those)."""
+    if "s" in cls.unpacker.format:
+        return None
+    orders, lengths = list(cls.orders), list(cls.lengths)
+    if sum(lengths) == len(lengths):
+        def build(t: tuple) -> list:
+            return [t[o] for o in orders]
+    else:
+        spans = []
+        for order in orders:
+            n = lengths[order]
+            tip = sum(lengths[:order])
+            spans.append((tip, n))
+
+        def build(t: tuple) -> list:
+            return [t[tip] if n == 1 else list(t[tip : tip + n]) for tip, n in spans]
+    return cls.unpacker, cls.unpacker.size, build
+
+
+_DECODERS: dict[int, tuple | None] = {}
+
+
+def decode_frame(frame: bytearray) -> Any | None:
+    """Decode one unsigned MAVLink 2 frame whose CRC is valid, as pymavlink's ``decode`` does
+    (same message object, header, _msgbuf, _payload, _crc); None when this path does not
+    apply (MAVLink 1, signed or flagged frames, unknown ids, char fields, bad CRC, bad length),
+    and pymavlink decides."""
+    if len(frame) < _HEADER_LEN_V2 + _CRC_LEN or frame[0] != _MAGIC_V2 or frame[2] != 0:
+        return None
+    mlen = frame[1]
+    if mlen != len(frame) - (_HEADER_LEN_V2 + _CRC_LEN):
+        return None
+    msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
+    spec = _DECODERS.get(msgid, False)
+    if spec is False:
+        cls = MAV.mavlink_map.get(msgid)
+        dec = None if cls is None else _decoder(cls)
+        spec = None if dec is None else (cls, *dec)
+        _DECODERS[msgid] = spec
+    if spec is None:
+        return None
+    cls, unpacker, size, build = spec
+    crc = frame[-2] | (frame[-1] << 8)
+    if crc != crc_mcrf4xx(bytes(frame[1:-2]) + bytes((cls.crc_extra,))):
+        return None
+    payload = bytes(frame[_HEADER_LEN_V2:-2])
+    if len(payload) < size:
+        payload += bytes(size - len(payload))
+    m = cls(*build(unpacker.unpack(payload[:size])))
+    m._signed = False
+    m._msgbuf = frame
+    m._payload = frame[6:-2]
+    m._crc = crc
+    m._header = MAV.MAVLink_header(msgid, 0, frame[3], mlen, frame[4], frame[5], frame[6])
+    return m
+
+
 @dataclass
 class LinkStats:
     """Counters of one link: messages accepted and drops per reason."""
@@ -192,7 +251,9 @@ class Codec:
                 break
             frame = bytearray(data[i : i + length])
             try:
-                msg = self.mav.decode(frame)
+                msg = None if self._signed else decode_frame(frame)
+                if msg is None:
+                    msg = self.mav.decode(frame)
             except MAV.MAVError as exc:
                 reason = str(exc.message if hasattr(exc, "message") else exc)
                 if "CRC" in reason:

@@ -13,7 +13,7 @@ import random
 
 import pytest
 
-from sitl_mock.link import MAV, Codec, crc_mcrf4xx, encode_frame
+from sitl_mock.link import MAV, Codec, crc_mcrf4xx, decode_frame, encode_frame
 from sitl_mock.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, TelemetrySample, VehicleStatus
 
 _INT_RANGES = {
@@ -119,3 +119,52 @@ def test_signed_link_uses_pymavlink_signing():
     msg = MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)
     ref.signing.timestamp = codec.mav.signing.timestamp
     assert codec.encode(msg) == msg.pack(ref)
+
+
+def _same_decoded(a: object, b: object) -> bool:
+    return (type(a) is type(b) and a.to_dict() == b.to_dict() and a.get_msgbuf() == b.get_msgbuf()
+            and a.get_header().__dict__ == b.get_header().__dict__ and a._payload == b._payload
+            and a._crc == b._crc and a.get_signed() == b.get_signed())
+
+
+@pytest.mark.parametrize("zero_tail", [False, True])
+def test_every_dialect_message_without_strings_decodes_identically(zero_tail: bool):
+    """decode_frame builds the object pymavlink's decode builds (fields, header, buffers)."""
+    rng = random.Random(21 + zero_tail)
+    parser = MAV.MAVLink(None)
+    for cls in _covered_types():
+        for _ in range(3):
+            sender = MAV.MAVLink(None, srcSystem=rng.randint(1, 255), srcComponent=rng.randint(0, 255))
+            sender.seq = rng.randrange(256)
+            frame = _random_message(cls, rng, zero_tail).pack(sender)
+            fast = decode_frame(bytearray(frame))
+            assert fast is not None, cls.msgname
+            assert _same_decoded(fast, parser.decode(bytearray(frame))), cls.msgname
+
+
+def test_decode_leaves_bad_crc_signed_and_v1_frames_to_pymavlink():
+    sender = MAV.MAVLink(None, srcSystem=7, srcComponent=191)
+    frame = bytearray(MAV.MAVLink_set_attitude_target_message(
+        1234, 7, 1, 7, [1.0, 0.0, 0.0, 0.0], 0.1, 0.2, 0.3, 0.5).pack(sender))
+    assert decode_frame(frame) is not None
+    bad = bytearray(frame)
+    bad[-1] ^= 0x01
+    assert decode_frame(bad) is None
+    signer = MAV.MAVLink(None, srcSystem=7, srcComponent=191)
+    signer.signing.secret_key, signer.signing.sign_outgoing = bytes(32), True
+    assert decode_frame(bytearray(MAV.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(signer))) is None
+    v1 = bytearray(MAV.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(sender, force_mavlink1=True))
+    assert decode_frame(v1) is None
+    assert decode_frame(bytearray(MAV.MAVLink_param_value_message(b"X", 0.5, 9, 1, 0).pack(sender))) is None
+
+
+def test_codec_drops_by_reason_as_before():
+    """Bad CRC is still counted by pymavlink's verdict through the codec."""
+    sender = MAV.MAVLink(None, srcSystem=9, srcComponent=191)
+    good = MAV.MAVLink_set_attitude_target_message(1, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5).pack(sender)
+    bad = bytearray(good)
+    bad[-2] ^= 0xFF
+    codec = Codec(1)
+    msgs = codec.parse_datagram(bytes(good) + bytes(bad))
+    assert [m.get_type() for m in msgs] == ["SET_ATTITUDE_TARGET"]
+    assert codec.stats.dropped == {"bad_crc": 1}
