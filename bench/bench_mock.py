@@ -7,8 +7,10 @@ Two figures per vehicle count (1 and 7 vehicles hovering at 5 m in AUTO.LOITER):
   a second process (answers every ATTITUDE_QUATERNION with a SET_ATTITUDE_TARGET stamped
   with its time_boot_ms), i.e. what a swarm run pays for the clock. The default client reads
   only the ATTITUDE_QUATERNION stamp (message id and CRC checked) with struct; ``--client
-  pymavlink`` parses every message with pymavlink (a generic, slower client); the wall
-  share the mock spends waiting for its clients is printed.
+  pymavlink`` parses every message with pymavlink (a generic, slower client). Printed
+  with it: the share of wall time the mock spends waiting for the clients' answers, and
+  how much of that it is blocked in select (the rest is decoding and handling them): a
+  small blocked share means the mock, not the client, sets the pace.
 
 Run: python bench/bench_mock.py [--sim-s 20] [--vehicles 1 7] [--client fast|pymavlink|both]
 """
@@ -131,11 +133,13 @@ def _run(sim: Sim, sim_s: float) -> dict[str, float]:
     """Figures over ``sim_s`` of sim time: sim/wall, sim/CPU of this process, and the share
     of wall time the mock spent waiting for lockstep clients."""
     end_us = sim.world.t_us + int(sim_s * 1e6)
-    w0 = sim.lockstep_wait_s
+    w0, b0 = sim.lockstep_wait_s, sim.blocked_s
     t0, c0 = time.perf_counter(), time.process_time()
     sim.run(lambda: sim.world.t_us >= end_us)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    return {"wall": sim_s / wall, "cpu": sim_s / cpu, "wait": (sim.lockstep_wait_s - w0) / wall}
+    wait = sim.lockstep_wait_s - w0
+    return {"wall": sim_s / wall, "cpu": sim_s / cpu, "wait": wait / wall,
+            "blocked": (sim.blocked_s - b0) / wall}
 
 
 def bench(n: int, sim_s: float, lockstep: bool, fast_client: bool = True) -> dict[str, float]:
@@ -189,8 +193,7 @@ def main() -> None:
                    help="lockstep client: struct stamp reader (fast) or full pymavlink parsing")
     a = p.parse_args()
     print("real-time factor = sim time / wall time (and / CPU time of the mock process; "
-          "the CPU figure does not depend on other load on the machine); 'waiting' is the "
-          "share of wall time the mock waits for its lockstep clients")
+          "the CPU figure does not depend on other load on the machine)")
     clients = ["fast", "pymavlink"] if a.client == "both" else [a.client]
     for n in a.vehicles:
         free = bench(n, a.sim_s, lockstep=False)
@@ -199,8 +202,10 @@ def main() -> None:
         for c in clients:
             lock = bench(n, a.sim_s, lockstep=True, fast_client=c == "fast")
             print(f"{n} vehicle(s) hovering, {a.sim_s:g} s sim: lockstep with {n} {c} "
-                  f"client(s) {lock['wall']:5.1f}x wall ({lock['cpu']:5.1f}x CPU), "
-                  f"waiting {100 * lock['wait']:4.1f} %", flush=True)
+                  f"client(s) {lock['wall']:5.1f}x wall ({lock['cpu']:5.1f}x CPU); of the wall "
+                  f"time {100 * lock['wait']:4.1f} % waiting for the clients' answers, of which "
+                  f"{100 * lock['blocked']:4.1f} % blocked in select (the rest decodes and handles "
+                  f"them)", flush=True)
 
 
 if __name__ == "__main__":

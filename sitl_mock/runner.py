@@ -102,7 +102,10 @@ class Sim:
         self.wall_end: float | None = None
         self.ticks = 0
         self.lockstep_wait_s = 0.0
-        """Wall time spent waiting for lockstep clients to answer [s] (for benchmarks)."""
+        """Wall time spent waiting for lockstep clients to answer, handling what arrives
+        meanwhile included [s] (for benchmarks)."""
+        self.blocked_s = 0.0
+        """Wall time spent blocked in select [s] (for benchmarks)."""
         self._events_seen = [0] * self.n
 
     def _open(self, sysid: int, target: int, local: int) -> UdpLink:
@@ -146,10 +149,13 @@ class Sim:
 
     # ------------------------------------------------------------------ loop
     def _poll(self, timeout_s: float) -> None:
+        t0 = time.perf_counter()
         try:
             ready, _, _ = select.select(self._fds, [], [], max(0.0, timeout_s))
         except InterruptedError:
             return
+        finally:
+            self.blocked_s += time.perf_counter() - t0
         t_us = self.world.t_us
         for fd in ready:
             node, link_id = self._fd_map[fd]
