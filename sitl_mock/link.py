@@ -27,7 +27,6 @@ import binascii
 import socket
 import struct
 from dataclasses import dataclass, field
-import operator
 from typing import Any, Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -63,28 +62,21 @@ def crc_mcrf4xx(data: bytes, crc: int = 0xFFFF) -> int:
 
 def _field_getter(cls: type) -> Callable[[Any], tuple] | None:
     """Payload values of a message of ``cls`` in wire order (arrays flattened), or None
-    when the type has char fields (pymavlink encodes those)."""
+    when the type has char fields (pymavlink encodes those).
+
+    The getter is generated from the dialect's field names (identifiers by construction),
+    e.g. ``lambda m: (m.time_usec, m.x, *m.q[:4], ...)``: one expression, no loop."""
     if "s" in cls.unpacker.format:
         return None
-    names = list(cls.ordered_fieldnames)
-    lengths = list(cls.array_lengths)
-    if not any(lengths):
-        get = operator.attrgetter(*names)
-        return (lambda m: get(m)) if len(names) > 1 else (lambda m: (get(m),))
-
-    def values(m: Any) -> tuple:
-        out: list = []
-        for name, n in zip(names, lengths):
-            v = getattr(m, name)
-            if n:
-                out.extend(v[:n])
-            else:
-                out.append(v)
-        return tuple(out)
-    return values
+    terms = []
+    for name, n in zip(cls.ordered_fieldnames, cls.array_lengths):
+        if not name.isidentifier():
+            return None
+        terms.append(f"*m.{name}[:{n}]" if n else f"m.{name}")
+    return eval(f"lambda m: ({', '.join(terms)},)")  # noqa: S307 - source built from identifiers
 
 
-_GETTERS: dict[type, tuple[Callable[[Any], tuple], int, int, struct.Struct] | None] = {}
+_GETTERS: dict[type, tuple[Callable[[Any], tuple], int, bytes, struct.Struct] | None] = {}
 
 
 def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
@@ -94,21 +86,16 @@ def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
     spec = _GETTERS.get(cls, False)
     if spec is False:
         getter = _field_getter(cls)
-        spec = None if getter is None else (getter, cls.id, cls.crc_extra, cls.unpacker)
+        spec = None if getter is None else (getter, cls.id, bytes((cls.crc_extra,)), cls.unpacker)
         _GETTERS[cls] = spec
     if spec is None:
         return None
     getter, msgid, crc_extra, packer = spec
-    payload = packer.pack(*getter(msg))
-    plen = len(payload)
-    while plen > 1 and payload[plen - 1] == 0:
-        plen -= 1
-    if plen != len(payload):
-        payload = payload[:plen]
-    frame = _HEADER_V2.pack(_MAGIC_V2, plen, 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16) \
-        + payload
-    crc = crc_mcrf4xx(frame[1:] + bytes((crc_extra,)))
-    return frame + _CRC.pack(crc)
+    payload = packer.pack(*getter(msg)).rstrip(b"\0") or b"\0"  # MAVLink 2: trailing zeros cut, >= 1 byte
+    header = _HEADER_V2.pack(_MAGIC_V2, len(payload), 0, 0, seq, sysid, compid, msgid & 0xFFFF,
+                             msgid >> 16)
+    body = header[1:] + payload
+    return header[:1] + body + _CRC.pack(crc_mcrf4xx(body + crc_extra))
 
 
 def _decoder(cls: type) -> tuple | None:
