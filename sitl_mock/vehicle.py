@@ -60,6 +60,15 @@ class VehicleNode:
         self._nav_seq = 0
         self._mission_changed = False
         mission.subscribe(self._on_mission_changed)
+        self._param_dirty = {link_id: True for link_id in self.links}
+        """Per link: a parameter changed since its last poll (the server queues an announcement
+        only for a change, and tells its subscribers first); True at start so that the first
+        poll registers the link with the server."""
+        params.subscribe(self._on_param_changed)
+
+    def _on_param_changed(self, name: str, value: Any) -> None:
+        for link_id in self._param_dirty:
+            self._param_dirty[link_id] = True
 
     def _on_mission_changed(self, mission_type: int) -> None:
         if mission_type == 0:
@@ -150,10 +159,14 @@ class VehicleNode:
 
     def poll_protocols(self, t_s: float) -> None:
         """Let the param/mission servers stream what is due (PARAM_REQUEST_LIST batches...)."""
+        params = self.params
+        dirty = self._param_dirty
         for link_id, link in self.links.items():
-            out = self.params.poll(t_s, link_id)
-            if out:
-                link.send(out)
+            if dirty[link_id] or params.streaming(link_id):  # otherwise poll has nothing to send
+                dirty[link_id] = False
+                out = params.poll(t_s, link_id)
+                if out:
+                    link.send(out)
             more = self.mission.poll(t_s, link_id)
             if more:
                 link.send(more)
