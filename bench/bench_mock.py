@@ -202,10 +202,9 @@ def main() -> None:
         for c in clients:
             lock = bench(n, a.sim_s, lockstep=True, fast_client=c == "fast")
             print(f"{n} vehicle(s) hovering, {a.sim_s:g} s sim: lockstep with {n} {c} "
-                  f"client(s) {lock['wall']:5.1f}x wall ({lock['cpu']:5.1f}x CPU); of the wall "
-                  f"time {100 * lock['wait']:4.1f} % waiting for the clients' answers, of which "
-                  f"{100 * lock['blocked']:4.1f} % blocked in select (the rest decodes and handles "
-                  f"them)", flush=True)
+                  f"client(s) {lock['wall']:5.1f}x wall ({lock['cpu']:5.1f}x CPU); wall time "
+                  f"waiting for the answers {100 * lock['wait']:4.1f} % = blocked in select "
+                  f"{100 * lock['blocked']:4.1f} % + decoding and handling them", flush=True)
 
 
 if __name__ == "__main__":
