@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 import pytest
+from contextlib import contextmanager
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -120,3 +121,25 @@ def pytest_runtest_makereport(item, call):  # type: ignore[no-untyped-def]
     outcome = yield
     rep = outcome.get_result()
     setattr(item, "rep_" + rep.when, rep)
+
+
+@contextmanager
+def _mavsdk_autopilot(port: int, timeout_s: float = 15.0) -> Iterator[object]:
+    """MAVSDK's native library as a GCS listening on UDP ``port`` (udpin, as with PX4 SITL):
+    yields the discovered autopilot System; the library instance is destroyed on exit."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = sdk.first_autopilot(timeout_s)
+        assert system is not None, f"MAVSDK did not discover an autopilot on UDP {port} within {timeout_s:g} s"
+        yield system
+    finally:
+        sdk.destroy()
+
+
+@pytest.fixture
+def mavsdk_autopilot() -> Callable[..., object]:
+    """``with mavsdk_autopilot(port) as system:`` — a real MAVSDK client on a vehicle's port."""
+    return _mavsdk_autopilot

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.mission_raw import MissionRaw
 from mavsdk.plugins.mission_raw.mission_raw import MissionItem as SdkItem
 
@@ -38,20 +37,14 @@ def to_sdk(item: MissionItemInt) -> SdkItem:
 
 
 @pytest.fixture
-def world(procs, free_udp_ports):
+def world(procs, free_udp_ports, mavsdk_autopilot):
     """(MAVSDK MissionRaw on vehicle 1's API link, GCS port) of a fresh 2-vehicle mock."""
     api, gcs = free_udp_ports(2)
     procs.start("sitl-mock", "--mission", str(REPO / "missions" / "headon_2.yaml"), "--duration-s", "600",
                 "--noise", "off", "--api-port-base", str(api), "--api-local-port-base", "0",
                 "--gcs-port", str(gcs), "--gcs-local-port-base", "0")
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{api}")
-        system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
-        assert system is not None, "MAVSDK did not discover the mock within 15 s"
+    with mavsdk_autopilot(api, DISCOVERY_TIMEOUT_S) as system:
         yield MissionRaw(system), gcs
-    finally:
-        sdk.destroy()
 
 
 def test_mission_upload_reads_back_identically_through_mavsdk(procs, world):

@@ -32,7 +32,6 @@ from typing import Callable
 
 import numpy as np
 import pytest
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
 from mavsdk.plugins.offboard import Attitude, Offboard
@@ -75,7 +74,7 @@ def read_truth(path: Path) -> dict[int, dict[str, np.ndarray]]:
     return out
 
 
-def fly(procs, free_udp_ports, tmp_path: Path, n_vehicles: int, index: int,
+def fly(procs, free_udp_ports, mavsdk_autopilot, tmp_path: Path, n_vehicles: int, index: int,
         before_flight: Callable[[object, int], None] | None = None) -> dict:
     """Fly vehicle ``index`` with MAVSDK; ``before_flight(system, gcs_port)`` runs after
     discovery and health, before arming."""
@@ -87,11 +86,7 @@ def fly(procs, free_udp_ports, tmp_path: Path, n_vehicles: int, index: int,
         "--api-port-base", str(api_base), "--api-local-port-base", "0",
         "--gcs-port", str(gcs), "--gcs-local-port-base", "0", "--truth-log", str(truth),
         "--duration-s", "200")
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{api_base + index}")
-        system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
-        assert system is not None, "MAVSDK did not discover the mock"
+    with mavsdk_autopilot(api_base + index, DISCOVERY_TIMEOUT_S) as system:
         tel, action, offboard = Telemetry(system), Action(system), Offboard(system)
 
         # --- telemetry: health, position at the expected start, level attitude
@@ -141,8 +136,6 @@ def fly(procs, free_udp_ports, tmp_path: Path, n_vehicles: int, index: int,
         wait_for(lambda: tel.landed_state() == LandedState.ON_GROUND, 40.0, "landed")
         wait_for(lambda: not tel.armed(), 10.0, "auto-disarm after landing")
         action.disarm()  # already disarmed: idempotent, accepted
-    finally:
-        sdk.destroy()
     mock.send_signal(signal.SIGINT)
     mock.wait(timeout=10)
     assert mock.returncode == 0, procs.output(mock)
@@ -162,8 +155,8 @@ def check_takeoff(tr: dict[str, np.ndarray]) -> None:
     assert tr["landed"][-1] == 1 and tr["armed"][-1] == 0
 
 
-def test_mavsdk_flies_single_vehicle(procs, free_udp_ports, tmp_path):
-    truth = fly(procs, free_udp_ports, tmp_path, n_vehicles=1, index=0)
+def test_mavsdk_flies_single_vehicle(procs, free_udp_ports, mavsdk_autopilot, tmp_path):
+    truth = fly(procs, free_udp_ports, mavsdk_autopilot, tmp_path, n_vehicles=1, index=0)
     check_takeoff(truth[1])
 
 
@@ -298,8 +291,8 @@ def vehicle_3_services(system, gcs_port: int) -> None:
         gcs.close()
 
 
-def test_mavsdk_flies_vehicle_3_of_4(procs, free_udp_ports, tmp_path):
-    truth = fly(procs, free_udp_ports, tmp_path, n_vehicles=4, index=2, before_flight=vehicle_3_services)
+def test_mavsdk_flies_vehicle_3_of_4(procs, free_udp_ports, mavsdk_autopilot, tmp_path):
+    truth = fly(procs, free_udp_ports, mavsdk_autopilot, tmp_path, n_vehicles=4, index=2, before_flight=vehicle_3_services)
     assert sorted(truth) == [1, 2, 3, 4]
     check_takeoff(truth[3])
     for sysid in (1, 2, 4):
@@ -307,7 +300,7 @@ def test_mavsdk_flies_vehicle_3_of_4(procs, free_udp_ports, tmp_path):
             f"vehicle {sysid} moved though only vehicle 3 was commanded"
 
 
-def test_mavsdk_mission_raw_flight(procs, free_udp_ports, tmp_path):
+def test_mavsdk_mission_raw_flight(procs, free_udp_ports, mavsdk_autopilot, tmp_path):
     """MAVSDK mission_raw uploads takeoff (5 m) -> waypoint 15 m N, 5 m E (acceptance radius
     1 m) -> land there, arms and starts the mission; PX4 flies it in AUTO.MISSION and
     disarms after landing. Reference: the plan, converted with pymap3d; the truth must
@@ -330,11 +323,7 @@ def test_mavsdk_mission_raw_flight(procs, free_udp_ports, tmp_path):
     items = [MissionItem(0, 6, 22, 1, 1, 0.0, 0.0, 0.0, nan, x0, y0, 5.0, 0),
              MissionItem(1, 6, 16, 0, 1, 0.0, 1.0, 0.0, nan, x1, y1, 5.0, 0),
              MissionItem(2, 6, 21, 0, 1, 0.0, 0.0, 0.0, nan, x1, y1, 0.0, 0)]
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{api}")
-        system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
-        assert system is not None
+    with mavsdk_autopilot(api, DISCOVERY_TIMEOUT_S) as system:
         tel, action, mission = Telemetry(system), Action(system), MissionRaw(system)
         wait_for(tel.health_all_ok, 10.0, "health_all_ok")
         mission.upload_mission(items)
@@ -343,8 +332,6 @@ def test_mavsdk_mission_raw_flight(procs, free_udp_ports, tmp_path):
         wait_for(lambda: tel.flight_mode() == FlightMode.MISSION, 5.0, "MISSION mode")
         wait_for(lambda: mission.mission_progress().current == 3, 40.0, "all items done")
         wait_for(lambda: not tel.armed(), 20.0, "disarm after the mission's landing")
-    finally:
-        sdk.destroy()
     mock.send_signal(signal.SIGINT)
     mock.wait(timeout=10)
     with truth.open() as f:

@@ -13,7 +13,6 @@ import math
 import time
 
 import pytest
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.mission import Mission, MissionPlan
 from mavsdk.plugins.mission import MissionItem as PlanItem
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
@@ -69,7 +68,7 @@ def gcs_download(gcs, timeout_s: float = 10.0) -> list:
 
 
 @pytest.fixture
-def vehicle(procs, free_udp_ports):
+def vehicle(procs, free_udp_ports, mavsdk_autopilot):
     """(MAVSDK System, pymavlink GCS connection) on a fresh one-vehicle mock."""
     api_port, gcs_port = free_udp_ports(2)
     procs.start("sitl-mock", "--vehicles", "1", "--duration-s", "120",
@@ -77,14 +76,10 @@ def vehicle(procs, free_udp_ports):
                 "--gcs-port", str(gcs_port), "--gcs-local-port-base", "0")
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255,
                                      source_component=190)
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-        system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
-        assert system is not None, "MAVSDK did not discover the mock within 15 s"
-        yield system, gcs
+        with mavsdk_autopilot(api_port, DISCOVERY_TIMEOUT_S) as system:
+            yield system, gcs
     finally:
-        sdk.destroy()
         gcs.close()
 
 

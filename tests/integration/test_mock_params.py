@@ -14,7 +14,6 @@ import struct
 import time
 
 import pytest
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.param import Param, ParamError, ParamResult
 from pymavlink import mavutil
 
@@ -58,19 +57,15 @@ def wire_value(msg):
 
 
 @pytest.fixture
-def vehicle(procs, free_udp_ports):
+def vehicle(procs, free_udp_ports, mavsdk_autopilot):
     """(MAVSDK Param plugin, pymavlink GCS connection) on a fresh mock."""
     api_port, gcs_port = start_mock(procs, free_udp_ports, "--param", f"MPC_THR_HOVER={HOVER_OVERRIDE}")
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255,
                                      source_component=190)
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     try:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-        system = sdk.first_autopilot(DISCOVERY_TIMEOUT_S)
-        assert system is not None, "MAVSDK did not discover the mock within 15 s"
-        yield Param(system), gcs
+        with mavsdk_autopilot(api_port, DISCOVERY_TIMEOUT_S) as system:
+            yield Param(system), gcs
     finally:
-        sdk.destroy()
         gcs.close()
 
 
