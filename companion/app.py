@@ -174,6 +174,8 @@ class ControlLoop:
         self.status = VehicleStatus(mode=None, armed=False)
         self.integral = np.zeros(3)
         self.takeoff_from: np.ndarray | None = None
+        self.home_ned_m: np.ndarray | None = None
+        """Home (HOME_POSITION x, y, z): the ground the take-off height is measured from."""
         self.yaw_hold: float | None = None
         self.last_phase = self.seq.phase
         self._last_report_s = -1e9
@@ -242,6 +244,8 @@ class ControlLoop:
                 msg.time_boot_ms / MS_PER_S,
                 np.array([msg.x, msg.y, msg.z]), np.array([msg.vx, msg.vy, msg.vz]),
             )
+        elif mtype == "HOME_POSITION":
+            self.home_ned_m = np.array([msg.x, msg.y, msg.z])
         elif mtype == "COMMAND_ACK":
             self.seq.on_command_ack(msg.command, msg.result)
         elif mtype == "ATTITUDE_QUATERNION":
@@ -311,7 +315,10 @@ class ControlLoop:
         assert self.takeoff_from is not None and self.seq.flying_since_s is not None
         start = self.takeoff_from
         goal = start.copy()
-        goal[2] = start[2] - self.cfg.altitude_m
+        # Height above home, as PX4 measures take-off altitude; before any HOME_POSITION,
+        # above the estimated start (which carries the filter's start-up error).
+        ground_z = self.home_ned_m[2] if self.home_ned_m is not None else start[2]
+        goal[2] = ground_z - self.cfg.altitude_m
         p, v, a = min_jerk_segment(start, goal, self._climb_time_s(), t_s - self.seq.flying_since_s)
         return Reference(pos_ned_m=p, vel_ned_m_s=v, acc_ned_m_s2=a, yaw_rad=float(self.yaw_hold or 0.0))
 
@@ -327,8 +334,12 @@ class ControlLoop:
     def _maybe_status(self, t_s: float, pos_ned_m: np.ndarray, ref: Reference) -> None:
         if t_s - self._last_report_s >= 5.0:
             self._last_report_s = t_s
+            ground_z = self.home_ned_m[2] if self.home_ned_m is not None else 0.0
+            ours = self.status.mode is not None and self.status.mode.name == "OFFBOARD"
+            target = f"ref {ground_z - ref.pos_ned_m[2]:5.2f} m" if ours else (
+                self.status.mode.name if self.status.mode else "vehicle mode unknown")
             self.report(
-                f"t={t_s:7.2f}s alt={-pos_ned_m[2]:5.2f} m (ref {-ref.pos_ned_m[2]:5.2f} m) "
+                f"t={t_s:7.2f}s alt={ground_z - pos_ned_m[2]:5.2f} m ({target}) "
                 f"pos N={pos_ned_m[0]:6.2f} E={pos_ned_m[1]:6.2f}"
             )
 
