@@ -12,8 +12,8 @@ Tolerances:
 - noise on (position σ = 1 m, attitude σ = 0.5°, the paper's figures, white, at 30 Hz):
   the companion's filter (IMU-driven, with accelerometer bias) has a steady-state
   altitude σ ≈ 0.09 m by its own covariance, correlated over seconds, so a 20 s window
-  mean of ±0.07 m is ordinary (measured over seeds 1, 2, 7: window RMS 0.07–0.13 m, max
-  0.14–0.23 m). ±0.5 m is ≈ 5σ, so the max over a 20 s window is not a coin toss, and
+  mean of ±0.07 m is ordinary (measured over seeds 1, 2, 7: window RMS 0.07–0.11 m, the
+  max being the entry into the 0.3 m band). ±0.5 m is ≈ 5σ, so the max over a 20 s window is not a coin toss, and
   RMS ≤ 0.2 m (≈ 2σ).
 """
 
