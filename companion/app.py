@@ -31,6 +31,7 @@ from companion.core.quad_mapping import (
 )
 from companion.link.connection import LinkError, open_connection, parse_connection, wait_vehicle_heartbeat
 from companion.link.offboard import FlightSequence, Phase, SequenceConfig, VehicleStatus
+from companion.link.tlog import TlogWriter
 from companion.link.vehicle_link import VehicleLink
 from companion.link.wire import COMPID_ONBOARD_COMPUTER, MODE_FLAG_SAFETY_ARMED, Px4Mode
 from companion.units import MS_PER_S
@@ -88,12 +89,18 @@ class Companion:
 
     def _run(self, conn) -> int:  # type: ignore[no-untyped-def]
         cfg = self.cfg
-        if cfg.tlog is not None:
-            conn.setup_logfile(str(cfg.tlog), mode="wb")
         self.report(f"waiting for a vehicle heartbeat on {cfg.connect} ...")
         ident = wait_vehicle_heartbeat(conn, cfg.heartbeat_timeout_s, cfg.vehicle_sysid)
         conn.mav.srcSystem = ident.sysid
-        link = VehicleLink(conn, ident.sysid)
+        tlog = TlogWriter(cfg.tlog) if cfg.tlog is not None else None
+        try:
+            return self._fly(conn, ident, VehicleLink(conn, ident.sysid, tlog))
+        finally:
+            if tlog is not None:
+                tlog.close()
+
+    def _fly(self, conn, ident, link: VehicleLink) -> int:  # type: ignore[no-untyped-def]
+        cfg = self.cfg
         self.report(f"vehicle sysid {ident.sysid} found (autopilot {ident.autopilot})")
         hover = cfg.hover_throttle
         if hover is None:

@@ -17,6 +17,7 @@ import numpy as np
 from companion.link.connection import LinkError
 from companion.link.wire import ATTITUDE_AND_THRUST, COMPID_AUTOPILOT
 from companion.link.offboard import SendCommand
+from companion.link.tlog import TlogWriter
 
 
 @dataclass
@@ -31,10 +32,16 @@ class LinkCounters:
 class VehicleLink:
     """The companion's end of the onboard link to one autopilot."""
 
-    def __init__(self, conn, vehicle_sysid: int) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, conn, vehicle_sysid: int, tlog: TlogWriter | None = None) -> None:  # type: ignore[no-untyped-def]
         self.conn = conn
         self.sysid = vehicle_sysid
         self.counters = LinkCounters()
+        self.tlog = tlog
+
+    def _send(self, msg) -> None:  # type: ignore[no-untyped-def]
+        self.conn.mav.send(msg)
+        if self.tlog is not None:
+            self.tlog.write(msg)
 
     def recv(self, timeout_s: float):  # type: ignore[no-untyped-def]
         """Next message from our autopilot, or None after ``timeout_s`` of wall time."""
@@ -51,6 +58,8 @@ class VehicleLink:
             if mtype == "BAD_DATA":
                 self.counters.bad_frames += 1
                 continue
+            if self.tlog is not None:
+                self.tlog.write(msg)
             if msg.get_srcSystem() != self.sysid or msg.get_srcComponent() != COMPID_AUTOPILOT:
                 self.counters.other_source += 1
                 continue
@@ -60,7 +69,7 @@ class VehicleLink:
 
     def send_command(self, cmd: SendCommand) -> None:
         p = cmd.params
-        self.conn.mav.command_long_send(self.sysid, COMPID_AUTOPILOT, cmd.command, 0, *p)
+        self._send(self.conn.mav.command_long_encode(self.sysid, COMPID_AUTOPILOT, cmd.command, 0, *p))
 
     def send_attitude_target(
         self, time_boot_ms: int, quat_wxyz: np.ndarray, thrust_norm: float,
@@ -72,15 +81,15 @@ class VehicleLink:
             mask, rates = int(ATTITUDE_AND_THRUST), (0.0, 0.0, 0.0)
         else:
             mask, rates = 0, tuple(float(r) for r in body_rates_frd_rad_s)
-        self.conn.mav.set_attitude_target_send(
+        self._send(self.conn.mav.set_attitude_target_encode(
             time_boot_ms, self.sysid, COMPID_AUTOPILOT, mask, q, rates[0], rates[1], rates[2],
             float(thrust_norm),
-        )
+        ))
 
     def read_param(self, name: str, timeout_s: float = 1.0, attempts: int = 3) -> float:
         """PARAM_REQUEST_READ by name, bounded retries (wall time: before control starts)."""
         for _ in range(attempts):
-            self.conn.mav.param_request_read_send(self.sysid, COMPID_AUTOPILOT, name.encode(), -1)
+            self._send(self.conn.mav.param_request_read_encode(self.sysid, COMPID_AUTOPILOT, name.encode(), -1))
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline:
                 msg = self.recv(deadline - time.monotonic())
@@ -93,10 +102,10 @@ class VehicleLink:
     def send_heartbeat(self) -> None:
         from pymavlink import mavutil
 
-        self.conn.mav.heartbeat_send(
+        self._send(self.conn.mav.heartbeat_encode(
             mavutil.mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
             mavutil.mavlink.MAV_STATE_ACTIVE,
-        )
+        ))
 
 
 def _param_id(msg) -> str:  # type: ignore[no-untyped-def]

@@ -51,6 +51,7 @@ def fly_hover(procs, free_udp_ports, tmp_path: Path, noise: str) -> dict[str, np
     comp = procs.start(
         "companion", "--connect", f"udpin:127.0.0.1:{api}", "--altitude-m", str(ALT_M),
         "--hold-s", str(HOLD_S + 8.0), "--log-csv", str(tmp_path / "companion.csv"),
+        "--tlog", str(tmp_path / "companion.tlog"),
     )
     deadline = time.monotonic() + 240.0  # wall bound; lockstep runs faster than real time
     while time.monotonic() < deadline and mock.poll() is None:
@@ -76,8 +77,30 @@ def hold_window(tr: dict[str, np.ndarray], band_m: float = 0.3) -> tuple[np.ndar
     return alt[win] - ALT_M, t0
 
 
+def tlog_counts(path: Path) -> dict[tuple[str, int, int], int]:
+    """(type, source sysid, source compid) -> count, read back with pymavlink's log reader."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(path))
+    counts: dict[tuple[str, int, int], int] = {}
+    for _ in range(1_000_000):  # bounded: a 45 s flight holds ~20k records
+        m = log.recv_match()
+        if m is None:
+            break
+        key = (m.get_type(), m.get_srcSystem(), m.get_srcComponent())
+        counts[key] = counts.get(key, 0) + 1
+    log.close()
+    return counts
+
+
 def test_hover_5m_noise_off(procs, free_udp_ports, tmp_path):
     tr = fly_hover(procs, free_udp_ports, tmp_path, "off")
+    # the companion's .tlog holds both directions: the vehicle's ticks and our answers
+    counts = tlog_counts(tmp_path / "companion.tlog")
+    ticks = counts.get(("ATTITUDE_QUATERNION", 1, 1), 0)
+    answers = counts.get(("SET_ATTITUDE_TARGET", 1, 191), 0)
+    assert ticks > 1000 and abs(ticks - answers) <= 2, (ticks, answers)
+    assert counts.get(("COMMAND_LONG", 1, 191), 0) >= 2  # OFFBOARD and arm
     err, t0 = hold_window(tr)
     assert np.max(np.abs(err)) <= 0.3, f"max altitude error {np.max(np.abs(err)):.3f} m after t={t0:.1f} s"
     horiz = np.hypot(tr["x_m"] - tr["x_m"][0], tr["y_m"] - tr["y_m"][0])
