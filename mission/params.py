@@ -83,8 +83,9 @@ class ControllerParams:
 
 @dataclass(frozen=True)
 class Gust:
-    """A 1 - cos discrete gust: speed(t) = peak/2 (1 - cos(pi (t - start)/build_up)) while rising,
-    peak for hold_s, then the mirror image back to 0 (MIL-F-8785C discrete gust shape)."""
+    """A 1 - cos discrete gust as the mission file states it: rising over build_up_s to
+    peak_m_s, held hold_s, then the mirror image back to 0 (MIL-F-8785C discrete gust
+    shape). The profile itself is computed where the air is simulated, sitl_mock.wind.Gust."""
 
     start_s: float
     build_up_s: float
@@ -93,17 +94,6 @@ class Gust:
     direction_ned: Vec3
     """Unit vector the air moves towards, NED."""
 
-    def speed_m_s(self, t_s: float) -> float:
-        """Gust speed at mission time ``t_s``."""
-        tau = t_s - self.start_s
-        rise, hold = self.build_up_s, self.hold_s
-        if tau <= 0 or tau >= 2 * rise + hold:
-            return 0.0
-        if tau < rise:
-            return 0.5 * self.peak_m_s * (1 - math.cos(math.pi * tau / rise))
-        if tau <= rise + hold:
-            return self.peak_m_s
-        return 0.5 * self.peak_m_s * (1 - math.cos(math.pi * (2 * rise + hold - tau) / rise))
 
 
 @dataclass(frozen=True)
