@@ -24,8 +24,8 @@ from companion.core.position_control import (
     position_control_step,
 )
 from companion.core.quad_mapping import (
+    attitude_from_force,
     matrix_from_quat_wxyz,
-    quat_wxyz_from_matrix,
     thrust_to_normalized,
     yaw_from_quat_wxyz,
 )
@@ -33,13 +33,22 @@ from companion.link.connection import LinkError, open_connection, parse_connecti
 from companion.link.offboard import FlightSequence, Phase, SequenceConfig, VehicleStatus
 from companion.link.tlog import TlogWriter
 from companion.link.vehicle_link import VehicleLink
-from companion.link.wire import COMPID_ONBOARD_COMPUTER, MODE_FLAG_SAFETY_ARMED, Px4Mode
+from companion.link.wire import (
+    COMPID_ONBOARD_COMPUTER,
+    MODE_FLAG_SAFETY_ARMED,
+    MODE_LAND,
+    MODE_OFFBOARD,
+    Px4Mode,
+)
 from companion.units import MS_PER_S
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_NO_VEHICLE = 3
+
+MAX_CONTROL_DT_S = 0.1
+"""Longest step the outer loop integrates over (a gap in ticks is not integrated whole)."""
 
 
 @dataclass(frozen=True)
@@ -107,7 +116,7 @@ class Companion:
             hover = link.read_param("MPC_THR_HOVER")
             self.report(f"MPC_THR_HOVER = {hover:.3f} (from vehicle)")
         if cfg.mission_file is not None:
-            self.schedule = fetch_own_schedule(conn, ident.sysid, cfg.mission_file, self.report)
+            fetch_own_schedule(conn, ident.sysid, cfg.mission_file, self.report)
         loop = ControlLoop(cfg, hover, link, self.report)
         return loop.run(self.stop_event)
 
@@ -191,6 +200,7 @@ class ControlLoop:
         self._accel_frd: np.ndarray | None = None
         self._hold_ref: Reference | None = None
         self._R_ned_frd: np.ndarray | None = None
+        self._last_tick_s: float | None = None
 
     def run(self, stop_event: threading.Event) -> int:
         cfg = self.cfg
@@ -227,7 +237,7 @@ class ControlLoop:
                 done = self._handle(msg)
                 if done is not None:
                     return done
-                if stop_wall is not None and self.status.mode is not None and self.status.mode.name == "AUTO.LAND":
+                if stop_wall is not None and self.status.mode == MODE_LAND:
                     self.report("vehicle is in AUTO.LAND; companion exiting")
                     return EXIT_OK
         finally:
@@ -283,7 +293,8 @@ class ControlLoop:
                 self.yaw_hold = yaw_now
                 self.integral = np.zeros(3)
             ref = self._reference(t_s)
-            dt = 1.0 / 50.0
+            # integrate over the vehicle-clock time since the last tick (bounded against gaps)
+            dt = min(max(t_s - self._last_tick_s, 0.0), MAX_CONTROL_DT_S) if self._last_tick_s is not None else 0.0
             cmd, self.integral = position_control_step(
                 est.pos_ned_m, est.vel_ned_m_s, ref, self.integral, dt, self.cfg.mass_kg, self.cfg.gains
             )
@@ -296,8 +307,8 @@ class ControlLoop:
                     self.seq.request_stop()
         else:
             # Idle setpoint: level at the current heading, zero thrust (proof of life).
-            level = np.array([[np.cos(yaw_now), -np.sin(yaw_now), 0.0], [np.sin(yaw_now), np.cos(yaw_now), 0.0], [0.0, 0.0, 1.0]])
-            quat, thrust = quat_wxyz_from_matrix(level), 0.0
+            quat, thrust = attitude_from_force(np.array([0.0, 0.0, -1.0]), yaw_now)[0], 0.0
+        self._last_tick_s = t_s
         self.link.send_attitude_target(msg.time_boot_ms, quat, thrust)
         return None
 
@@ -342,7 +353,7 @@ class ControlLoop:
         if t_s - self._last_report_s >= 5.0:
             self._last_report_s = t_s
             ground_z = self.home_ned_m[2] if self.home_ned_m is not None else 0.0
-            ours = self.status.mode is not None and self.status.mode.name == "OFFBOARD"
+            ours = self.status.mode == MODE_OFFBOARD
             target = f"ref {ground_z - ref.pos_ned_m[2]:5.2f} m" if ours else (
                 self.status.mode.name if self.status.mode else "vehicle mode unknown")
             self.report(
