@@ -23,20 +23,26 @@ from pathlib import Path
 import numpy as np
 
 
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+def free_udp_ports(count: int) -> list[int]:
+    """Ports the OS reports free on 127.0.0.1 right now (held open together so they differ)."""
+    socks = []
     try:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+        for _ in range(count):
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind(("127.0.0.1", 0))
+            socks.append(s)
+        return [s.getsockname()[1] for s in socks]
     finally:
-        s.close()
+        for s in socks:
+            s.close()
 
 
-def _script(name: str) -> list[str]:
+def script_command(name: str) -> list[str]:
+    """Console script ``name`` of the running environment, else its ``python -m`` form."""
     exe = Path(sys.executable).parent / name
     if exe.exists():
         return [str(exe)]
-    module = {"sitl-mock": "sitl_mock.cli", "companion": "companion.cli"}[name]
+    module = {"sitl-mock": "sitl_mock.cli", "companion": "companion.cli", "mission": "mission.cli"}[name]
     return [sys.executable, "-m", module]
 
 
@@ -57,7 +63,7 @@ class ProcessGroup:
 
     def start(self, name: str, args: list[str], prefix: str, sink) -> subprocess.Popen:  # type: ignore[no-untyped-def]
         proc = subprocess.Popen(
-            [*_script(name), *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            [*script_command(name), *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
             env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True,
         )
         th = threading.Thread(target=_pump, args=(proc, prefix, sink), daemon=True)
@@ -107,7 +113,7 @@ def summarize_hover(truth_csv: Path, altitude_m: float, hold_s: float) -> dict[s
 
 def run_hover(altitude_m: float, hold_s: float, noise: str, out_dir: Path, seed: int, wall_limit_s: float) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
-    api, gcs = _free_udp_port(), _free_udp_port()
+    api, gcs = free_udp_ports(2)
     truth = out_dir / "truth.csv"
     duration = altitude_m / 1.0 + hold_s + 20.0
     group = ProcessGroup()

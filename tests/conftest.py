@@ -4,45 +4,24 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator
 
 import pytest
-from contextlib import contextmanager
+
+from mission.sitl import free_udp_ports as _free_udp_ports
+from mission.sitl import script_command
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def _free_udp_ports(count: int) -> list[int]:
-    """Ports the OS reports free on 127.0.0.1 right now (held open together so they differ)."""
-    socks = []
-    try:
-        for _ in range(count):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind(("127.0.0.1", 0))
-            socks.append(s)
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
 
 
 @pytest.fixture
 def free_udp_ports() -> Callable[[int], list[int]]:
     return _free_udp_ports
-
-
-def _script(name: str) -> list[str]:
-    """Console script ``name`` from the active environment, else ``python -m`` fallback."""
-    exe = Path(sys.executable).parent / name
-    if exe.exists():
-        return [str(exe)]
-    module = {"sitl-mock": "sitl_mock.cli", "companion": "companion.cli", "mission": "mission.cli"}[name]
-    return [sys.executable, "-m", module]
 
 
 class Procs:
@@ -59,7 +38,7 @@ class Procs:
         full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         with out.open("wb") as out_f, err.open("wb") as err_f:  # the child keeps its own copies
             proc = subprocess.Popen(
-                [*_script(script), *args],
+                [*script_command(script), *args],
                 stdout=out_f,
                 stderr=err_f,
                 cwd=REPO,
@@ -78,7 +57,7 @@ class Procs:
     def run(self, script: str, *args: str, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
         """Run a command to completion (bounded), capturing its output."""
         return subprocess.run(
-            [*_script(script), *args], capture_output=True, text=True, cwd=REPO, timeout=timeout_s
+            [*script_command(script), *args], capture_output=True, text=True, cwd=REPO, timeout=timeout_s
         )
 
     def stop_all(self, grace_s: float = 3.0) -> None:
