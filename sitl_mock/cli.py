@@ -4,6 +4,10 @@ The command line is the cross-team contract of COMMON.md. Bad arguments give one
 ``sitl-mock: error: ...`` line and exit 2; a port that cannot be bound exits 3;
 SIGINT/SIGTERM or --duration-s of sim time end the run with exit 0 after the truth
 log is flushed.
+
+Time (DESIGN §2): every vehicle publishes SYSTEM_TIME with one simulated UTC,
+``--utc-epoch`` + sim time; the describe() line printed at start gives the epoch as exact
+seconds.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from pathlib import Path
 from typing import Sequence
 
 from companion.link.wire import API_LOCAL_PORT_BASE, API_PORT_BASE, GCS_LOCAL_PORT_BASE, GCS_PORT
-from sitl_mock.clock import ClockError
+from sitl_mock.clock import ClockError, parse_utc_epoch
 from sitl_mock.param_server import ParamError, parse_param_overrides
 from sitl_mock.sensors import SensorNoise
 from sitl_mock.world import WorldConfig, WorldError
@@ -70,6 +74,9 @@ def _parser() -> _Parser:
 """)
     p.add_argument("--vehicles", type=int, default=None, help="number of vehicles (default 1)")
     p.add_argument("--mission", type=Path, default=None, help="mission YAML: vehicles, starts, wind")
+    p.add_argument("--utc-epoch", default="now", metavar="SECONDS|now",
+                   help="simulated UTC at sim time 0 [s since 1970] for SYSTEM_TIME "
+                        "(default now: wall-clock UTC at start; a number gives reproducible logs)")
     p.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                    help="lockstep: registered companions (compid 191) hold the clock")
     p.add_argument("--speed", type=float, default=1.0, help="sim speed x wall time without lockstep clients")
@@ -126,6 +133,10 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         raise CliError(f"--speed must be > 0, got {a.speed}")
     if a.duration_s is not None and not (math.isfinite(a.duration_s) and a.duration_s > 0):
         raise CliError(f"--duration-s must be > 0, got {a.duration_s}")
+    try:
+        utc_epoch_us = parse_utc_epoch(a.utc_epoch)
+    except ClockError as exc:
+        raise CliError(str(exc)) from None
     if not (math.isfinite(a.lockstep_timeout_s) and a.lockstep_timeout_s > 0):
         raise CliError(f"--lockstep-timeout-s must be > 0, got {a.lockstep_timeout_s}")
     if not 0 <= a.lockstep_wait_clients <= n:
@@ -158,7 +169,7 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         world = WorldConfig(
             n_vehicles=n, start_ned=tuple(starts), start_yaw_deg=tuple(yaws),
             physics_hz=a.physics_hz, seed=a.seed, noise=SensorNoise(enabled=a.noise == "on"),
-            **world_kwargs)
+            utc_epoch_us=utc_epoch_us, **world_kwargs)
     except (WorldError, ClockError) as exc:
         raise CliError(str(exc)) from None
     return RunConfig(

@@ -1,14 +1,21 @@
-"""Sim time and its pacing against wall time.
+"""Sim time, the world's simulated UTC, and pacing against wall time.
 
 Sim time is integer microseconds since boot (the vehicle's clock, the only clock,
 DESIGN §2). The control tick is 20 ms (50 Hz, the lockstep contract); physics runs at
 ``physics_hz`` (an integer multiple of 50 Hz) inside each tick.
+
+Simulated UTC (what SYSTEM_TIME.time_unix_usec carries, DESIGN §2 "Mission time"): one
+clock for every vehicle of the world, ``utc_us = utc_epoch_us + t_us``. It advances with
+sim time, so in lockstep it runs as fast as the world does, not with the wall clock.
+The epoch is an integer number of microseconds since 1970-01-01 UTC, written in
+text as exact seconds with six decimals (:func:`us_to_seconds_text`).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from decimal import Decimal, InvalidOperation
 from typing import Callable
 
 TICK_US = 20_000
@@ -18,8 +25,47 @@ MAX_LAG_S = 0.25
 """Pacing re-anchors when more than this behind wall time instead of bursting to catch up."""
 
 
+UTC_EPOCH_MAX_S = 2**32
+"""Largest accepted UTC epoch [s since 1970] (2106-02-07, the end of unsigned 32-bit
+UNIX time); time_unix_usec itself is uint64."""
+
+
 class ClockError(ValueError):
     """Invalid clock configuration."""
+
+
+def parse_utc_epoch(text: str, wall_ns: Callable[[], int] = time.time_ns) -> int:
+    """``--utc-epoch``: ``now`` (wall-clock UTC, rounded to the microsecond) or seconds
+    since 1970-01-01 UTC (decimals allowed, read exactly, rounded to the microsecond);
+    returns microseconds. ClockError unless 0 < seconds <= UTC_EPOCH_MAX_S."""
+    if text.strip().lower() == "now":
+        return (wall_ns() + 500) // 1000
+    try:
+        seconds = Decimal(text.strip())
+    except InvalidOperation:
+        raise ClockError(f"--utc-epoch {text!r}: expected 'now' or seconds since 1970-01-01 UTC") from None
+    if not seconds.is_finite() or not 0 < seconds <= UTC_EPOCH_MAX_S:
+        raise ClockError(f"--utc-epoch {text!r}: expected 'now' or seconds in (0, {UTC_EPOCH_MAX_S}]")
+    return int((seconds * 1_000_000).to_integral_value())
+
+
+def parse_seconds_us(text: str, option: str) -> int:
+    """A time in seconds given on the command line (decimals read exactly), as integer
+    microseconds; ClockError naming ``option`` if it is not a finite number."""
+    try:
+        seconds = Decimal(text.strip())
+    except InvalidOperation:
+        seconds = Decimal("nan")
+    if not seconds.is_finite():
+        raise ClockError(f"{option} {text!r}: expected a finite number of seconds")
+    return int((seconds * 1_000_000).to_integral_value())
+
+
+def us_to_seconds_text(us: int) -> str:
+    """Exact decimal seconds of integer microseconds, six decimals (``-1.500000``)."""
+    sign = "-" if us < 0 else ""
+    whole, frac = divmod(abs(int(us)), 1_000_000)
+    return f"{sign}{whole}.{frac:06d}"
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import numpy as np
 
 from companion.link.wire import MODE_MISSION, Px4Mode
 from sitl_mock.autopilot import Autopilot, VehicleView
-from sitl_mock.clock import TICK_US, Pacer
+from sitl_mock.clock import TICK_US, Pacer, us_to_seconds_text
 from sitl_mock.link import Codec, UdpLink
 from sitl_mock.lockstep import LockstepTracker
 from sitl_mock.navigator import Navigator
@@ -121,7 +121,10 @@ class Sim:
 
     # ------------------------------------------------------------------ text
     def describe(self) -> str:
-        """One human status line: vehicles, ports, clock."""
+        """One status line: vehicles, ports, clock, seed, simulated UTC.
+
+        Machine-readable part (exact seconds, six decimals): ``utc epoch E s`` (the
+        simulated UTC at sim time 0)."""
         c = self.cfg
         clock = f"lockstep (timeout {c.lockstep_timeout_s:g} s" + (
             f", waiting for {c.lockstep_wait_clients} client(s))" if c.lockstep_wait_clients else ")") \
@@ -132,7 +135,8 @@ class Sim:
                  + f", gcs ->{c.gcs_port}")
         return (f"sitl-mock: {self.n} vehicle(s) sysid 1..{self.n}, {ports}, clock {clock}, "
                 f"physics {c.world.physics_hz} Hz, noise {'on' if c.world.noise.enabled else 'off'}, "
-                f"seed {c.world.seed}" + (f", truth log {c.truth_log}" if c.truth_log else ""))
+                f"seed {c.world.seed}, utc epoch {us_to_seconds_text(c.world.utc_epoch_us)} s"
+                + (f", truth log {c.truth_log}" if c.truth_log else ""))
 
     def summary(self) -> str:
         """One line at exit: sim and wall time, real-time factor, drops."""

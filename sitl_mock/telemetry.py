@@ -7,6 +7,10 @@ on the ticks where a multiple of 1/f s has passed since the previous tick (30 Hz
 30 sends per second on 50 Hz ticks). Each tick's messages go out in one datagram,
 ATTITUDE_QUATERNION last (PX4 also batches a loop's messages into one UDP datagram).
 
+SYSTEM_TIME (1 Hz on both links, as PX4's onboard and normal profiles) pairs the
+world's simulated UTC with the vehicle's time_boot_ms, so companions with different boot
+clocks can agree on one mission time (DESIGN §2).
+
 Message objects are built once and their fields overwritten each tick; each is packed
 once per send. Clients may change rates with SET_MESSAGE_INTERVAL (interval_us: -1
 off, 0 default) and ask for one message with REQUEST_MESSAGE.
@@ -25,6 +29,7 @@ from sitl_mock.link import MAV
 M = MAV
 ONBOARD_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_SYS_STATUS: 5.0,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
@@ -42,6 +47,7 @@ because MAVSDK and the companion read ATTITUDE_QUATERNION; a client may enable i
 
 GCS_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,  # PX4's normal (GCS) profile sends it at 1 Hz too
     M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
@@ -117,6 +123,9 @@ class TelemetrySample:
     rel_alt_m: float
     vel_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Velocity in body FRD [m/s] (ODOMETRY's child frame), from the published attitude."""
+    time_unix_us: int = 0
+    """The world's simulated UTC [us since 1970] at ``t_us`` (SYSTEM_TIME.time_unix_usec):
+    the same for every vehicle of the world (clock.py)."""
 
 
 @dataclass(frozen=True)
@@ -212,7 +221,7 @@ def _interval_us(hz: float) -> int:
 
 _ORDER = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 0, M.MAVLINK_MSG_ID_SYS_STATUS: 1,
-    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 2, M.MAVLINK_MSG_ID_HOME_POSITION: 3,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 2, M.MAVLINK_MSG_ID_HOME_POSITION: 3, M.MAVLINK_MSG_ID_SYSTEM_TIME: 3,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 4, M.MAVLINK_MSG_ID_BATTERY_STATUS: 4, M.MAVLINK_MSG_ID_GPS_RAW_INT: 5,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 6, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 7,
     M.MAVLINK_MSG_ID_ODOMETRY: 8, M.MAVLINK_MSG_ID_ATTITUDE: 9, M.MAVLINK_MSG_ID_HIGHRES_IMU: 10,
@@ -235,6 +244,7 @@ def _prebuilt(sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[int,
     return {
         M.MAVLINK_MSG_ID_HEARTBEAT: M.MAVLink_heartbeat_message(
             M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 0, 0, M.MAV_STATE_STANDBY, 3),
+        M.MAVLINK_MSG_ID_SYSTEM_TIME: M.MAVLink_system_time_message(0, 0),
         M.MAVLINK_MSG_ID_SYS_STATUS: M.MAVLink_sys_status_message(
             SENSORS_PRESENT, SENSORS_PRESENT, SENSORS_PRESENT, 250, BATTERY_MV, -1, 100,
             0, 0, 0, 0, 0, 0, 0, 0, 0),
@@ -273,6 +283,11 @@ def _ms(s: TelemetrySample) -> int:
 
 def _f_heartbeat(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
     m.base_mode, m.custom_mode, m.system_status = st.base_mode, st.custom_mode, st.system_status
+
+
+def _f_system_time(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
+    m.time_unix_usec = s.time_unix_us
+    m.time_boot_ms = _ms(s)
 
 
 def _f_sys_status(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
@@ -357,6 +372,7 @@ def _f_none(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
 
 _FILLERS: dict[int, Callable[[Any, TelemetrySample, VehicleStatus], None]] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: _f_heartbeat,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: _f_system_time,
     M.MAVLINK_MSG_ID_SYS_STATUS: _f_sys_status,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _f_ext_state,
     M.MAVLINK_MSG_ID_HOME_POSITION: _f_home,

@@ -7,7 +7,8 @@ each vehicle publishes (its estimator output with the sensor noise of COMMON.md)
 
 The autopilots' setpoints (``ControlCommand`` per vehicle) are turned into rotor
 commands by the vectorized flight controller; the world owns wind, disturbances and
-truth collision detection between vehicles.
+truth collision detection between vehicles, and the one simulated UTC of all its
+vehicles (``utc_epoch_us + t_us``, clock.py).
 """
 
 from __future__ import annotations
@@ -67,12 +68,17 @@ class WorldConfig:
     wind: WindConfig = field(default_factory=WindConfig)
     disturbances: tuple[DisturbanceEvent, ...] = ()
     flight_control: fcl.FlightControlConfig = field(default_factory=fcl.FlightControlConfig)
+    utc_epoch_us: int = 0
+    """Simulated UTC at sim time 0 [us since 1970-01-01] (``sitl-mock --utc-epoch``);
+    every vehicle publishes ``utc_epoch_us + t_us`` in SYSTEM_TIME."""
 
     def __post_init__(self) -> None:
         if self.n_vehicles < 1:
             raise WorldError("need at least one vehicle")
         if self.start_ned and len(self.start_ned) != self.n_vehicles:
             raise WorldError(f"{len(self.start_ned)} start poses for {self.n_vehicles} vehicles")
+        if self.utc_epoch_us < 0:
+            raise WorldError(f"utc_epoch_us must be >= 0, got {self.utc_epoch_us}")
         TickPlan(self.physics_hz)
         if self.attitude_hz <= 0:
             raise WorldError(f"attitude rate must be positive, got {self.attitude_hz} Hz")
@@ -122,6 +128,11 @@ class World:
         self._environment()
         self.collisions, _ = collision.update(self.collisions, self.states.pos_ned_m, 0.0,
                                               self.collision_cfg)
+
+    @property
+    def utc_us(self) -> int:
+        """The world's simulated UTC now [us since 1970]: utc_epoch_us + sim time."""
+        return self.cfg.utc_epoch_us + self.t_us
 
     @property
     def contacts(self) -> tuple[collision.ContactEvent, ...]:
@@ -179,13 +190,15 @@ class World:
         home = np.full(n, h0) if home_alt_amsl_m is None else np.asarray(home_alt_amsl_m)
         rel = (alt - home).tolist()
         out = []
+        utc = self.utc_us
         vel_frd = (vel[:, None, :] @ physics.quat_to_dcm(q))[:, 0, :]  # R^T v (body FRD)
         pl, vl, ql, rl, bl = pos.tolist(), vel.tolist(), q.tolist(), rates.tolist(), vel_frd.tolist()
         gl, al = gyro.tolist(), acc.tolist()
         for i in range(n):
             out.append(TelemetrySample(
                 self.t_us, tuple(pl[i]), tuple(vl[i]), tuple(ql[i]), tuple(rl[i]), tuple(al[i]),
-                tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), rel[i], tuple(bl[i])))
+                tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), rel[i], tuple(bl[i]),
+                utc))
         return out
 
     def truth_rows(self, armed: Sequence[bool], landed: Sequence[bool]) -> list[list[float]]:

@@ -33,6 +33,7 @@ PORT_ARGS = ("--api-local-port-base", "0", "--gcs-local-port-base", "0")
     (["--lockstep-wait-clients", "1"], "--lockstep-wait-clients needs --clock lockstep"),
     (["--mission", "/nonexistent.yaml"], "/nonexistent.yaml"),
     (["--clock", "sometimes"], "invalid choice: 'sometimes'"),
+    (["--utc-epoch", "yesterday"], "--utc-epoch 'yesterday'"),
 ])
 def test_bad_arguments_give_one_line(procs, args, needle):
     r = procs.run("sitl-mock", *args, *PORT_ARGS, timeout_s=30)
