@@ -73,7 +73,8 @@ def _parser() -> _Parser:
   sitl-mock --mission missions/aerial_filming.yaml --clock lockstep --lockstep-wait-clients 7
 """)
     p.add_argument("--vehicles", type=int, default=None, help="number of vehicles (default 1)")
-    p.add_argument("--mission", type=Path, default=None, help="mission YAML: vehicles, starts, wind")
+    p.add_argument("--mission", type=Path, default=None,
+                   help="mission YAML: vehicles, airframes, starts, wind, wrenches")
     p.add_argument("--utc-epoch", default="now", metavar="SECONDS|now",
                    help="simulated UTC at sim time 0 [s since 1970] for SYSTEM_TIME "
                         "(default now: wall-clock UTC at start; a number gives reproducible logs)")
@@ -193,14 +194,19 @@ def _load_mission(path: Path) -> object:
 
 
 def _mission_world(mission: object) -> tuple[list, list, dict]:
-    """Start poses, origin, contact distance, wind and wrenches of a mission.Mission.
+    """Start poses, airframes, origin, contact distance, wind and wrenches of a mission.Mission.
 
     Vehicle i of the world is the mission vehicle with sysid i + 1 (sysids must be 1..N).
+    Each flies its mission airframe: mass, principal inertia and diagonal from the file;
+    what the file does not give (thrust-to-weight, rotor size and lag, yaw moment) keeps
+    the defaults of params.Airframe, so every airframe hovers at the same normalized
+    thrust (1 / thrust_to_weight) with rotors sized for its own weight.
     Turbulence: the mission's ``intensity_m_s`` is the vertical sigma (MIL-F-8785C:
     sigma_w = 0.1 W20, so W20 = 10 x intensity) and ``length_scale_m`` the height that
     sets the Dryden scales (L_w = h at low altitude).
     """
     from sitl_mock.disturbance import DisturbanceEvent
+    from sitl_mock.params import Airframe
     from sitl_mock.wind import DrydenTurbulence, Gust, WindConfig
 
     vehicles = sorted(getattr(mission, "vehicles"), key=lambda v: v.sysid)
@@ -208,6 +214,16 @@ def _mission_world(mission: object) -> tuple[list, list, dict]:
     if sysids != list(range(1, len(vehicles) + 1)):
         raise CliError(f"mission sysids {sysids}: sitl-mock needs sysids 1..{len(vehicles)}")
     starts = [tuple(float(x) for x in v.start_ned) for v in vehicles]
+    frames: dict[str, Airframe] = {}
+    for v in vehicles:
+        af = v.airframe
+        if af.name not in frames:
+            try:
+                frames[af.name] = Airframe(mass_kg=float(af.mass_kg), diagonal_m=float(af.diagonal_m),
+                                           inertia_diag_kg_m2=tuple(float(j) for j in af.inertia_kg_m2))
+            except ValueError as exc:
+                raise CliError(f"mission airframe {af.name!r}: {exc}") from None
+    airframes = tuple(frames[v.airframe.name] for v in vehicles)
     yaws = [float(v.start_yaw_deg) for v in vehicles]
     for pos in starts:
         if pos[2] > 0.0:
@@ -230,7 +246,7 @@ def _mission_world(mission: object) -> tuple[list, list, dict]:
     kwargs = dict(origin_lla=(float(o.lat_deg), float(o.lon_deg), float(o.alt_m)),
                   contact_distance_m=float(mission.contact_distance_m),  # type: ignore[attr-defined]
                   wind=WindConfig(mean_ned_m_s=tuple(w.mean_ned_m_s), gusts=gusts, turbulence=turb),
-                  disturbances=events)
+                  disturbances=events, airframes=airframes)
     return starts, yaws, kwargs
 
 

@@ -299,8 +299,14 @@ def _mix_const(airframe: Airframe) -> _MixConst:
 def thrust_norm_to_n(thrust_norm: np.ndarray, airframe: Airframe) -> np.ndarray:
     """Collective thrust [N] of a normalized collective thrust in [0, 1] (clipped):
     thrust_norm * 4 * rotor_max_thrust_n (linear thrust curve, see params)."""
+    return collective_thrust_n(thrust_norm, 4.0 * airframe.rotor_max_thrust_n)
+
+
+def collective_thrust_n(thrust_norm: np.ndarray, max_thrust_n: np.ndarray | float) -> np.ndarray:
+    """``thrust_norm_to_n`` with each vehicle's full-throttle collective thrust
+    ``max_thrust_n`` (N,) [N] (4 x its airframe's rotor_max_thrust_n)."""
     clipped = np.minimum(np.maximum(thrust_norm, 0.0), 1.0)
-    return clipped * (4.0 * airframe.rotor_max_thrust_n)
+    return clipped * max_thrust_n
 
 
 def mix(thrust_n: np.ndarray, torque_frd_nm: np.ndarray, airframe: Airframe) -> np.ndarray:

@@ -67,10 +67,14 @@ class Sim:
         self._links: list[UdpLink] = []
         self.params: list[ParamServer] = []
         self.autopilots: list[Autopilot] = []
+        airframes = w.vehicle_airframes()
         try:
             for i in range(self.n):
                 sysid = i + 1
-                ps = ParamServer(sysid=sysid, compid=1, overrides=cfg.params)
+                # MPC_THR_HOVER starts at the vehicle's own hover throttle (its airframe's
+                # truth); --param MPC_THR_HOVER=... sets a deliberately different belief.
+                overrides = {"MPC_THR_HOVER": airframes[i].hover_throttle, **cfg.params}
+                ps = ParamServer(sysid=sysid, compid=1, overrides=overrides)
                 mission = MissionServer(sysid=sysid, compid=1)
                 get = param_getter(ps)
                 nav = Navigator(get, mission.items, w.origin_lla)

@@ -9,10 +9,17 @@ The autopilots' setpoints (``ControlCommand`` per vehicle) are turned into rotor
 commands by the vectorized flight controller; the world owns wind, disturbances and
 truth collision detection between vehicles, and the one simulated UTC of all its
 vehicles (``utc_epoch_us + t_us``, clock.py).
+
+Airframes: every vehicle flies its own :class:`~sitl_mock.params.Airframe`
+(``WorldConfig.airframes``, default ``physics.airframe`` for all). Vehicles that share an
+airframe are stepped together by one call of the compiled inner loop; a world with
+several airframes makes one call per airframe on its vehicles' rows, so mass, inertia,
+rotor geometry and the rate loop's inertia scaling are each vehicle's own.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -28,7 +35,7 @@ from sitl_mock.sensors import SensorNoise, SensorSuite
 from sitl_mock.wind import WindConfig, WindField
 from sitl_mock.autopilot import ControlCommand, ControlKind
 from sitl_mock.clock import TICK_US, TickPlan
-from sitl_mock.params import PhysicsConfig
+from sitl_mock.params import Airframe, PhysicsConfig
 from sitl_mock.telemetry import TelemetrySample
 
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
@@ -68,6 +75,8 @@ class WorldConfig:
     wind: WindConfig = field(default_factory=WindConfig)
     disturbances: tuple[DisturbanceEvent, ...] = ()
     flight_control: fcl.FlightControlConfig = field(default_factory=fcl.FlightControlConfig)
+    airframes: tuple[Airframe, ...] = ()
+    """Airframe of each vehicle (N entries), or empty: ``physics.airframe`` for all."""
     utc_epoch_us: int = 0
     """Simulated UTC at sim time 0 [us since 1970-01-01] (``sitl-mock --utc-epoch``);
     every vehicle publishes ``utc_epoch_us + t_us`` in SYSTEM_TIME."""
@@ -77,11 +86,17 @@ class WorldConfig:
             raise WorldError("need at least one vehicle")
         if self.start_ned and len(self.start_ned) != self.n_vehicles:
             raise WorldError(f"{len(self.start_ned)} start poses for {self.n_vehicles} vehicles")
+        if self.airframes and len(self.airframes) != self.n_vehicles:
+            raise WorldError(f"{len(self.airframes)} airframes for {self.n_vehicles} vehicles")
         if self.utc_epoch_us < 0:
             raise WorldError(f"utc_epoch_us must be >= 0, got {self.utc_epoch_us}")
         TickPlan(self.physics_hz)
         if self.attitude_hz <= 0:
             raise WorldError(f"attitude rate must be positive, got {self.attitude_hz} Hz")
+
+    def vehicle_airframes(self) -> tuple[Airframe, ...]:
+        """(N,) the airframe each vehicle flies."""
+        return self.airframes or (self.physics.airframe,) * self.n_vehicles
 
     def start_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) start positions NED [m] and (N,) yaw [rad]; default a ground grid."""
@@ -103,6 +118,37 @@ def grid_start(i: int, n: int) -> tuple[float, float, float]:
     return (GRID_SPACING_M * (i // cols), GRID_SPACING_M * (i % cols), 0.0)
 
 
+@dataclass(frozen=True)
+class _AirframeGroup:
+    """The vehicles flying one airframe: their row indices and the physics they step."""
+
+    index: np.ndarray
+    physics: PhysicsConfig
+
+
+def _airframe_groups(cfg: WorldConfig) -> tuple[_AirframeGroup, ...]:
+    """Vehicles grouped by (equal) airframe, in order of first appearance."""
+    rows: dict[Airframe, list[int]] = {}
+    for i, af in enumerate(cfg.vehicle_airframes()):
+        rows.setdefault(af, []).append(i)
+    return tuple(
+        _AirframeGroup(np.array(idx), cfg.physics if af == cfg.physics.airframe
+                       else dataclasses.replace(cfg.physics, airframe=af))
+        for af, idx in rows.items())
+
+
+def _rows(states: physics.BodyStates, idx: np.ndarray) -> physics.BodyStates:
+    return physics.BodyStates(states.pos_ned_m[idx], states.vel_ned_m_s[idx], states.quat_wxyz[idx],
+                              states.omega_frd_rad_s[idx], states.rotor_thrust_n[idx],
+                              states.on_ground[idx])
+
+
+def _command_rows(c: inner_loop.InnerLoopCommand, idx: np.ndarray) -> inner_loop.InnerLoopCommand:
+    return inner_loop.InnerLoopCommand(
+        c.quat_sp_wxyz[idx], c.thrust_n[idx], c.rate_ff_frd_rad_s[idx], c.rate_sp_frd_rad_s[idx],
+        c.use_rate_sp[idx], c.motor_override[idx], c.motor_override_cmd[idx])
+
+
 class World:
     """N vehicles stepped together; deterministic for a seed."""
 
@@ -110,6 +156,8 @@ class World:
         self.cfg = cfg
         self.plan = TickPlan(cfg.physics_hz)
         self.n = cfg.n_vehicles
+        self.airframes = cfg.vehicle_airframes()
+        self._groups = _airframe_groups(cfg)
         pos, yaw = cfg.start_positions()
         self.ground_z = np.zeros(self.n)  # ground plane z = 0 under every vehicle (physics.step)
         self.states = physics.BodyStates.at_rest(pos, yaw)
@@ -120,7 +168,7 @@ class World:
         self.schedule = DisturbanceSchedule(cfg.disturbances, self.n)
         self.collision_cfg = collision.CollisionConfig(cfg.contact_distance_m)
         self.collisions = collision.CollisionState.initial(self.n)
-        self.control = _FlightControl(cfg.physics, self.n, cfg.flight_control, TICK_US / 1e6)
+        self.control = _FlightControl(self.airframes, cfg.flight_control, TICK_US / 1e6)
         self.hover_thrust = np.asarray(hover_thrust, dtype=float)
         self.fdist_ned_n = np.zeros((self.n, 3))
         self.tdist_frd_nm = np.zeros((self.n, 3))
@@ -156,17 +204,50 @@ class World:
             landed = self.states.on_ground
         self.control.set_commands(commands, self.states, self.hover_thrust, np.asarray(landed, bool))
         ctl = self.control
-        res = inner_loop.run_inner_loop(
-            self.states, ctl.rate_state, ctl.inner_command(), self.wind_ned_m_s,
-            self.fdist_ned_n, self.tdist_frd_nm, self.cfg.physics, self.cfg.flight_control,
-            self.plan.dt_s, self.plan.substeps, max(1, self.cfg.physics_hz // self.cfg.attitude_hz))
-        self.states, ctl.rate_state = res.states, res.rate_state
-        self.specific_force_frd = res.specific_force_frd_m_s2
+        command = ctl.inner_command()
+        att_every = max(1, self.cfg.physics_hz // self.cfg.attitude_hz)
+        if len(self._groups) == 1:
+            res = inner_loop.run_inner_loop(
+                self.states, ctl.rate_state, command, self.wind_ned_m_s, self.fdist_ned_n,
+                self.tdist_frd_nm, self._groups[0].physics, self.cfg.flight_control,
+                self.plan.dt_s, self.plan.substeps, att_every)
+            self.states, ctl.rate_state = res.states, res.rate_state
+            self.specific_force_frd = res.specific_force_frd_m_s2
+        else:
+            self._tick_groups(command, att_every)
         self.t_us += TICK_US
         if self.n > 1:
             self.collisions, _ = collision.update(self.collisions, self.states.pos_ned_m,
                                                   self.t_us / 1e6, self.collision_cfg)
         self._environment()
+
+    def _tick_groups(self, command: inner_loop.InnerLoopCommand, att_every: int) -> None:
+        """One inner-loop call per airframe on its vehicles' rows, results written back."""
+        ctl = self.control
+        s = self.states
+        new = [np.empty_like(a) for a in (s.pos_ned_m, s.vel_ned_m_s, s.quat_wxyz, s.omega_frd_rad_s,
+                                          s.rotor_thrust_n, s.on_ground)]
+        integral = np.empty_like(ctl.rate_state.integral_rad_s2)
+        omega_prev = np.empty_like(ctl.rate_state.omega_prev_frd_rad_s)
+        sf = np.empty_like(self.specific_force_frd)
+        for g in self._groups:
+            idx = g.index
+            rate = fcl.RateControlState(ctl.rate_state.integral_rad_s2[idx],
+                                        ctl.rate_state.omega_prev_frd_rad_s[idx])
+            res = inner_loop.run_inner_loop(
+                _rows(s, idx), rate, _command_rows(command, idx), self.wind_ned_m_s,
+                self.fdist_ned_n[idx], self.tdist_frd_nm[idx], g.physics, self.cfg.flight_control,
+                self.plan.dt_s, self.plan.substeps, att_every)
+            r = res.states
+            for out, part in zip(new, (r.pos_ned_m, r.vel_ned_m_s, r.quat_wxyz, r.omega_frd_rad_s,
+                                       r.rotor_thrust_n, r.on_ground)):
+                out[idx] = part
+            integral[idx] = res.rate_state.integral_rad_s2
+            omega_prev[idx] = res.rate_state.omega_prev_frd_rad_s
+            sf[idx] = res.specific_force_frd_m_s2
+        self.states = physics.BodyStates(*new)
+        ctl.rate_state = fcl.RateControlState(integral, omega_prev)
+        self.specific_force_frd = sf
 
     # ------------------------------------------------------------------ outputs
     def samples(self, home_alt_amsl_m: Sequence[float] | None = None) -> list[TelemetrySample]:
@@ -228,8 +309,10 @@ class _FlightControl:
     (PX4 does).
     """
 
-    def __init__(self, cfg: PhysicsConfig, n: int, fc: fcl.FlightControlConfig, tick_dt_s: float) -> None:
-        self.airframe = cfg.airframe
+    def __init__(self, airframes: Sequence[Airframe], fc: fcl.FlightControlConfig, tick_dt_s: float) -> None:
+        n = len(airframes)
+        self.max_thrust_n = np.array([4.0 * af.rotor_max_thrust_n for af in airframes])
+        """(N,) collective thrust of each vehicle at full throttle [N] (thrust_norm = 1)."""
         self.fc = fc
         self.n = n
         self.tick_dt_s = tick_dt_s
@@ -301,5 +384,5 @@ class _FlightControl:
         override = self.off | self.idle
         override_cmd = np.where(self.idle, IDLE_MOTOR_CMD, 0.0)
         return inner_loop.InnerLoopCommand(
-            self.q_sp, fcl.thrust_norm_to_n(self.thrust_norm, self.airframe), self.rates_ff,
+            self.q_sp, fcl.collective_thrust_n(self.thrust_norm, self.max_thrust_n), self.rates_ff,
             self.rates_sp, self.rates_mode, override, override_cmd)
