@@ -6,8 +6,10 @@ SIGINT/SIGTERM or --duration-s of sim time end the run with exit 0 after the tru
 log is flushed.
 
 Time (DESIGN §2): every vehicle publishes SYSTEM_TIME with one simulated UTC,
-``--utc-epoch`` + sim time; the describe() line printed at start gives the epoch as exact
-seconds.
+``--utc-epoch`` + sim time. A mission's disturbances are written in mission time; mission
+time t = 0 is sim time ``--mission-start-s`` (or the sim time at which the simulated UTC
+reaches ``--mission-start-utc``), so the world schedules them at start_s + T. The
+describe() line printed at start gives the epoch and T as exact seconds.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from pathlib import Path
 from typing import Sequence
 
 from companion.link.wire import API_LOCAL_PORT_BASE, API_PORT_BASE, GCS_LOCAL_PORT_BASE, GCS_PORT
-from sitl_mock.clock import ClockError, parse_utc_epoch
+from sitl_mock.clock import UTC_EPOCH_MAX_S, ClockError, parse_seconds_us, parse_utc_epoch
 from sitl_mock.param_server import ParamError, parse_param_overrides
 from sitl_mock.sensors import SensorNoise
 from sitl_mock.world import WorldConfig, WorldError
@@ -58,6 +60,8 @@ class RunConfig:
     params: dict[str, float | int] = field(default_factory=dict)
     mission_path: Path | None = None
     mission: object | None = None
+    mission_start_us: int | None = None
+    """Sim time of mission time t = 0 [us] (None without --mission)."""
 
 
 def _parser() -> _Parser:
@@ -71,10 +75,18 @@ def _parser() -> _Parser:
                                               companions (compid 191) answering each ATTITUDE_QUATERNION
                                               with a SET_ATTITUDE_TARGET of the same time_boot_ms hold the clock
   sitl-mock --mission missions/aerial_filming.yaml --clock lockstep --lockstep-wait-clients 7
+  sitl-mock --mission missions/headon_2.yaml --utc-epoch 1700000000 --mission-start-s 5
+                                              SYSTEM_TIME says 1700000000 s UTC at sim 0; the
+                                              mission's t = 0 (its gusts, wrenches) is sim 5 s
 """)
     p.add_argument("--vehicles", type=int, default=None, help="number of vehicles (default 1)")
     p.add_argument("--mission", type=Path, default=None,
                    help="mission YAML: vehicles, airframes, starts, wind, wrenches")
+    p.add_argument("--mission-start-s", default=None, metavar="T",
+                   help="sim time [s] of mission time t = 0: the mission's gusts and wrenches are "
+                        "shifted by T (default 0)")
+    p.add_argument("--mission-start-utc", default=None, metavar="UNIX_S",
+                   help="mission time t = 0 as simulated UTC [s since 1970]: T = UNIX_S - utc epoch")
     p.add_argument("--utc-epoch", default="now", metavar="SECONDS|now",
                    help="simulated UTC at sim time 0 [s since 1970] for SYSTEM_TIME "
                         "(default now: wall-clock UTC at start; a number gives reproducible logs)")
@@ -136,6 +148,7 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         raise CliError(f"--duration-s must be > 0, got {a.duration_s}")
     try:
         utc_epoch_us = parse_utc_epoch(a.utc_epoch)
+        mission_start_us = _mission_start_us(a, mission, utc_epoch_us)
     except ClockError as exc:
         raise CliError(str(exc)) from None
     if not (math.isfinite(a.lockstep_timeout_s) and a.lockstep_timeout_s > 0):
@@ -161,7 +174,7 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         raise CliError(str(exc)) from None
     world_kwargs: dict = {}
     if mission is not None:
-        m_starts, m_yaws, world_kwargs = _mission_world(mission)
+        m_starts, m_yaws, world_kwargs = _mission_world(mission, mission_start_us or 0)
         if len(m_starts) != n:
             raise CliError(f"--vehicles {n} but the mission has {len(m_starts)} vehicles")
         if not starts:
@@ -179,7 +192,27 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         gcs_port=a.gcs_port, gcs_local_port_base=a.gcs_local_port_base,
         truth_log=a.truth_log, lockstep_timeout_s=a.lockstep_timeout_s,
         lockstep_wait_clients=a.lockstep_wait_clients, params=params,
-        mission_path=a.mission, mission=mission)
+        mission_path=a.mission, mission=mission, mission_start_us=mission_start_us)
+
+
+def _mission_start_us(a: argparse.Namespace, mission: object | None, utc_epoch_us: int) -> int | None:
+    """Sim time of mission t = 0 [us] from --mission-start-s / --mission-start-utc."""
+    by_s, by_utc = a.mission_start_s is not None, a.mission_start_utc is not None
+    if by_s and by_utc:
+        raise CliError("give --mission-start-s or --mission-start-utc, not both")
+    if mission is None:
+        if by_s or by_utc:
+            raise CliError(f"--mission-start-{'s' if by_s else 'utc'} needs --mission")
+        return None
+    if by_s:
+        return parse_seconds_us(a.mission_start_s, "--mission-start-s")
+    if by_utc:
+        start_utc_us = parse_seconds_us(a.mission_start_utc, "--mission-start-utc")
+        if not 0 < start_utc_us <= UTC_EPOCH_MAX_S * 1_000_000:
+            raise CliError(f"--mission-start-utc {a.mission_start_utc!r}: expected seconds in "
+                           f"(0, {UTC_EPOCH_MAX_S}] since 1970-01-01 UTC")
+        return start_utc_us - utc_epoch_us
+    return 0
 
 
 def _load_mission(path: Path) -> object:
@@ -193,7 +226,7 @@ def _load_mission(path: Path) -> object:
         raise CliError(f"--mission {path}: {exc}") from None
 
 
-def _mission_world(mission: object) -> tuple[list, list, dict]:
+def _mission_world(mission: object, start_us: int = 0) -> tuple[list, list, dict]:
     """Start poses, airframes, origin, contact distance, wind and wrenches of a mission.Mission.
 
     Vehicle i of the world is the mission vehicle with sysid i + 1 (sysids must be 1..N).
@@ -201,13 +234,18 @@ def _mission_world(mission: object) -> tuple[list, list, dict]:
     what the file does not give (thrust-to-weight, rotor size and lag, yaw moment) keeps
     the defaults of params.Airframe, so every airframe hovers at the same normalized
     thrust (1 / thrust_to_weight) with rotors sized for its own weight.
+    Gusts and wrenches are in mission time: they start at sim time start_s + start_us.
     Turbulence: the mission's ``intensity_m_s`` is the vertical sigma (MIL-F-8785C:
     sigma_w = 0.1 W20, so W20 = 10 x intensity) and ``length_scale_m`` the height that
-    sets the Dryden scales (L_w = h at low altitude).
+    sets the Dryden scales (L_w = h at low altitude); it is stationary, not scheduled.
     """
     from sitl_mock.disturbance import DisturbanceEvent
     from sitl_mock.params import Airframe
     from sitl_mock.wind import DrydenTurbulence, Gust, WindConfig
+
+    def sim_s(mission_s: float) -> float:
+        """Sim time [s] of a mission time, via integer microseconds (tick times are exact)."""
+        return (round(mission_s * 1e6) + start_us) / 1e6
 
     vehicles = sorted(getattr(mission, "vehicles"), key=lambda v: v.sysid)
     sysids = [v.sysid for v in vehicles]
@@ -235,12 +273,12 @@ def _mission_world(mission: object) -> tuple[list, list, dict]:
     if w.turbulence is not None:
         turb = DrydenTurbulence(wind_speed_20ft_m_s=10.0 * w.turbulence.intensity_m_s,
                                 altitude_m=w.turbulence.length_scale_m)
-    gusts = tuple(Gust(start_s=g.start_s, build_up_s=g.build_up_s, peak_m_s=g.peak_m_s,
+    gusts = tuple(Gust(start_s=sim_s(g.start_s), build_up_s=g.build_up_s, peak_m_s=g.peak_m_s,
                        direction_ned=tuple(g.direction_ned), hold_s=g.hold_s) for g in w.gusts)
     events = tuple(
-        DisturbanceEvent(start_s=r.start_s, force_ned_n=tuple(r.force_ned_n),
+        DisturbanceEvent(start_s=sim_s(r.start_s), force_ned_n=tuple(r.force_ned_n),
                          torque_frd_nm=tuple(r.torque_frd_nm),
-                         end_s=math.inf if r.duration_s is None else r.start_s + r.duration_s,
+                         end_s=math.inf if r.duration_s is None else sim_s(r.start_s + r.duration_s),
                          vehicles=tuple(s - 1 for s in r.sysids) if r.sysids else None)
         for r in dist.wrenches)
     kwargs = dict(origin_lla=(float(o.lat_deg), float(o.lon_deg), float(o.alt_m)),

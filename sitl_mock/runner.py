@@ -125,10 +125,11 @@ class Sim:
 
     # ------------------------------------------------------------------ text
     def describe(self) -> str:
-        """One status line: vehicles, ports, clock, seed, simulated UTC.
+        """One status line: vehicles, ports, clock, seed, simulated UTC, mission start.
 
-        Machine-readable part (exact seconds, six decimals): ``utc epoch E s`` (the
-        simulated UTC at sim time 0)."""
+        Machine-readable parts (exact seconds, six decimals): ``utc epoch E s`` (the
+        simulated UTC at sim time 0) and, with --mission, ``mission t=0 at sim T s (utc U s)``
+        (U = E + T)."""
         c = self.cfg
         clock = f"lockstep (timeout {c.lockstep_timeout_s:g} s" + (
             f", waiting for {c.lockstep_wait_clients} client(s))" if c.lockstep_wait_clients else ")") \
@@ -139,8 +140,18 @@ class Sim:
                  + f", gcs ->{c.gcs_port}")
         return (f"sitl-mock: {self.n} vehicle(s) sysid 1..{self.n}, {ports}, clock {clock}, "
                 f"physics {c.world.physics_hz} Hz, noise {'on' if c.world.noise.enabled else 'off'}, "
-                f"seed {c.world.seed}, utc epoch {us_to_seconds_text(c.world.utc_epoch_us)} s"
+                f"seed {c.world.seed}, {self._time_text()}"
                 + (f", truth log {c.truth_log}" if c.truth_log else ""))
+
+    def _time_text(self) -> str:
+        c = self.cfg
+        epoch = c.world.utc_epoch_us
+        text = f"utc epoch {us_to_seconds_text(epoch)} s"
+        start = getattr(c, "mission_start_us", None)
+        if c.mission is not None and start is not None:
+            text += (f", mission t=0 at sim {us_to_seconds_text(start)} s"
+                     f" (utc {us_to_seconds_text(epoch + start)} s)")
+        return text
 
     def summary(self) -> str:
         """One line at exit: sim and wall time, real-time factor, drops."""

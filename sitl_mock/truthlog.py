@@ -2,7 +2,10 @@
 
 NED position [m], quaternion body FRD -> NED [w, x, y, z], NED velocity [m/s], FRD body
 rates [rad/s], armed/landed flags, and the disturbance force (NED, N) and torque (FRD,
-N m) actually applied. Rows are buffered and written in blocks, at least every
+N m) actually applied: the row at t_s carries the scheduled wrench the physics holds over
+[t_s, t_s + 20 ms) (the schedule evaluated at t_s; the state of the next row is its
+result). t_s is sim time; a mission's wrenches, written in mission time, are scheduled at
+start_s + the mission start (``sitl-mock --mission-start-s``). Rows are buffered and written in blocks, at least every
 FLUSH_WALL_S of wall time so that a reader can follow a live run; ``close`` flushes.
 """
 

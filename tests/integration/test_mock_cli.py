@@ -34,6 +34,8 @@ PORT_ARGS = ("--api-local-port-base", "0", "--gcs-local-port-base", "0")
     (["--mission", "/nonexistent.yaml"], "/nonexistent.yaml"),
     (["--clock", "sometimes"], "invalid choice: 'sometimes'"),
     (["--utc-epoch", "yesterday"], "--utc-epoch 'yesterday'"),
+    (["--mission", "missions/headon_2.yaml", "--mission-start-s", "1", "--mission-start-utc", "1700000001"],
+     "give --mission-start-s or --mission-start-utc, not both"),
 ])
 def test_bad_arguments_give_one_line(procs, args, needle):
     r = procs.run("sitl-mock", *args, *PORT_ARGS, timeout_s=30)
