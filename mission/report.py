@@ -916,7 +916,7 @@ def _numbers(x: Any, prefix: str = "") -> dict[str, float]:
 
 def summarize(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """min, median, max (and how many runs have it) of every number over several runs' reports."""
-    flat = [_numbers(r) for r in reports]
+    flat = [_numbers(_json_safe(r)) for r in reports]
     keys = sorted({k for f in flat for k in f})
     metrics = {}
     for k in keys:
@@ -927,9 +927,15 @@ def summarize(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "metrics": metrics}
 
 
-def write_report(run_dir: str | Path, mission_file: str | Path, uav: int | None = None,
-                 figures: bool = True) -> dict[str, Any]:
-    """Compute the report of ``run_dir`` and write report.json, the PNGs and report.html into it."""
+def write_report(run_dir: str | Path, mission_file: str | Path, uav: int | None = None, figures: bool = True,
+                 seed: int | None = None, wall_time_s: float | None = None) -> dict[str, Any]:
+    """Compute the report of ``run_dir`` and write report.json, the PNGs and report.html into it.
+
+    ``uav``: the UAV of the single-UAV figures (default: :func:`default_uav`). A runner may pass
+    what it knows as cross-checks, never as the numbers: ``seed`` (the report's seed stays the
+    one the mock logged; a mismatch is a warning) and ``wall_time_s`` (its own wall time of the
+    whole run, start-up and upload included, kept as ``runner_wall_time_s`` beside the mock's).
+    """
     try:
         mission = load_mission(mission_file)
     except MissionError as exc:
@@ -937,8 +943,12 @@ def write_report(run_dir: str | Path, mission_file: str | Path, uav: int | None 
     if uav is not None and uav not in mission.sysids:
         raise ReportError(f"--uav {uav}: not a vehicle of {mission_file} (sysids {list(mission.sysids)})")
     logs = load_run(run_dir, mission)
-    rep = _json_safe(compute_report(logs))
-    figs: dict[str, str] = {}
+    rep = compute_report(logs)
+    if seed is not None and rep["seed"] != seed:
+        rep["warnings"].append(f"the runner asked for seed {seed}, the mock logged seed {rep['seed']}")
+    rep["runner_wall_time_s"] = wall_time_s
+    rep = _json_safe(rep)
+    figs: dict[str, str | None] = {}
     if figures:
         from mission.figures import make_figures
         figs = make_figures(logs, rep, Path(run_dir), uav=uav)

@@ -4,7 +4,9 @@ the logs.
 
 ``write_html(logs, report, path, uav=None)`` for one run; ``write_summary_html(summary,
 path, runs)`` for several seeds (the runner writes summary.json with
-:func:`mission.report.summarize`). The paper's statements are data here (:data:`PAPER_CLAIMS`,
+:func:`mission.report.summarize`); ``write_comparison_html(runs, path)`` puts the headline
+numbers of several runs side by side (the ablations: GP off / on / on at 80 s, camera term
+on / off). The paper's statements are data here (:data:`PAPER_CLAIMS`,
 quoted from seed/paper.tex §V); every number set against them is computed.
 """
 
@@ -22,7 +24,8 @@ from mission.report import (
     paper_point_name, quat_to_euler_deg, true_runs,
 )
 
-__all__ = ["PAPER_CLAIMS", "claims_rows", "write_html", "write_summary_html"]
+__all__ = ["PAPER_CLAIMS", "claims_rows", "comparison_rows", "write_comparison_html", "write_html",
+           "write_summary_html"]
 
 PAPER_CLAIMS = {
     "manoeuvre_s": 54.0,
@@ -122,6 +125,8 @@ def _metrics_rows(rep: dict[str, Any]) -> list[list[Any]]:
         rows.append(["gp_bound_coverage", rep["gp_bound_coverage"], "fraction", _e(DEFINITIONS["gp_bound_coverage"])])
     rows += [["wall_time_s", rep["wall_time_s"], "s", "the mock's stop line"],
              ["sim_time_s", rep["sim_time_s"], "s", "the mock's stop line"]]
+    if rep.get("runner_wall_time_s") is not None:
+        rows.append(["runner_wall_time_s", rep["runner_wall_time_s"], "s", "the runner's wall time of the whole run"])
     return rows
 
 
@@ -373,6 +378,51 @@ def write_summary_html(summary: dict[str, Any], path: Path, runs: Sequence[str] 
 <h1>Summary over {summary['n_runs']} runs (seeds {_e(summary['seeds'])})</h1>
 <ul>{links}</ul>
 {_table(["number", "min", "median", "max", "runs"], rows)}
+</body></html>
+"""
+    path.write_text(body, encoding="utf-8")
+    return path
+
+
+def _max_of(d: dict[str, Any] | None) -> float | None:
+    vals = [v for v in (d or {}).values() if isinstance(v, (int, float))]
+    return max(vals) if vals else None
+
+
+def comparison_rows(reports: Sequence[dict[str, Any]]) -> list[list[Any]]:
+    """[number, value per report] for the headline numbers of several runs."""
+    def hops(r: dict[str, Any]) -> str:
+        return f"{r['hops_on_time']}/{r['hops_total']}"
+
+    def cov(r: dict[str, Any]) -> float | None:
+        c = r.get("gp_coverage_2sigma")
+        return float(np.mean(list(c.values()))) if c else None
+
+    spec: list[tuple[str, Any]] = [
+        ("min_separation_m", lambda r: r["min_separation_m"]),
+        ("contacts", lambda r: r["contacts"]),
+        ("safety_violations_s", lambda r: r["safety_violations_s"]),
+        ("hops on time", lambda r: _e(hops(r))),
+        ("start_skew_s", lambda r: r["start_skew_s"]),
+        ("camera_occupancy_s, largest UAV", lambda r: _max_of(r["camera_occupancy_s"])),
+        ("camera occupancy per cycle, largest [s]", lambda r: _max_of(r.get("camera_occupancy_max_cycle_s"))),
+        *((f"rms_pos_err_m.{p}", (lambda p: lambda r: r["rms_pos_err_m"][p])(p)) for p in PHASES),
+        *((f"rms_att_err_deg.{p}", (lambda p: lambda r: r["rms_att_err_deg"][p])(p)) for p in PHASES),
+        ("gp_coverage_2sigma, mean of the outputs", cov),
+        ("wall_time_s", lambda r: r["wall_time_s"]),
+    ]
+    return [[_e(name), *(get(r) for r in reports)] for name, get in spec]
+
+
+def write_comparison_html(runs: Sequence[tuple[str, dict[str, Any], str]], path: Path) -> Path:
+    """Write a side-by-side table of several runs: ``runs`` = (label, report, link to its report.html)."""
+    header = ["number", *(label for label, _, _ in runs)]
+    links = "".join(f"<li><a href='{_e(link)}'>{_e(label)}</a></li>" for label, _, link in runs)
+    body = f"""<!doctype html><html><head><meta charset='utf-8'><title>swarmnav comparison</title>
+<style>{_CSS}</style></head><body>
+<h1>Runs side by side</h1>
+<ul>{links}</ul>
+{_table(header, comparison_rows([r for _, r, _ in runs]))}
 </body></html>
 """
     path.write_text(body, encoding="utf-8")

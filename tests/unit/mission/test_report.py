@@ -381,6 +381,24 @@ def test_summarize_min_median_max():
     assert "start_skew_s" not in s["metrics"] and not any(k.startswith("hops") for k in s["metrics"])
 
 
+def test_summary_and_comparison_pages(disturbed_run, tmp_path):
+    from mission.report_html import write_comparison_html, write_summary_html
+    rep = compute_report(load_run(disturbed_run, load_mission(disturbed_run / "mission.yaml")))
+    page = write_summary_html(summarize([rep, rep]), tmp_path / "summary.html", ["a/report.html"]).read_text()
+    assert "rms_pos_err_m.disturbed_gp" in page and "a/report.html" in page
+    page = write_comparison_html([("GP off", rep, "off/report.html"), ("GP on", rep, "on/report.html")],
+                                 tmp_path / "comparison.html").read_text()
+    assert "<th>GP off</th>" in page and "rms_att_err_deg.disturbed_no_gp" in page
+
+
+def test_runner_cross_checks(disturbed_run):
+    rep = write_report(disturbed_run, disturbed_run / "mission.yaml", figures=False, seed=8, wall_time_s=30.5)
+    assert rep["seed"] == 7 and rep["runner_wall_time_s"] == 30.5       # the log's seed; the runner's time beside
+    assert any("the runner asked for seed 8, the mock logged seed 7" in w for w in rep["warnings"])
+    with pytest.raises(ReportError, match="--uav 5"):
+        write_report(disturbed_run, disturbed_run / "mission.yaml", uav=5)
+
+
 def test_missing_companion_log_is_named(tmp_path):
     d = write_run(tmp_path, mission_text(VEHICLES_PASS % (D_M, D_M), end_s=12.0), _pass_truth(D_M),
                   {1: T0_1, 2: T0_1}, end_sim_s=2.0)
