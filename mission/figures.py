@@ -414,7 +414,9 @@ def fig_tracking(logs: RunLogs, report: dict[str, Any], path: Path, uav: int) ->
     ax_p.set_ylabel("|truth - reference| [m]")
     ax_a.set_ylabel(f"angle truth to q*_{suffix} [deg]")
     handles, labels = ax_p.get_legend_handles_labels()
-    ax_p.legend(handles + [others], labels + ["other UAVs"], fontsize=7, loc="upper left", ncol=3)
+    if len(logs.companions) > 1:
+        handles, labels = handles + [others], labels + ["other UAVs"]
+    ax_p.legend(handles, labels, fontsize=7, loc="upper left", ncol=3)
     ax_a.set_xlabel("mission time [s] (rows in phase 'mission')")
     rp, ra = report["rms_pos_err_m"], report["rms_att_err_deg"]
 

@@ -181,6 +181,30 @@ def _camera_activity(logs: RunLogs, sysid: int, t0: float | None, a: float, b: f
     return active, dev
 
 
+def _avoidance_row(logs: RunLogs, uav: int, t0: float | None) -> list[str]:
+    """The paper's avoidance moments against this UAV's closest approaches (truth, mission time)."""
+    c = PAPER_CLAIMS
+    tr = logs.truth
+    sensing = logs.mission.controller.sensing_radius_m
+    pairs, d = pair_distances(tr)
+    events = []
+    if t0 is not None:
+        for j, (a, b) in enumerate(pairs):
+            if uav not in (a, b):
+                continue
+            col = np.nan_to_num(d[:, j], nan=np.inf)
+            for s0, s1 in true_runs(col < sensing):
+                k = s0 + int(np.argmin(col[s0:s1]))
+                events.append((float(tr.t_s[k] - t0), b if a == uav else a, float(col[k])))
+    events.sort()
+    lo, hi = min(c["avoidance_s"]) - 10.0, max(c["avoidance_s"]) + 10.0
+    near = [e for e in events if lo <= e[0] <= hi]
+    return [_e(f"collision avoidance at {c['avoidance_s'][0]:g} s and {c['avoidance_s'][1]:g} s"),
+            _e(f"UAV {uav}'s closest approaches (inside {sensing:g} m) in [{lo:g}, {hi:g}] s: "
+               + ("; ".join(f"{t:.1f} s with UAV {o} at {dist:.2f} m" for t, o, dist in near) or "none")),
+            _e("truth; times in mission time")]
+
+
 def claims_rows(logs: RunLogs, rep: dict[str, Any], uav: int) -> list[list[str]]:
     """[claim, what this mission and run give, note] for the paper's statements of §V."""
     m = logs.mission
@@ -192,7 +216,12 @@ def claims_rows(logs: RunLogs, rep: dict[str, Any], uav: int) -> list[list[str]]
     c = PAPER_CLAIMS
 
     # 1. The manoeuvre "at 125 s" against the cycle.
-    if period is None:
+    if not paper_mission:
+        rows.append([_e("the timeline of §V (manoeuvres at 54 s and 125 s, the captions' vehicle, avoidance at 42.5 "
+                        "and 52.5 s, the camera at the start)"),
+                     _e("this mission does not start its vehicles on the paper's points q1..q7: those claims do not "
+                        "apply; the disturbance and GP rows below do"), "not applicable"])
+    elif period is None:
         rows.append([_e(f"the same camera manoeuvre at {c['manoeuvre_s']:g} s and again at "
                         f"{c['manoeuvre_again_s']:g} s"),
                      _e(f"UAV {uav}'s route does not repeat: no cycle to compare"), "not applicable"])
@@ -200,7 +229,7 @@ def claims_rows(logs: RunLogs, rep: dict[str, Any], uav: int) -> list[list[str]]
         equiv = [c["manoeuvre_s"] + k * period for k in range(0, 10) if c["manoeuvre_s"] + k * period <= m.end_s]
         before = max((x for x in equiv if x <= c["manoeuvre_again_s"]), default=None)
         after = min((x for x in equiv if x > c["manoeuvre_again_s"]), default=None)
-        q1_arrivals = _arrivals_at(logs, uav, "q1") if paper_mission else []
+        q1_arrivals = _arrivals_at(logs, uav, "q1")
         measured = []
         for x in (c["manoeuvre_s"], before, after, c["manoeuvre_again_s"]):
             if x is None:
@@ -242,25 +271,8 @@ def claims_rows(logs: RunLogs, rep: dict[str, Any], uav: int) -> list[list[str]]
                      _e(f"the single-UAV figures here show UAV {uav} (starts at {start_name})")])
 
     # 3. Avoidance moments.
-    tr = logs.truth
-    pairs, d = pair_distances(tr)
-    sensing = m.controller.sensing_radius_m
-    events = []
-    if t0 is not None:
-        for j, (a, b) in enumerate(pairs):
-            if uav not in (a, b):
-                continue
-            col = np.nan_to_num(d[:, j], nan=np.inf)
-            for s0, s1 in true_runs(col < sensing):
-                k = s0 + int(np.argmin(col[s0:s1]))
-                events.append((float(tr.t_s[k] - t0), b if a == uav else a, float(col[k])))
-    events.sort()
-    lo, hi = min(c["avoidance_s"]) - 10.0, max(c["avoidance_s"]) + 10.0
-    near = [e for e in events if lo <= e[0] <= hi]
-    rows.append([_e(f"collision avoidance at {c['avoidance_s'][0]:g} s and {c['avoidance_s'][1]:g} s"),
-                 _e(f"UAV {uav}'s closest approaches (inside {sensing:g} m) in [{lo:g}, {hi:g}] s: "
-                    + ("; ".join(f"{t:.1f} s with UAV {o} at {dist:.2f} m" for t, o, dist in near) or "none")),
-                 _e("truth; times in mission time")])
+    if paper_mission:
+        rows.append(_avoidance_row(logs, uav, t0))
 
     # 4. Disturbance and GP switch-on.
     ph = rep["phases"]
