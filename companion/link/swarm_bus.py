@@ -147,8 +147,9 @@ class SwarmBus:
         self.sock.close()
 
     def _send(self, msg) -> None:  # type: ignore[no-untyped-def]
-        buf = msg.pack(self._mav)
-        self._mav.seq = (self._mav.seq + 1) % 256
+        self._send_bytes(_pack(self._mav, msg))
+
+    def _send_bytes(self, buf: bytes) -> None:
         for d in self._dests:
             try:
                 self.sock.sendto(buf, d)
@@ -156,7 +157,9 @@ class SwarmBus:
             except OSError:
                 self.counters.send_errors += 1
 
-    def publish(self, s: OwnState) -> None:
+    @staticmethod
+    def encode_odometry(mav: mavlink.MAVLink, s: OwnState) -> bytes:
+        """The ODOMETRY frame of ``s`` (module docstring), packed by ``mav`` (its sysid/compid/seq)."""
         R = Rotation.from_quat([s.q_wxyz[1], s.q_wxyz[2], s.q_wxyz[3], s.q_wxyz[0]]).as_matrix()
         v_frd = R.T @ s.vel_ned_m_s
         pose_cov = _triangle(np.concatenate([s.pos_var_m2, [math.nan] * 3]))
@@ -165,7 +168,10 @@ class SwarmBus:
             int(s.t_utc_s * 1e6), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
             *(float(v) for v in s.pos_ned_m), [float(v) for v in s.q_wxyz], *(float(v) for v in v_frd),
             math.nan, math.nan, math.nan, pose_cov, vel_cov, 0, mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
-        self._send(msg)
+        return _pack(mav, msg)
+
+    def publish(self, s: OwnState) -> None:
+        self._send_bytes(self.encode_odometry(self._mav, s))
 
     def propose_start(self, t0_utc_s: int, now_boot_ms: int) -> None:
         self._send(mavlink.MAVLink_named_value_int_message(now_boot_ms & 0xFFFFFFFF, START_NAME.encode(), int(t0_utc_s)))
@@ -222,6 +228,13 @@ class SwarmBus:
             self.counters.start_proposals += 1
         else:
             self.counters.other += 1
+
+
+def _pack(mav: mavlink.MAVLink, msg) -> bytes:  # type: ignore[no-untyped-def]
+    """Pack with ``mav``'s ids and sequence number, then advance the sequence (pack alone does not)."""
+    buf = msg.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    return buf
 
 
 def _name(raw) -> str:  # type: ignore[no-untyped-def]
