@@ -1,13 +1,16 @@
-"""The per-UAV companion process: link → estimator → controller → setpoint, on vehicle time.
+"""The per-UAV companion process: the pump around the pure agent (companion.agent).
 
-One control step per vehicle ATTITUDE_QUATERNION (the mock's lockstep tick; 50 Hz on
-PX4's onboard link). Each step answers with exactly one SET_ATTITUDE_TARGET stamped with
-that message's time_boot_ms, which is also how the mock's lockstep clock recognises us.
+link decodes -> ``Agent.step`` -> link encodes, plus supervision (link loss, Ctrl-C, the
+swarm bus, logs). One step per vehicle ATTITUDE_QUATERNION (the mock's lockstep tick; 50 Hz
+on PX4's onboard link); each step answers with exactly one SET_ATTITUDE_TARGET stamped
+with that message's time_boot_ms, which is also how the mock's lockstep clock recognises
+us. The pump holds no flight logic: everything that decides is in the agent.
 """
 
 from __future__ import annotations
 
 import csv
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -16,30 +19,14 @@ from typing import Callable
 
 import numpy as np
 
-from companion.core.estimator import EstimatorConfig, TranslationEstimator
-from companion.core.position_control import (
-    PositionGains,
-    Reference,
-    min_jerk_segment,
-    position_control_step,
-)
-from companion.core.quad_mapping import (
-    attitude_from_force,
-    matrix_from_quat_wxyz,
-    thrust_to_normalized,
-    yaw_from_quat_wxyz,
-)
+from companion.agent import Agent, Observations, Status
+from companion.config import FlightConfig, from_mission
 from companion.link.connection import LinkError, open_connection, parse_connection, wait_vehicle_heartbeat
-from companion.link.offboard import FlightSequence, Phase, SequenceConfig, VehicleStatus
+from companion.link.offboard import SequenceConfig, VehicleStatus
+from companion.link.swarm_bus import DEFAULT_SWARM, SwarmBus, parse_swarm
 from companion.link.tlog import TlogWriter
 from companion.link.vehicle_link import VehicleLink
-from companion.link.wire import (
-    COMPID_ONBOARD_COMPUTER,
-    MODE_FLAG_SAFETY_ARMED,
-    MODE_LAND,
-    MODE_OFFBOARD,
-    Px4Mode,
-)
+from companion.link.wire import COMPID_ONBOARD_COMPUTER, MODE_FLAG_SAFETY_ARMED, MODE_LAND, Px4Mode
 from companion.units import MS_PER_S
 
 EXIT_OK = 0
@@ -47,85 +34,48 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_NO_VEHICLE = 3
 
-MAX_CONTROL_DT_S = 0.1
-"""Longest step the outer loop integrates over (a gap in ticks is not integrated whole)."""
+UNUSED_STREAMS = (33, 331)
+"""GLOBAL_POSITION_INT and ODOMETRY: PX4 streams them on the onboard link (50 and 30 Hz);
+the companion estimates from HIGHRES_IMU, ATTITUDE_QUATERNION and LOCAL_POSITION_NED."""
 
 
 @dataclass(frozen=True)
 class CompanionConfig:
     connect: str = "udpin:0.0.0.0:14540"
     vehicle_sysid: int | None = None
-    """Fly only this vehicle; None = the first autopilot heard."""
+    """Fly only this vehicle; None = the first autopilot heard (a mission needs it known)."""
+    mission_file: Path | None = None
+    """Mission YAML: origin, controller, airframe; the schedule itself is downloaded from
+    the vehicle (as on a real Pixhawk) and checked against this file. None: the hover job."""
+    swarm: str = DEFAULT_SWARM
+    gp_mode: str | None = None
+    """'off', 'on', 'at=SECONDS'; None = the mission's gp.switch_on_s."""
+    camera: bool = True
+    model_mass_kg: float | None = None
+    """Override the airframe mass the controller assumes (a deliberate model error)."""
+    start_utc_s: float | None = None
+    sync_refit: bool = False
     altitude_m: float = 5.0
-    """Target height above the start point (positive up)."""
-    climb_rate_m_s: float = 1.0
-    """Mean climb rate of the take-off profile."""
+    """Hover job: height above home [m]."""
     hold_s: float | None = None
-    """Hover this long (vehicle time) then land; None = until stopped."""
+    """Hover job: hold this long at the height, then land; None = until stopped."""
     heartbeat_timeout_s: float = 10.0
     link_timeout_s: float = 5.0
     """Wall time without any vehicle message before the link counts as lost."""
     hover_throttle: float | None = None
     """None = read MPC_THR_HOVER from the vehicle (the right thing on a real PX4)."""
-    mass_kg: float = 1.3
-    """Airframe mass (the paper's UAV)."""
-    gains: PositionGains = field(default_factory=PositionGains)
-    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     sequence: SequenceConfig = field(default_factory=SequenceConfig)
     log_csv: Path | None = None
     tlog: Path | None = None
-    mission_file: Path | None = None
-    """Mission YAML: origin and controller parameters; the schedule itself is downloaded
-    from the vehicle (as on a real Pixhawk) and checked against this file."""
-
-
-class Companion:
-    """Wires the link, the estimator, the flight sequence and the position controller."""
-
-    def __init__(self, config: CompanionConfig, report: Callable[[str], None]) -> None:
-        self.cfg = config
-        self.report = report
-        self.stop_event = threading.Event()
-
-    def run(self) -> int:
-        cfg = self.cfg
-        spec = parse_connection(cfg.connect)
-        conn = open_connection(spec, source_system=cfg.vehicle_sysid or 1, source_component=COMPID_ONBOARD_COMPUTER)
-        try:
-            return self._run(conn)
-        finally:
-            conn.close()
-
-    def _run(self, conn) -> int:  # type: ignore[no-untyped-def]
-        cfg = self.cfg
-        self.report(f"waiting for a vehicle heartbeat on {cfg.connect} ...")
-        ident = wait_vehicle_heartbeat(conn, cfg.heartbeat_timeout_s, cfg.vehicle_sysid)
-        conn.mav.srcSystem = ident.sysid
-        tlog = TlogWriter(cfg.tlog) if cfg.tlog is not None else None
-        try:
-            return self._fly(conn, ident, VehicleLink(conn, ident.sysid, tlog))
-        finally:
-            if tlog is not None:
-                tlog.close()
-
-    def _fly(self, conn, ident, link: VehicleLink) -> int:  # type: ignore[no-untyped-def]
-        cfg = self.cfg
-        self.report(f"vehicle sysid {ident.sysid} found (autopilot {ident.autopilot})")
-        hover = cfg.hover_throttle
-        if hover is None:
-            hover = link.read_param("MPC_THR_HOVER")
-            self.report(f"MPC_THR_HOVER = {hover:.3f} (from vehicle)")
-        if cfg.mission_file is not None:
-            fetch_own_schedule(conn, ident.sysid, cfg.mission_file, self.report)
-        loop = ControlLoop(cfg, hover, link, self.report)
-        return loop.run(self.stop_event)
+    live: bool = False
+    """Rich live status screen (a terminal); otherwise plain lines."""
 
 
 class MissionFetchError(Exception):
     """The vehicle's mission could not be read or does not fit the mission file."""
 
 
-def fetch_own_schedule(conn, sysid: int, mission_file: Path, report: Callable[[str], None]):  # type: ignore[no-untyped-def]
+def fetch_own_schedule(conn, sysid: int, mission, mission_file: Path, report: Callable[[str], None]):  # type: ignore[no-untyped-def]
     """Download this vehicle's mission over the onboard link and decode it to a schedule.
 
     The mission file gives the origin (to decode global items to local NED) and the
@@ -134,15 +84,9 @@ def fetch_own_schedule(conn, sysid: int, mission_file: Path, report: Callable[[s
     what the operator uploaded to this vehicle).
     """
     from mission.items import ItemsError, items_to_schedule
-    from mission.model import load_mission
     from mission.protocol import ProtocolConfig
-    from mission.source import MissionError
     from mission.transfer import TransferError, download
 
-    try:
-        mission = load_mission(mission_file)
-    except MissionError as exc:
-        raise MissionFetchError(str(exc).splitlines()[0]) from None
     try:
         items = download(conn, sysid, ProtocolConfig())
     except TransferError as exc:
@@ -176,190 +120,257 @@ def _same_schedule(a, b, tol_m: float = 0.05, tol_s: float = 0.01) -> bool:  # t
     return True
 
 
-class ControlLoop:
-    """The message loop; one control step per ATTITUDE_QUATERNION."""
+def hover_schedule(home_local_ned_m: np.ndarray, yaw_deg: float, altitude_m: float, hold_s: float | None):  # type: ignore[no-untyped-def]
+    """The hover job as a one-hop schedule: hold ``altitude_m`` above home for ``hold_s``."""
+    from mission.items import Schedule
+    from mission.model import Hop, Pose
 
-    def __init__(self, cfg: CompanionConfig, hover_throttle: float, link: VehicleLink,
-                 report: Callable[[str], None]) -> None:
-        self.cfg = cfg
-        self.hover = hover_throttle
-        self.link = link
+    p = (float(home_local_ned_m[0]), float(home_local_ned_m[1]), float(home_local_ned_m[2]) - altitude_m)
+    pose = Pose(p, yaw_deg)
+    hold = 1e9 if hold_s is None else hold_s
+    return Schedule(start=pose, hops=(Hop(0, 0.0, hold, pose, pose, 0.0, "hover"),))
+
+
+CSV_COLUMNS = (
+    "t_s", "t_mission_s", "phase", "mode", "armed", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "yaw_deg",
+    "pos_std_m", "ref_x_m", "ref_y_m", "ref_z_m", "goal_x_m", "goal_y_m", "goal_z_m", "hop", "psi", "G",
+    "log_G_camera", "gamma", "n_neighbours", "nearest_sysid", "nearest_m", "stale_neighbours", "thrust_norm",
+    "qw_sp", "qx_sp", "qy_sp", "qz_sp", "qw_law", "qx_law", "qy_law", "qz_law", "yaw_sp_deg", "tilt_limited", "gp_on", "gp_points",
+    *(f"gp_mu_{k}" for k in ("wx", "wy", "wz", "ax", "ay", "az")),
+    *(f"gp_sigma_{k}" for k in ("wx", "wy", "wz", "ax", "ay", "az")), "gp_bound_cg",
+)
+
+
+def csv_row(s: Status) -> list[str]:
+    def f(v: float, n: int = 4) -> str:
+        return "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{n}f}"
+    return [f(s.t_s, 3), f(s.t_mission_s, 3), s.phase, s.vehicle_mode, str(int(s.armed)),
+            *(f(v) for v in s.pos_ned_m), *(f(v) for v in s.vel_ned_m_s), f(s.yaw_deg, 2), f(s.pos_std_m),
+            *(f(v) for v in s.ref_ned_m), *(f(v) for v in s.goal_ned_m), str(s.hop), f(s.psi, 6), f(s.G, 6),
+            f(s.log_G_camera, 5), f(s.gamma, 6), str(s.n_neighbours), str(s.nearest_sysid),
+            f(s.nearest_m if math.isfinite(s.nearest_m) else math.nan, 3), str(s.stale_neighbours),
+            f(s.thrust_norm), *(f(v, 5) for v in s.quat_sp), *(f(v, 5) for v in s.quat_law), f(s.yaw_sp_deg, 2), str(int(s.tilt_limited)),
+            str(int(s.gp_on)), str(s.gp_points), *(f(v, 5) for v in s.gp_mean), *(f(v, 5) for v in s.gp_std),
+            f(s.gp_bound_cg, 4)]
+
+
+class Companion:
+    """Wires the link, the swarm bus and the agent; supervises."""
+
+    def __init__(self, config: CompanionConfig, report: Callable[[str], None],
+                 on_status: Callable[[Status, dict], None] | None = None) -> None:
+        self.cfg = config
         self.report = report
-        self.seq = FlightSequence(cfg.sequence)
-        self.est = TranslationEstimator(cfg.estimator)
-        self.status = VehicleStatus(mode=None, armed=False)
-        self.integral = np.zeros(3)
-        self.takeoff_from: np.ndarray | None = None
-        self.home_ned_m: np.ndarray | None = None
-        """Home (HOME_POSITION x, y, z): the ground the take-off height is measured from."""
-        self.yaw_hold: float | None = None
-        self.last_phase = self.seq.phase
-        self._last_report_s = -1e9
-        self._writer = None
-        self._log_file = None
-        self._accel_frd: np.ndarray | None = None
-        self._hold_ref: Reference | None = None
-        self._R_ned_frd: np.ndarray | None = None
-        self._last_tick_s: float | None = None
+        self.on_status = on_status
+        self.stop_event = threading.Event()
 
-    def run(self, stop_event: threading.Event) -> int:
+    def run(self) -> int:
         cfg = self.cfg
-        if cfg.log_csv is not None:
-            self._log_file = cfg.log_csv.open("w", newline="")
-            self._writer = csv.writer(self._log_file)
-            self._writer.writerow(
-                ["t_s", "phase", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s",
-                 "ref_x_m", "ref_y_m", "ref_z_m", "thrust_norm", "qw", "qx", "qy", "qz"]
-            )
+        spec = parse_connection(cfg.connect)
+        mission = None
+        if cfg.mission_file is not None:
+            from mission.model import load_mission
+            from mission.source import MissionError
+            try:
+                mission = load_mission(cfg.mission_file)
+            except MissionError as exc:
+                raise MissionFetchError(str(exc).splitlines()[0]) from None
+        conn = open_connection(spec, source_system=cfg.vehicle_sysid or 1, source_component=COMPID_ONBOARD_COMPUTER)
+        try:
+            self.report(f"waiting for a vehicle heartbeat on {cfg.connect} ...")
+            ident = wait_vehicle_heartbeat(conn, cfg.heartbeat_timeout_s, cfg.vehicle_sysid)
+            conn.mav.srcSystem = ident.sysid
+            tlog = TlogWriter(cfg.tlog) if cfg.tlog is not None else None
+            try:
+                return self._fly(conn, ident, VehicleLink(conn, ident.sysid, tlog), mission)
+            finally:
+                if tlog is not None:
+                    tlog.close()
+        finally:
+            conn.close()
+
+    def _flight_config(self, mission, sysid: int) -> FlightConfig:  # type: ignore[no-untyped-def]
+        from dataclasses import replace
+        cfg = self.cfg
+        if mission is None:
+            fc = FlightConfig()
+        else:
+            fc = from_mission(mission, sysid, camera=cfg.camera, gp_mode=cfg.gp_mode, mass_kg=cfg.model_mass_kg)
+        return replace(fc, mission=replace(fc.mission, start_utc_s=cfg.start_utc_s),
+                       learner=replace(fc.learner, sync_refit=cfg.sync_refit))
+
+    def _fly(self, conn, ident, link: VehicleLink, mission) -> int:  # type: ignore[no-untyped-def]
+        cfg = self.cfg
+        self.report(f"vehicle sysid {ident.sysid} found (autopilot {ident.autopilot})")
+        if mission is not None and ident.sysid not in mission.sysids:
+            raise MissionFetchError(f"vehicle sysid {ident.sysid} is not in {cfg.mission_file} (sysids {list(mission.sysids)})")
+        hover = cfg.hover_throttle
+        if hover is None:
+            hover = link.read_param("MPC_THR_HOVER")
+            self.report(f"MPC_THR_HOVER = {hover:.3f} (from vehicle)")
+        for msgid in UNUSED_STREAMS:  # nothing reads them; decoding them cost a third of a tick
+            link.set_message_interval(msgid, -1)
+        fc = self._flight_config(mission, ident.sysid)
+        schedule = None
+        if mission is not None:
+            schedule = fetch_own_schedule(conn, ident.sysid, mission, cfg.mission_file, self.report)
+        bus = None
+        if mission is not None and len(mission.sysids) > 1:
+            bus = SwarmBus(parse_swarm(cfg.swarm), ident.sysid, mission.sysids)
+            self.report(f"swarm bus {cfg.swarm}: peers {list(bus.peers)}")
+        try:
+            return Pump(self, link, bus, mission, schedule, hover, fc).run()
+        finally:
+            if bus is not None:
+                bus.close()
+
+
+class Pump:
+    """The message loop: decode into Observations, one agent step per ATTITUDE_QUATERNION."""
+
+    def __init__(self, comp: Companion, link: VehicleLink, bus: SwarmBus | None, mission, schedule,  # type: ignore[no-untyped-def]
+                 hover: float, fc: FlightConfig) -> None:
+        self.comp, self.link, self.bus = comp, link, bus
+        self.mission, self.schedule, self.hover, self.fc = mission, schedule, hover, fc
+        self.agent: Agent | None = None
+        self.obs = Observations()
+        self.rates: dict[str, int] = {}
+        self._last_phase = ""
+        self._last_report = -1e9
+
+    def _make_agent(self, home_local: np.ndarray) -> None:
+        c = self.comp.cfg
+        if self.mission is None:
+            schedule = hover_schedule(home_local, 0.0, c.altitude_m, c.hold_s)
+            origin, sysids = None, (self.link.sysid,)
+        else:
+            o = self.mission.origin
+            schedule, origin, sysids = self.schedule, (o.lat_deg, o.lon_deg, o.alt_m), self.mission.sysids
+        self.agent = Agent(self.link.sysid, schedule, sysids, origin, self.hover, self.fc, sequence=c.sequence)
+
+    def run(self) -> int:
+        c = self.comp.cfg
+        log_file = c.log_csv.open("w", newline="") if c.log_csv is not None else None
+        writer = csv.writer(log_file) if log_file is not None else None
+        if writer is not None:
+            writer.writerow(CSV_COLUMNS)
         last_msg_wall = time.monotonic()
         last_hb_wall = 0.0
         stop_wall: float | None = None
         try:
             while True:
-                now_wall = time.monotonic()
-                if stop_event.is_set() and stop_wall is None:
-                    stop_wall = now_wall
-                    self.seq.request_stop()
-                    self.report("stop requested: asking the vehicle to land")
-                if stop_wall is not None and now_wall - stop_wall > 3.0:
-                    self.report("vehicle did not confirm LAND within 3 s; leaving it to its failsafe")
+                now = time.monotonic()
+                if self.comp.stop_event.is_set() and stop_wall is None:
+                    stop_wall = now
+                    if self.agent is not None:
+                        self.agent.request_stop()
+                    self.comp.report("stop requested: asking the vehicle to land")
+                if stop_wall is not None and (self.agent is None or now - stop_wall > 3.0):
+                    if self.agent is not None:
+                        self.comp.report("vehicle did not confirm LAND within 3 s; leaving it to its failsafe")
                     return EXIT_OK
-                if now_wall - last_hb_wall >= 1.0:
+                if now - last_hb_wall >= 1.0:
                     self.link.send_heartbeat()
-                    last_hb_wall = now_wall
-                msg = self.link.recv(0.2)
+                    last_hb_wall = now
+                if self.bus is not None:
+                    got = self.bus.poll()
+                    self.obs.neighbours.extend(got.reports)
+                    self.obs.proposals.update(got.proposals)
+                msg = self.link.recv(0.05)
                 if msg is None:
-                    if time.monotonic() - last_msg_wall > cfg.link_timeout_s:
-                        self.report(f"lost the vehicle: no message for {cfg.link_timeout_s:.0f} s")
+                    if time.monotonic() - last_msg_wall > c.link_timeout_s:
+                        self.comp.report(f"lost the vehicle: no message for {c.link_timeout_s:.0f} s")
                         return EXIT_NO_VEHICLE
                     continue
                 last_msg_wall = time.monotonic()
-                done = self._handle(msg)
-                if done is not None:
-                    return done
-                if stop_wall is not None and self.status.mode == MODE_LAND:
-                    self.report("vehicle is in AUTO.LAND; companion exiting")
+                code = self._handle(msg, writer)
+                if code is not None:
+                    return code
+                if stop_wall is not None and self.agent is not None and self.agent.status.mode == MODE_LAND:
+                    self.comp.report("vehicle is in AUTO.LAND; companion exiting")
                     return EXIT_OK
         finally:
-            if self._log_file is not None:
-                self._log_file.close()
+            if log_file is not None:
+                log_file.close()
+            if self.agent is not None:
+                self.agent.close()
 
-    def _handle(self, msg) -> int | None:  # type: ignore[no-untyped-def]
+    def _handle(self, msg, writer) -> int | None:  # type: ignore[no-untyped-def]
         mtype = msg.get_type()
+        o = self.obs
+        self.rates[mtype] = self.rates.get(mtype, 0) + 1
         if mtype == "HEARTBEAT":
             try:
                 mode = Px4Mode.from_custom_mode(msg.custom_mode)
             except ValueError:
                 mode = None
-            self.status = VehicleStatus(mode=mode, armed=bool(msg.base_mode & MODE_FLAG_SAFETY_ARMED))
+            o.status = VehicleStatus(mode=mode, armed=bool(msg.base_mode & MODE_FLAG_SAFETY_ARMED))
         elif mtype == "HIGHRES_IMU":
-            self._propagate(msg.time_usec / 1e6)
-            self._accel_frd = np.array([msg.xacc, msg.yacc, msg.zacc])
+            o.imu.append((msg.time_usec / 1e6, np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
+                          np.array([msg.xacc, msg.yacc, msg.zacc])))
         elif mtype == "LOCAL_POSITION_NED":
-            self._propagate(msg.time_boot_ms / MS_PER_S)
-            self.est.update_position_velocity(
-                msg.time_boot_ms / MS_PER_S,
-                np.array([msg.x, msg.y, msg.z]), np.array([msg.vx, msg.vy, msg.vz]),
-            )
+            o.position.append((msg.time_boot_ms / MS_PER_S, np.array([msg.x, msg.y, msg.z]),
+                               np.array([msg.vx, msg.vy, msg.vz])))
         elif mtype == "HOME_POSITION":
-            self.home_ned_m = np.array([msg.x, msg.y, msg.z])
+            local = np.array([msg.x, msg.y, msg.z])
+            o.home = (local, (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3))
+            if self.agent is None:
+                self._make_agent(local)
+                if self.mission is None:  # hover job: the mission frame is the vehicle's own
+                    o.home = (local, None)  # type: ignore[assignment]
+        elif mtype == "SYSTEM_TIME":
+            if msg.time_unix_usec > 0:  # PX4 sends 0 until it has a UTC source
+                o.system_time = (msg.time_boot_ms / MS_PER_S, msg.time_unix_usec / 1e6)
         elif mtype == "COMMAND_ACK":
-            self.seq.on_command_ack(msg.command, msg.result)
+            o.acks.append((msg.command, msg.result))
         elif mtype == "ATTITUDE_QUATERNION":
-            return self._tick(msg)
+            o.attitude.append((msg.time_boot_ms / MS_PER_S, np.array([msg.q1, msg.q2, msg.q3, msg.q4])))
+            return self._tick(msg.time_boot_ms, writer)
         return None
 
-    def _tick(self, msg) -> int | None:  # type: ignore[no-untyped-def]
-        t_s = msg.time_boot_ms / MS_PER_S
-        q = np.array([msg.q1, msg.q2, msg.q3, msg.q4])
-        self._propagate(t_s)
-        self._R_ned_frd = matrix_from_quat_wxyz(q)
-        for cmd in self.seq.step(t_s, self.status):
+    def _tick(self, time_boot_ms: int, writer) -> int | None:  # type: ignore[no-untyped-def]
+        t_s = time_boot_ms / MS_PER_S
+        agent = self.agent
+        if agent is None:  # no HOME_POSITION yet: idle setpoint, proof of life only
+            self.link.send_attitude_target(time_boot_ms, np.array([1.0, 0.0, 0.0, 0.0]), 0.0)
+            keep = self.obs
+            self.obs = Observations(home=keep.home, system_time=keep.system_time, status=keep.status)
+            return None
+        res = agent.step(self.obs, t_s)
+        self.obs = Observations()
+        for cmd in res.commands:
             self.link.send_command(cmd)
-        if self.seq.phase is not self.last_phase:
-            self.report(f"t={t_s:7.2f}s {self.seq.phase.value}" + (f": {self.seq.reason}" if self.seq.reason else ""))
-            self.last_phase = self.seq.phase
-        phase = self.seq.phase
-        if phase is Phase.FAILED:
-            return EXIT_FAILED
-        if phase in (Phase.DONE, Phase.YIELDED):
-            return EXIT_OK
-
-        yaw_now = yaw_from_quat_wxyz(q)
-        if self.seq.commanding and self.est.initialized:
-            est = self.est.estimate()
-            if self.takeoff_from is None:
-                self.takeoff_from = est.pos_ned_m.copy()
-                self.yaw_hold = yaw_now
-                self.integral = np.zeros(3)
-            ref = self._reference(t_s)
-            # integrate over the vehicle-clock time since the last tick (bounded against gaps)
-            dt = min(max(t_s - self._last_tick_s, 0.0), MAX_CONTROL_DT_S) if self._last_tick_s is not None else 0.0
-            cmd, self.integral = position_control_step(
-                est.pos_ned_m, est.vel_ned_m_s, ref, self.integral, dt, self.cfg.mass_kg, self.cfg.gains
-            )
-            quat, thrust = cmd.quat_wxyz, thrust_to_normalized(cmd.thrust_n, self.cfg.mass_kg, self.hover)
-            self._log(t_s, est, ref, thrust, quat)
-            self._maybe_status(t_s, est.pos_ned_m, ref)
-            hold = self.cfg.hold_s
-            if hold is not None and self.seq.flying_since_s is not None:
-                if t_s - self.seq.flying_since_s > self._climb_time_s() + hold:
-                    self.seq.request_stop()
-        else:
-            # Idle setpoint: level at the current heading, zero thrust (proof of life).
-            quat, thrust = attitude_from_force(np.array([0.0, 0.0, -1.0]), yaw_now)[0], 0.0
-        self._last_tick_s = t_s
-        self.link.send_attitude_target(msg.time_boot_ms, quat, thrust)
+        tgt = res.target
+        self.link.send_attitude_target(time_boot_ms, tgt.quat_wxyz, tgt.thrust_norm, tgt.body_rates_frd_rad_s)
+        if self.bus is not None:
+            if res.bus.odometry:
+                self.bus.publish(agent.own_state(t_s))
+            if res.bus.proposal_utc_s is not None:
+                self.bus.propose_start(res.bus.proposal_utc_s, time_boot_ms)
+        s = res.status
+        if writer is not None:
+            writer.writerow(csv_row(s))
+        self._report(s)
+        if res.done:
+            self.comp.report(f"t={t_s:7.2f}s {s.phase}" + (f": {s.note}" if s.note else ""))
+            return EXIT_FAILED if res.exit_failed else EXIT_OK
         return None
 
-    def _propagate(self, t_s: float) -> None:
-        """Predict the estimate forward to ``t_s`` with the latest specific force and attitude."""
-        if self._accel_frd is not None and self._R_ned_frd is not None:
-            self.est.predict(t_s, self._accel_frd, self._R_ned_frd)
-
-    def _climb_time_s(self) -> float:
-        return max(self.cfg.altitude_m / self.cfg.climb_rate_m_s, 1.0)
-
-    def _reference(self, t_s: float) -> Reference:
-        assert self.takeoff_from is not None and self.seq.flying_since_s is not None
-        if self.seq.phase is Phase.LANDING:
-            if self._hold_ref is None:  # freeze where the reference is when the stop comes
-                last = self._reference_flying(t_s)
-                self._hold_ref = Reference(pos_ned_m=last.pos_ned_m, yaw_rad=last.yaw_rad)
-            return self._hold_ref
-        return self._reference_flying(t_s)
-
-    def _reference_flying(self, t_s: float) -> Reference:
-        assert self.takeoff_from is not None and self.seq.flying_since_s is not None
-        start = self.takeoff_from
-        goal = start.copy()
-        # Height above home, as PX4 measures take-off altitude; before any HOME_POSITION,
-        # above the estimated start (which carries the filter's start-up error).
-        ground_z = self.home_ned_m[2] if self.home_ned_m is not None else start[2]
-        goal[2] = ground_z - self.cfg.altitude_m
-        p, v, a = min_jerk_segment(start, goal, self._climb_time_s(), t_s - self.seq.flying_since_s)
-        return Reference(pos_ned_m=p, vel_ned_m_s=v, acc_ned_m_s2=a, yaw_rad=float(self.yaw_hold or 0.0))
-
-    def _log(self, t_s, est, ref, thrust, quat) -> None:  # type: ignore[no-untyped-def]
-        if self._writer is None:
-            return
-        self._writer.writerow(
-            [f"{t_s:.3f}", self.seq.phase.name, *(f"{v:.4f}" for v in est.pos_ned_m),
-             *(f"{v:.4f}" for v in est.vel_ned_m_s), *(f"{v:.4f}" for v in ref.pos_ned_m),
-             f"{thrust:.4f}", *(f"{v:.5f}" for v in quat)]
-        )
-
-    def _maybe_status(self, t_s: float, pos_ned_m: np.ndarray, ref: Reference) -> None:
-        if t_s - self._last_report_s >= 5.0:
-            self._last_report_s = t_s
-            ground_z = self.home_ned_m[2] if self.home_ned_m is not None else 0.0
-            ours = self.status.mode == MODE_OFFBOARD
-            target = f"ref {ground_z - ref.pos_ned_m[2]:5.2f} m" if ours else (
-                self.status.mode.name if self.status.mode else "vehicle mode unknown")
-            self.report(
-                f"t={t_s:7.2f}s alt={ground_z - pos_ned_m[2]:5.2f} m ({target}) "
-                f"pos N={pos_ned_m[0]:6.2f} E={pos_ned_m[1]:6.2f}"
-            )
+    def _report(self, s: Status) -> None:
+        if self.comp.on_status is not None:
+            bus = self.bus.counters.__dict__ if self.bus is not None else {}
+            self.comp.on_status(s, {"link": dict(self.rates), "bus": dict(bus)})
+        if s.phase != self._last_phase:
+            self._last_phase = s.phase
+            tm = "" if s.t_mission_s is None else f" (mission t={s.t_mission_s:.2f}s)"
+            self.comp.report(f"t={s.t_s:7.2f}s {s.phase}{tm}" + (f": {s.note}" if s.note else ""))
+        if s.t_s - self._last_report >= 5.0 and self.comp.on_status is None:
+            self._last_report = s.t_s
+            nb = f" nearest {s.nearest_sysid} at {s.nearest_m:.2f} m" if s.n_neighbours else ""
+            self.comp.report(
+                f"t={s.t_s:7.2f}s {s.phase} {s.vehicle_mode} pos N={s.pos_ned_m[0]:.2f} E={s.pos_ned_m[1]:.2f} "
+                f"alt={-s.pos_ned_m[2]:.2f} err={np.linalg.norm(s.pos_ned_m - s.ref_ned_m):.2f} m "
+                f"psi={s.psi:.3g} G={s.G:.3g}{nb}")
 
 
 __all__ = ["Companion", "CompanionConfig", "LinkError", "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_NO_VEHICLE"]

@@ -4,20 +4,25 @@ What a quadrotor behind PX4's attitude loop can observe (issue: the paper's six 
 
 - Force residuals (outputs 3-5, m/s^2, body FRD) are observed directly: the accelerometer
   measures the specific force f of every non-gravity force, so
-      y_lin = f_meas - R^T a_cmd,
-  a_cmd the rotor acceleration we asked for (thrust along the commanded axis, through the
-  model mass and MPC_THR_HOVER). This is companion.core.control.gp_target for the linear
-  block (R^T(a_ned - g e3) = v_dot - v x Omega - R^T g e3) with u the applied command. It
-  holds a disturbance force, drag, a wrong mass or hover throttle, and the attitude lag.
-  The compensation is exact in form: the law subtracts mu from its demand.
+      y_lin = f_meas - (0, 0, -T_cmd / m),
+  T_cmd the collective thrust we asked for (through the model mass and MPC_THR_HOVER),
+  which the rotors deliver along body -z whatever attitude the vehicle has reached. This
+  is companion.core.control.gp_target for the linear block (R^T(a_ned - g e3) = v_dot -
+  v x Omega - R^T g e3) with u the thrust applied. It holds a disturbance force, drag, a
+  wrong mass or hover throttle. Measuring it against the commanded *attitude* instead
+  would add the attitude loop's lag, which the compensation itself excites (each change of
+  the mean tilts the vehicle): that closed a feedback loop that drove the mean away within
+  seconds of switching compensation on. The law subtracts mu from its demand.
 - Torque residuals (outputs 0-2, rad/s^2) are not observed: PX4 owns the torques. What a
   torque disturbance leaves visible is the attitude tracking error e = (R_sp^T R - R^T
   R_sp)^vee / 2 it causes against the setpoint we sent. Through PX4's attitude loop
   (proportional gain w_att = MC_ROLL_P) that error corresponds to an angular acceleration
-  y_rot = w_att^2 e, which is what is learned, and it is compensated through the attitude
-  setpoint (pre-rotated by -mu_rot / w_att^2). PX4's rate-loop integrator removes a
-  steady torque by itself within about a second, so the rotational outputs see only the
-  transients; they are logged with sigma and the bound like the others.
+  y_rot = w_att^2 e, which is what is learned. It can be compensated through the attitude
+  setpoint (pre-rotated by -mu_rot / w_att^2, ``compensate_rotation``), off by default:
+  the tracking error is mostly the loop's lag in manoeuvres, not a torque, and PX4's
+  rate-loop integrator removes a steady torque by itself within about a second, so the
+  rotational outputs see transients; they are logged with sigma and the bound like the
+  others.
 
 Both targets are averaged over the sample period (1 / sample_hz), as are the inputs' times,
 which filters the 50 Hz noise and the one-tick setpoint lag.
@@ -55,6 +60,7 @@ class LearnerConfig:
     refit_period_s: float = 5.0  # vehicle time between hyperparameter refits
     attitude_p_1_s: float = 6.5  # PX4 MC_ROLL_P default; maps attitude error to angular acceleration
     sync_refit: bool = False
+    compensate_rotation: bool = False  # pre-rotate the attitude setpoint by -mu_rot / w_att^2 (module docstring)
     install_delay_s: float = 1.0  # vehicle time from snapshot to install with sync_refit
 
     def __post_init__(self) -> None:

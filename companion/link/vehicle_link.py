@@ -86,6 +86,12 @@ class VehicleLink:
             float(thrust_norm),
         ))
 
+    def set_message_interval(self, msgid: int, interval_us: float) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL on this link (-1 stops the stream, 0 restores the default)."""
+        nan = float("nan")
+        self._send(self.conn.mav.command_long_encode(self.sysid, COMPID_AUTOPILOT, 511, 0, float(msgid),
+                                                     float(interval_us), nan, nan, nan, nan, 0.0))
+
     def read_param(self, name: str, timeout_s: float = 1.0, attempts: int = 3) -> float:
         """PARAM_REQUEST_READ by name, bounded retries (wall time: before control starts)."""
         for _ in range(attempts):

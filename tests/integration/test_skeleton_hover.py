@@ -3,8 +3,9 @@
 The verdict comes from the mock's own truth log (DESIGN §7), never from the companion's
 belief. Pass: the UAV reaches 5 m and holds it for 20 s of sim time.
 
-The 20 s hold window starts when the vehicle first comes within 0.3 m of 5 m (the
-issue's band), in both cases.
+The 20 s hold window starts when the companion ends its take-off leg and starts holding
+(its first "mission" row in the internals CSV), not when the vehicle first enters the
+band under test, so the entry into the band is inside the window and is judged too.
 
 Tolerances:
 - noise off: ±0.3 m (the issue's figure); the controller's steady state is exact here,
@@ -12,9 +13,8 @@ Tolerances:
 - noise on (position σ = 1 m, attitude σ = 0.5°, the paper's figures, white, at 30 Hz):
   the companion's filter (IMU-driven, with accelerometer bias) has a steady-state
   altitude σ ≈ 0.09 m by its own covariance, correlated over seconds, so a 20 s window
-  mean of ±0.07 m is ordinary (measured over seeds 1, 2, 7: window RMS 0.07–0.11 m, the
-  max being the entry into the 0.3 m band). ±0.5 m is ≈ 5σ, so the max over a 20 s window is not a coin toss, and
-  RMS ≤ 0.2 m (≈ 2σ).
+  mean of ±0.07 m is ordinary. ±0.5 m is ≈ 5σ, so the max over a 20 s window is not a
+  coin toss, and RMS ≤ 0.2 m (≈ 2σ).
 """
 
 from __future__ import annotations
@@ -60,18 +60,24 @@ def fly_hover(procs, free_udp_ports, tmp_path: Path, noise: str) -> dict[str, np
     assert mock.returncode == 0, procs.output(mock)
     comp.wait(timeout=15)
     out, err = procs.output(comp)
-    assert "flying" in out, out + err
+    assert "mission" in out, out + err
     assert "Traceback" not in err and "Traceback" not in procs.output(mock)[1]
     return read_truth(truth)
 
 
-def hold_window(tr: dict[str, np.ndarray], band_m: float = 0.3) -> tuple[np.ndarray, float]:
-    """Altitude errors over the 20 s after the vehicle first comes within ``band_m`` of 5 m."""
+def hold_start_s(companion_csv: Path) -> float:
+    """Vehicle time of the companion's first hold tick (the take-off leg done)."""
+    with companion_csv.open() as f:
+        for r in csv.DictReader(f):
+            if r["phase"] == "mission":
+                return float(r["t_s"])
+    raise AssertionError(f"{companion_csv}: the companion never reached its hold")
+
+
+def hold_window(tr: dict[str, np.ndarray], t0: float) -> tuple[np.ndarray, float]:
+    """Altitude errors over the 20 s of the hold, from its start ``t0`` (sim time)."""
     alt = -tr["z_m"]
     t = tr["t_s"]
-    near = np.nonzero(np.abs(alt - ALT_M) <= band_m)[0]
-    assert near.size, f"never within {band_m} m of {ALT_M} m; max altitude {alt.max():.2f} m"
-    t0 = t[near[0]]
     win = (t >= t0) & (t <= t0 + HOLD_S)
     assert t[win][-1] - t0 >= HOLD_S - 0.05, "truth log ends before the 20 s hold window"
     return alt[win] - ALT_M, t0
@@ -101,7 +107,7 @@ def test_hover_5m_noise_off(procs, free_udp_ports, tmp_path):
     answers = counts.get(("SET_ATTITUDE_TARGET", 1, 191), 0)
     assert ticks > 1000 and abs(ticks - answers) <= 2, (ticks, answers)
     assert counts.get(("COMMAND_LONG", 1, 191), 0) >= 2  # OFFBOARD and arm
-    err, t0 = hold_window(tr)
+    err, t0 = hold_window(tr, hold_start_s(tmp_path / "companion.csv"))
     assert np.max(np.abs(err)) <= 0.3, f"max altitude error {np.max(np.abs(err)):.3f} m after t={t0:.1f} s"
     horiz = np.hypot(tr["x_m"] - tr["x_m"][0], tr["y_m"] - tr["y_m"][0])
     assert horiz.max() < 0.3, f"drifted {horiz.max():.2f} m horizontally"
@@ -109,6 +115,6 @@ def test_hover_5m_noise_off(procs, free_udp_ports, tmp_path):
 
 def test_hover_5m_paper_noise(procs, free_udp_ports, tmp_path):
     tr = fly_hover(procs, free_udp_ports, tmp_path, "on")
-    err, t0 = hold_window(tr)
+    err, t0 = hold_window(tr, hold_start_s(tmp_path / "companion.csv"))
     assert np.max(np.abs(err)) <= 0.5, f"max altitude error {np.max(np.abs(err)):.3f} m after t={t0:.1f} s"
     assert np.sqrt(np.mean(err**2)) <= 0.2

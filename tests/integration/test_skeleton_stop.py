@@ -32,7 +32,7 @@ def test_ctrl_c_lands_cleanly(procs, free_udp_ports, tmp_path):
     t_sim = 0.0
     while time.monotonic() < deadline and comp.poll() is None:
         out, _ = procs.output(comp)
-        stamps = [float(m) for m in re.findall(r"t=\s*([0-9.]+)s alt=", out)]
+        stamps = [float(m) for m in re.findall(r"t=\s*([0-9.]+)s mission OFFBOARD", out)]
         t_sim = stamps[-1] if stamps else 0.0
         if t_sim >= 14.0:
             break
