@@ -22,20 +22,22 @@ def test_90_deg_yaw_maps_body_x_to_east():
 
 
 def test_thrust_along_body_minus_z_lifts():
-    """Below its target the controller asks for more than hover thrust, with the body z
-    axis pointing down, so the rotor force R·(0, 0, −T) points up (negative NED z)."""
-    from companion.core.position_control import PositionGains, Reference, position_control_step
+    """Below its target the law asks for more than hover thrust, with the body z axis
+    pointing down, so the rotor force R·(0, 0, −T) points up (negative NED z)."""
+    from companion.core import control, navfn
+    from companion.core.quad_mapping import QuadParams, law_to_quad
 
-    m = 1.3
-    cmd, _ = position_control_step(
-        np.zeros(3), np.zeros(3), Reference(pos_ned_m=np.array([0.0, 0.0, -5.0])), np.zeros(3), 0.02, m,
-        PositionGains(),
-    )
-    R = matrix_from_quat_wxyz(cmd.quat_wxyz)
-    assert cmd.thrust_n > m * G0_M_S2
+    nav, ctrl = navfn.NavParams(camera=None), control.ControlParams()
+    I = np.eye(3)[None]
+    z = np.zeros((1, 3))
+    out = control.control_law(I, z, z, z, I, np.array([[0.0, 0.0, -5.0]]), np.zeros((1, 0, 3)), np.zeros((1, 0, 3)),
+                              nav, ctrl)
+    sp = law_to_quad(np.eye(3), out.u[0, 3:], out.nav.dpsi[0, :3], 0.0, 0.02, ctrl.mass_kg, 1.0, QuadParams())
+    R = matrix_from_quat_wxyz(sp.quat_wxyz)
+    assert sp.thrust_n > ctrl.mass_kg * G0_M_S2
     assert_allclose(R @ [0, 0, 1], [0, 0, 1], atol=1e-12)  # level, body z down
-    force_ned = R @ np.array([0.0, 0.0, -cmd.thrust_n])
-    assert force_ned[2] < -m * G0_M_S2  # net upward beyond gravity: it climbs
+    force_ned = R @ np.array([0.0, 0.0, -sp.thrust_n])
+    assert force_ned[2] < -ctrl.mass_kg * G0_M_S2  # net upward beyond gravity: it climbs
 
 
 def test_hover_force_gives_level_attitude_at_heading():
