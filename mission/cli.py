@@ -193,7 +193,7 @@ def _link_options(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="mission", description="Swarm missions: validate, upload, download.")
+    parser = _Parser(prog="mission", description="Swarm missions: validate, upload, download, fly.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     v = sub.add_parser("validate", help="check a mission file (exit 0 valid, 2 invalid)")
     v.add_argument("file")
@@ -211,7 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--mission", help="also say whether the vehicle holds its schedule of this mission file")
     _link_options(d)
     d.set_defaults(func=cmd_download)
-    # `mission fly FILE --sitl ...` (the SITL runner) registers here when it exists.
+    from mission.fly_cli import add_fly_parser
+    add_fly_parser(sub)
     return parser
 
 
@@ -221,7 +222,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "func", None):
-            raise UsageError("mission: a command is required: validate, upload or download (see mission --help)")
+            raise UsageError("mission: a command is required: validate, upload, download or fly (see mission --help)")
         if getattr(args, "debug", False):
             import logging
             logging.basicConfig(level=logging.DEBUG, format="%(name)s: %(message)s")
