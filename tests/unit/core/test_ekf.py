@@ -1,4 +1,4 @@
-"""NavEkf against independent references: scipy's Rotation, central differences, closed-form
+"""NavEkf and its model (companion.core.ekf_model) against independent references: scipy's Rotation, central differences, closed-form
 trajectories, Monte Carlo statistics of its own noise model, and hostile input.
 
 Tolerances, each derived where it is used:
@@ -29,9 +29,10 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from companion.core import se3
-from companion.core.ekf import (
-    EkfConfig, EkfCounters, EkfNotInitialized, NavEkf, NominalState, difference, inject, process_noise,
-    quat_exp, quat_log, quat_mul, quat_to_dcm, right_jacobian, step,
+from companion.core.ekf import EkfConfig, EkfCounters, EkfNotInitialized, NavEkf
+from companion.core.ekf_model import (
+    NominalState, difference, inject, process_noise, quat_exp, quat_log, quat_mul, quat_to_dcm, right_jacobian,
+    step, trapezoid_error_var,
 )
 from companion.units import G0_M_S2
 
@@ -157,6 +158,29 @@ def test_process_noise_matches_the_mocks_sample_noise():
     np.testing.assert_allclose(np.var(dx, axis=0), np.diag(Q)[:9], rtol=0.05)
     cov_pv = np.mean(dx[:, 0:3] * dx[:, 3:6], axis=0)
     np.testing.assert_allclose(cov_pv, np.diag(Q[0:3, 3:6]), rtol=0.05)
+
+
+def test_trapezoid_error_term_is_exact_for_a_quadratic_and_silent_on_white_noise():
+    """Reference: for u(t) = c t^2 the trapezoid's error over dt is exactly c dt^3 / 6
+    (= dt^3 u'' / 12), which the variance must reproduce when the noise densities are
+    negligible. On white noise at the mock's densities (no curvature) the term must stay a
+    few per cent of the white-noise Q it sits beside (E max(0, X - E X) for X ~ sigma^2
+    chi2(1) is ~0.4 sigma^2 here, scaled by dt^2/144 against dt: bound 5 %)."""
+    quiet = replace(CFG, gyro_noise_density_rad_s_rt_hz=1e-12, accel_noise_density_m_s2_rt_hz=1e-12)
+    c = np.array([3.0, -1.0, 0.5])
+    t = (0.98, 1.0, 1.02)
+    u = tuple(c * tk ** 2 for tk in t)
+    exact = np.abs(c) * DT_S ** 3 / 6.0  # trapezoid minus integral of c t^2 over one step
+    vg, va = trapezoid_error_var(quiet, t, u, u, DT_S)
+    np.testing.assert_allclose(np.sqrt(vg), exact, rtol=1e-6)
+    np.testing.assert_allclose(np.sqrt(va), exact, rtol=1e-6)
+    rng = np.random.default_rng(5)
+    sg = CFG.gyro_noise_density_rad_s_rt_hz / math.sqrt(DT_S)
+    sa = CFG.accel_noise_density_m_s2_rt_hz / math.sqrt(DT_S)
+    extra = np.array([np.concatenate(trapezoid_error_var(
+        CFG, t, tuple(rng.normal(0, sg, (3, 3))), tuple(rng.normal(0, sa, (3, 3))), DT_S)) for _ in range(4000)])
+    Q = np.diag(process_noise(CFG, DT_S))
+    assert extra[:, :3].mean() < 0.05 * Q[6] and extra[:, 3:].mean() < 0.05 * Q[3]
 
 
 def test_config_rejects_nonpositive_or_nonfinite_values():
