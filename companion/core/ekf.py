@@ -140,7 +140,7 @@ class NavEkf:
         self._last_t = {"imu": -math.inf, "attitude": -math.inf, "position": -math.inf}
         self._imu: tuple[float, np.ndarray, np.ndarray] | None = None
         self._hist: tuple[float, np.ndarray, np.ndarray] | None = None  # the IMU sample before _imu
-        self._Q = (math.nan, np.zeros((N_X, N_X)))
+        self._Q = (-1.0, np.zeros((N_X, N_X)))
         self._restart()
 
     def _restart(self) -> None:
@@ -285,7 +285,7 @@ class NavEkf:
         x, dt, kf = self._x, t_s - self._t_s, self._kf
         assert x is not None
         self._x, kf.F = step(x, gyro, accel, dt)
-        if self._Q[0] != dt:
+        if abs(self._Q[0] - dt) > 1e-9:  # Q for this dt (a ns apart: the same step, round-off in t_s)
             self._Q = (dt, process_noise(self._cfg, dt))
         kf.Q = self._Q[1]
         if extra is not None:  # the trapezoid's error: on dtheta (body), on dv (NED) and dp = dv dt / 2
