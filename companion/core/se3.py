@@ -211,8 +211,10 @@ def ad(xi: np.ndarray, eta: np.ndarray) -> np.ndarray:
 def ad_star(xi: np.ndarray, mu: np.ndarray) -> np.ndarray:
     """ad*_xi mu = (pi x w + p x v, p x w) for xi = (w, v), mu = (pi, p) (PAPER_NOTES 11).
 
-    The paper prints (mu x xi - alpha x beta, -xi x beta); the printed first term has the
-    wrong sign on alpha x beta; this form is the dual of :func:`ad` (tested).
+    This is the paper's printed form (section II) with its letters renamed: the paper writes
+    ad*_(xi, alpha)(mu, beta) = (mu x xi - alpha x beta, -xi x beta) with xi = w, alpha = v,
+    mu = pi, beta = p, and -v x p = p x v, -w x p = p x w, so the two agree term by term.
+    It is the dual of :func:`ad`: <ad*_xi mu, eta> = <mu, ad_xi eta> (both tested).
     """
     w, v = xi[..., :3], xi[..., 3:]
     pi, p = mu[..., :3], mu[..., 3:]

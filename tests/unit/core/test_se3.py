@@ -123,6 +123,21 @@ def test_ad_star_is_dual_of_ad(xi, mu, eta):
     assert abs(lhs - rhs) <= 1e-11 * (1.0 + abs(rhs))
 
 
+@given(vec6, vec6)
+@settings(max_examples=150, deadline=None)
+def test_ad_star_equals_the_paper_as_printed(xi, mu):
+    """Reference: the paper's section II formula typed as printed (numpy.cross),
+    ad*_(xi, alpha)(mu, beta) = (mu x xi - alpha x beta, -xi x beta) with xi = w, alpha = v,
+    mu = pi, beta = p. It agrees with se3.ad_star term by term (the docstring's claim);
+    flipping the sign of either printed term fails this. Tolerance as for ad (rounding)."""
+    w, v, pi, p = xi[:3], xi[3:], mu[:3], mu[3:]
+    printed = np.concatenate([np.cross(pi, w) - np.cross(v, p), -np.cross(w, p)])
+    np.testing.assert_allclose(se3.ad_star(xi, mu), printed, atol=1e-12)
+    wrong = np.concatenate([np.cross(pi, w) + np.cross(v, p), -np.cross(w, p)])  # the sign the old docstring suggested
+    if np.linalg.norm(np.cross(v, p)) > 1e-6:
+        assert not np.allclose(se3.ad_star(xi, mu), wrong, atol=1e-12)
+
+
 @given(vec6)
 @settings(max_examples=100, deadline=None)
 def test_ad_star_inertia_does_no_work(xi):
