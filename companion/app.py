@@ -34,6 +34,9 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_NO_VEHICLE = 3
 
+MAX_DRAIN = 500
+"""Most messages handled before a step (a 1 s backlog of PX4's onboard streams is ~300)."""
+
 UNUSED_STREAMS = (33, 331)
 """GLOBAL_POSITION_INT and ODOMETRY: PX4 streams them on the onboard link (50 and 30 Hz);
 the companion estimates from HIGHRES_IMU, ATTITUDE_QUATERNION and LOCAL_POSITION_NED."""
@@ -237,6 +240,7 @@ class Pump:
         self.rates: dict[str, int] = {}
         self._last_phase = ""
         self._last_report = -1e9
+        self.skipped_ticks = 0
 
     def _make_agent(self, home_local: np.ndarray) -> None:
         c = self.comp.cfg
@@ -283,7 +287,21 @@ class Pump:
                         return EXIT_NO_VEHICLE
                     continue
                 last_msg_wall = time.monotonic()
-                code = self._handle(msg, writer)
+                # Drain what is already waiting, then step once on the newest tick: a
+                # companion that fell behind (a loaded computer, real time) answers the
+                # latest telemetry instead of working through a growing backlog of stale
+                # ticks. In lockstep only one tick is ever waiting, so nothing changes there.
+                tick = None
+                for _ in range(MAX_DRAIN):
+                    if msg.get_type() == "ATTITUDE_QUATERNION":
+                        if tick is not None:
+                            self.skipped_ticks += 1
+                        tick = msg
+                    self._handle(msg)
+                    msg = self.link.recv(0.0)
+                    if msg is None:
+                        break
+                code = self._tick(tick, writer) if tick is not None else None
                 if code is not None:
                     return code
                 if stop_wall is not None and self.agent is not None and self.agent.status.mode == MODE_LAND:
@@ -295,7 +313,7 @@ class Pump:
             if self.agent is not None:
                 self.agent.close()
 
-    def _handle(self, msg, writer) -> int | None:  # type: ignore[no-untyped-def]
+    def _handle(self, msg) -> None:  # type: ignore[no-untyped-def]
         mtype = msg.get_type()
         o = self.obs
         self.rates[mtype] = self.rates.get(mtype, 0) + 1
@@ -325,10 +343,9 @@ class Pump:
             o.acks.append((msg.command, msg.result))
         elif mtype == "ATTITUDE_QUATERNION":
             o.attitude.append((msg.time_boot_ms / MS_PER_S, np.array([msg.q1, msg.q2, msg.q3, msg.q4])))
-            return self._tick(msg.time_boot_ms, writer)
-        return None
 
-    def _tick(self, time_boot_ms: int, writer) -> int | None:  # type: ignore[no-untyped-def]
+    def _tick(self, msg, writer) -> int | None:  # type: ignore[no-untyped-def]
+        time_boot_ms = msg.time_boot_ms
         t_s = time_boot_ms / MS_PER_S
         agent = self.agent
         if agent is None:  # no HOME_POSITION yet: idle setpoint, proof of life only
@@ -359,7 +376,8 @@ class Pump:
     def _report(self, s: Status) -> None:
         if self.comp.on_status is not None:
             bus = self.bus.counters.__dict__ if self.bus is not None else {}
-            self.comp.on_status(s, {"link": dict(self.rates), "bus": dict(bus)})
+            self.comp.on_status(s, {"link": dict(self.rates), "bus": dict(bus), "skipped_ticks": self.skipped_ticks,
+                                    "bad_frames": self.link.counters.bad_frames})
         if s.phase != self._last_phase:
             self._last_phase = s.phase
             tm = "" if s.t_mission_s is None else f" (mission t={s.t_mission_s:.2f}s)"

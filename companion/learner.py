@@ -61,6 +61,8 @@ class LearnerConfig:
     attitude_p_1_s: float = 6.5  # PX4 MC_ROLL_P default; maps attitude error to angular acceleration
     sync_refit: bool = False
     compensate_rotation: bool = False  # pre-rotate the attitude setpoint by -mu_rot / w_att^2 (module docstring)
+    fit_restarts: int = 0  # random optimizer starts beyond the current and the initial hyperparameters
+    fit_max_iter: int = 60  # L-BFGS-B iterations per start; a warm start converges in far fewer
     install_delay_s: float = 1.0  # vehicle time from snapshot to install with sync_refit
 
     def __post_init__(self) -> None:
@@ -85,7 +87,10 @@ class Learner:
 
     def __init__(self, config: LearnerConfig) -> None:
         self.cfg = config
-        self._gp_cfg = GPConfig(window_size=config.window_n, ard=config.ard)
+        # in flight a refit starts from the installed hyperparameters (the window slid by a
+        # fifth since): two starts instead of the offline default's six
+        self._gp_cfg = GPConfig(window_size=config.window_n, ard=config.ard, n_restarts=config.fit_restarts,
+                                max_optimizer_iter=config.fit_max_iter)
         self.gp = SlidingWindowGP(self._gp_cfg)
         self._acc_t0: float | None = None
         self._acc = np.zeros(6)

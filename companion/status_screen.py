@@ -54,7 +54,7 @@ class StatusScreen:
             self._draw()
 
     def _rates_from(self, t_s: float, counts: dict) -> None:
-        if self._rate_base is not None and t_s > self._rate_base[0] + 0.5:
+        if self._rate_base is not None and t_s > self._rate_base[0] + 4.0:  # long enough for 0.5 Hz streams
             dt = t_s - self._rate_base[0]
             self._rates = {k: (v - self._rate_base[1].get(k, 0)) / dt for k, v in counts.items()}
             self._rate_base = (t_s, dict(counts))
@@ -84,6 +84,8 @@ class StatusScreen:
                             f"   Δ̄ {_num(s.gp_bound_cg, '.3f')}")
             rates = "  ".join(f"{k} {v:.0f}" for k, v in sorted(self._rates.items()) if v >= 0.5)
             t.add_row("link Hz", rates or "-")
+            t.add_row("link", f"skipped stale ticks {self._extra.get('skipped_ticks', 0)}   "
+                              f"bad frames {self._extra.get('bad_frames', 0)}")
             bus = self._extra.get("bus", {})
             if bus:
                 t.add_row("bus", f"sent {bus.get('sent', 0)}  heard {bus.get('neighbour_reports', 0)}  "

@@ -8,7 +8,9 @@ its own state, its own target and its neighbours' positions and velocities.
 
 Plant (paper eq. (1) = Newton-Euler in the body frame, DESIGN section 4), per agent:
     R_dot = R hat(Omega), q_dot = R v,
-    xi_dot = u + II# ad*_xi(II xi) + g_body + a_uk(t, R, q, Omega, v)
+    xi_dot = u + II# ad*_xi(II xi) + g_body + a_uk(t, R, q, Omega, v),   g_body = (0, R^T (0, 0, g0)),
+with ad* and II from se3 (the Euler-Poincare form), not the law's control.coriolis /
+control.gravity_body, so that a sign error there cannot cancel (tests pin both to closed forms),
 i.e. J Omega_dot = J Omega x Omega + J u_rot + ..., m v_dot = m v x Omega + m u_lin + m R^T g0 e_z + ...
 with u and a_uk accelerations (rad/s^2, m/s^2, body, order (rotation, translation)).
 A disturbance given as a wrench w (N m, N) converts with ``se3.inertia_sharp(J, m, w)``.
@@ -29,6 +31,10 @@ API
     ``.control(state, targets, mu_gp=None) -> ControlOutput``
     ``.xi_dot(state, u) -> (N,6)`` exact plant acceleration (for GP targets)
     ``.step(state, targets, dt_s, mu_gp=None) -> (SwarmState, ControlOutput)``
+``settle_time(t_s (T,), ok (T, ...)) -> float``: first sample time from which ``ok`` holds
+    everywhere until the end (inf if it does not hold at the end).
+``time_bound_s(nav, ctrl, hop_s, path_m, detour_m, tol_m) -> float``: a derived upper bound
+    on when an agent of the law is at rest at its target (see its docstring).
 ``rkmk4_step(state, accel_fn, dt_s) -> SwarmState``: the bare integrator,
     accel_fn(t_s, R, q_ned, omega_frd, v_frd) -> xi_dot (N,6).
 ``simulate(sim, state0, target_fn, duration_s, dt_s, mu_gp_fn=None) -> Trajectory``
@@ -103,6 +109,7 @@ class SwarmSim:
         self.N = n_worlds * n_agents
         self.disturbance = disturbance
         self.hold_control = hold_control
+        self._J = np.diag(ctrl.inertia_kg_m2)
         base = np.arange(self.N).reshape(n_worlds, n_agents)
         others = np.array([[j for j in range(n_agents) if j != i] for i in range(n_agents)], dtype=int)
         self._nbr_idx = (base[:, others]).reshape(self.N, max(n_agents - 1, 0))
@@ -119,7 +126,14 @@ class SwarmSim:
                                ref_vel_ned=targets.vel_ned, ref_acc_ned=targets.acc_ned)
 
     def _accel(self, t: float, R, q, omega, v, u) -> np.ndarray:
-        a = u + ctl.coriolis(omega, v, self.ctrl) + ctl.gravity_body(R, self.ctrl)
+        # The plant's own terms, written apart from the law's (control.coriolis and
+        # control.gravity_body) so that a sign error cannot cancel between the two: paper
+        # eq. (1) in its Euler-Poincare form II# ad*_xi(II xi) through se3, and gravity
+        # R^T (0, 0, g) as the NED down axis seen in the body frame.
+        xi = np.concatenate([omega, v], axis=-1)
+        ep = se3.inertia_sharp(self._J, self.ctrl.mass_kg, se3.ad_star(xi, se3.inertia_map(self._J, self.ctrl.mass_kg, xi)))
+        g_body = np.einsum("nji,j->ni", R, np.array([0.0, 0.0, self.ctrl.gravity_m_s2]))
+        a = u + ep + np.concatenate([np.zeros_like(g_body), g_body], axis=-1)
         if self.disturbance is not None:
             a = a + self.disturbance(t, R, q, omega, v)
         return a
@@ -211,3 +225,37 @@ def rest_state(q_ned: np.ndarray, R: np.ndarray | None = None, t_s: float = 0.0)
     N = q_ned.shape[0]
     R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy() if R is None else np.asarray(R, dtype=float)
     return SwarmState(t_s, R, q_ned.copy(), np.zeros((N, 3)), np.zeros((N, 3)))
+
+
+def settle_time(t_s: np.ndarray, ok: np.ndarray) -> float:
+    """First time of ``t_s`` (T,) from which ``ok`` (T, ...) is true at every later sample
+    (all trailing entries at once); inf if it is false at the last sample."""
+    a = np.asarray(ok, dtype=bool).reshape(len(t_s), -1).all(axis=1)
+    if not a[-1]:
+        return float("inf")
+    bad = np.flatnonzero(~a)
+    return float(t_s[0] if bad.size == 0 else t_s[bad[-1] + 1])
+
+
+def time_bound_s(nav: navfn.NavParams, ctrl: ctl.ControlParams, hop_s: float, path_m: float, detour_m: float,
+                 tol_m: float) -> float:
+    """Upper bound [s] on when an agent flying the law reaches tol_m of its target.
+
+    T = hop_s + (path_m + detour_m)/v + 2 ln(c/tol_m)/d_lin, with c = ``carrot_m`` and
+    v = min(v_c, v_s), the slower of
+      v_c = K (2c/l^2)/(1 + c^2/l^2)^2/(m d_lin), the terminal speed of
+            m v_dot = -K dpsi/dq - m d_lin v with k = 1, G = 1 and the carrot saturated
+            (gamma = c^2/l^2): progress in free space once the reference has stopped;
+      v_s = kappa (1 - X)/d_lin, the tie-break's terminal slide speed at G = X, the level
+            at which crowds stall (control module docstring): progress around neighbours.
+    The last term is the envelope of the linear approach from c to tol_m near the goal
+    (decay rate d_lin/2; underdamped for the defaults, w_n^2 = 2K/(m l^2) > d_lin^2/4).
+    Assumptions, stated: the agent covers at most its straight path plus ``detour_m`` after
+    the reference stops, never slower than v. Not a theorem: a check that a run did not
+    deadlock (a deadlocked agent makes no progress and fails it).
+    """
+    c, l, K = ctrl.carrot_m, nav.length_m, ctrl.gain_K
+    v_c = K * (2.0 * c / l**2) / (1.0 + c**2 / l**2) ** 2 / (ctrl.mass_kg * ctrl.damping_lin_1_s)
+    v_s = ctrl.tiebreak_m_s2 * (1.0 - nav.x_threshold) / ctrl.damping_lin_1_s if ctrl.tiebreak_m_s2 > 0 else v_c
+    v = min(v_c, v_s)
+    return hop_s + (path_m + detour_m) / v + 2.0 * np.log(c / tol_m) / ctrl.damping_lin_1_s

@@ -44,13 +44,15 @@ class VehicleLink:
             self.tlog.write(msg)
 
     def recv(self, timeout_s: float):  # type: ignore[no-untyped-def]
-        """Next message from our autopilot, or None after ``timeout_s`` of wall time."""
+        """Next message from our autopilot, or None after ``timeout_s`` of wall time
+        (``timeout_s`` <= 0: only what is already waiting, without blocking)."""
         deadline = time.monotonic() + timeout_s
         while True:
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                return None
-            msg = self.conn.recv_match(blocking=True, timeout=remaining)
+            if remaining > 0:
+                msg = self.conn.recv_match(blocking=True, timeout=remaining)
+            else:
+                msg = self.conn.recv_match(blocking=False)
             if msg is None:
                 return None
             self.counters.received += 1

@@ -10,6 +10,8 @@ local ENU -> NED: n = y, e = x, d = -z, as missions/aerial_filming.yaml reads it
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -63,17 +65,37 @@ def test_rkmk4_matches_scipy_on_torque_free_body():
     np.testing.assert_allclose(st.vel_ned[0], R0 @ v0, atol=1e-9)  # free body: straight line
 
 
-def test_gp_target_recovers_injected_disturbance():
-    """y = xi_dot - II# ad*_xi(II xi) - u - g_body equals the injected acceleration exactly."""
+def test_plant_and_gp_target_against_newton_euler():
+    """The plant (SwarmSim.xi_dot) equals the Newton-Euler reference above, and the GP target
+    y = xi_dot - II# ad*_xi(II xi) - u - g_body computed from that REFERENCE xi_dot returns
+    the injected acceleration: a sign error in control.coriolis or control.gravity_body
+    would no longer cancel between plant and law. Distinct inertia entries so that
+    J w x w does not vanish; rotations from scipy. Tolerance 1e-12: rounding of O(10) terms."""
     rng = np.random.default_rng(2)
+    ctrl = dataclasses.replace(CTRL, inertia_kg_m2=(0.02, 0.03, 0.05))
+    Jc = np.diag(ctrl.inertia_kg_m2)
     dist = lambda t, R, q, om, v: np.concatenate([np.sin(q), 0.3 * v], axis=-1)  # noqa: E731
-    sim = asim.SwarmSim(NAV, CTRL, 1, 3, disturbance=dist)
-    st = asim.SwarmState(0.0, se3.so3_exp(rng.normal(size=(3, 3))), rng.normal(size=(3, 3)) * 10,
-                         rng.normal(size=(3, 3)), rng.normal(size=(3, 3)))
+    sim = asim.SwarmSim(NAV, ctrl, 1, 3, disturbance=dist)
+    R = Rotation.random(3, random_state=5).as_matrix()
+    st = asim.SwarmState(0.0, R, rng.normal(size=(3, 3)) * 10, rng.normal(size=(3, 3)) * 2, rng.normal(size=(3, 3)))
     tg = asim.Targets(np.broadcast_to(np.eye(3), (3, 3, 3)).copy(), np.zeros((3, 3)))
     out = sim.control(st, tg)
-    y = ctl.gp_target(st.R, st.omega_frd, st.v_frd, sim.xi_dot(st, out.u), out.u, CTRL)
-    np.testing.assert_allclose(y, dist(0, st.R, st.q_ned, st.omega_frd, st.v_frd), atol=1e-12)
+    d = dist(0, st.R, st.q_ned, st.omega_frd, st.v_frd)
+    g = np.array([0.0, 0.0, ctrl.gravity_m_s2])
+    rot = np.linalg.solve(Jc, np.cross(st.omega_frd @ Jc.T, st.omega_frd)[..., None])[..., 0]
+    ref = out.u + np.concatenate([rot, np.cross(st.v_frd, st.omega_frd) + np.einsum("nji,j->ni", R, g)], axis=-1) + d
+    np.testing.assert_allclose(sim.xi_dot(st, out.u), ref, atol=1e-12)
+    y = ctl.gp_target(st.R, st.omega_frd, st.v_frd, ref, out.u, ctrl)
+    np.testing.assert_allclose(y, d, atol=1e-12)
+    assert np.abs(rot).max() > 1.0  # the gyroscopic term is exercised
+
+
+def test_settle_time():
+    """settle_time: first sample from which ok holds to the end; inf if not at the end."""
+    t = np.arange(5.0)
+    assert asim.settle_time(t, np.array([[1, 0], [1, 1], [0, 1], [1, 1], [1, 1]])) == 3.0
+    assert asim.settle_time(t, np.ones((5, 2))) == 0.0
+    assert asim.settle_time(t, np.array([1, 1, 1, 1, 0])) == float("inf")
 
 
 def test_hover_at_target_with_gravity():

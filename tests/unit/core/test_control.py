@@ -12,6 +12,9 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from companion.core import agent_sim as asim
 from companion.core import control as ctl
@@ -32,16 +35,74 @@ def test_params_require_c_above_K():
         ctl.ControlParams(gain_K=10.0, theta_c=5.0)
 
 
+def _newton_euler_free(R, om, v, ctrl):
+    """Reference, written here: the plant's acceleration without input, J^-1 (J w x w),
+    v x w + R^T (0, 0, g0) (Newton-Euler in the body frame, NED down; numpy.cross)."""
+    J = np.diag(ctrl.inertia_kg_m2)
+    return np.concatenate([np.linalg.solve(J, np.cross(J @ om, om)),
+                           np.cross(v, om) + R.T @ np.array([0.0, 0.0, ctrl.gravity_m_s2])])
+
+
 def test_closed_loop_at_target_is_pure_damping():
-    """At g_d with nobody near: xi_dot = u + II# ad*(II xi) + g_body = -D xi exactly."""
+    """At g_d with nobody near: xi_dot = u + (Newton-Euler reference terms) = -D xi exactly.
+    The reference is written in this file, not control.coriolis / gravity_body, so a sign
+    error there shows (the law would not cancel the plant's terms). Distinct inertia
+    entries so that J w x w is not zero; tolerance 1e-12 on O(10) terms."""
+    ctrl = dataclasses.replace(CTRL, inertia_kg_m2=(0.02, 0.03, 0.05))
     rng = np.random.default_rng(0)
     R = se3.so3_exp(rng.normal(size=3))
     q = np.array([1.0, 2.0, -10.0])
-    om, v = rng.normal(size=3), rng.normal(size=3)
-    out = _law(R, q, om, v, R, q, np.zeros((0, 3)), np.zeros((0, 3)))
-    xi_dot = out.u[0] + ctl.coriolis(om[None], v[None], CTRL)[0] + ctl.gravity_body(R[None], CTRL)[0]
-    D = np.array([CTRL.damping_rot_1_s] * 3 + [CTRL.damping_lin_1_s] * 3)
+    om, v = rng.normal(size=3) * 2, rng.normal(size=3)
+    out = _law(R, q, om, v, R, q, np.zeros((0, 3)), np.zeros((0, 3)), ctrl=ctrl)
+    xi_dot = out.u[0] + _newton_euler_free(R, om, v, ctrl)
+    D = np.array([ctrl.damping_rot_1_s] * 3 + [ctrl.damping_lin_1_s] * 3)
     np.testing.assert_allclose(xi_dot, -D * np.concatenate([om, v]), atol=1e-12)
+
+
+@given(st.tuples(*[st.floats(-5, 5) for _ in range(6)]))
+@settings(max_examples=100, deadline=None)
+def test_coriolis_against_ad_star_and_closed_form(x):
+    """control.coriolis = II# ad*_xi(II xi) by se3.ad_star / inertia maps, and = the closed form
+    (J^-1 (J w x w), v x w) written with numpy.cross; inertia with distinct entries.
+    Tolerance 1e-9: rounding of terms up to ~25 / 0.02."""
+    ctrl = dataclasses.replace(CTRL, inertia_kg_m2=(0.02, 0.03, 0.05))
+    J, m = np.diag(ctrl.inertia_kg_m2), ctrl.mass_kg
+    xi = np.array(x)
+    om, v = xi[:3], xi[3:]
+    got = ctl.coriolis(om[None], v[None], ctrl)[0]
+    np.testing.assert_allclose(got, se3.inertia_sharp(J, m, se3.ad_star(xi, se3.inertia_map(J, m, xi))), atol=1e-9)
+    np.testing.assert_allclose(got, np.concatenate([np.linalg.solve(J, np.cross(J @ om, om)), np.cross(v, om)]),
+                               atol=1e-9)
+
+
+def test_coriolis_signs_by_hand():
+    """Signs from the physics, not from a formula: a body moving forward (+x) while turning
+    right (yaw rate +z, FRD) sees its velocity turn to its left in the body frame:
+    v_dot = v x w = (0, -1, 0); a body spinning about its intermediate axis with a small
+    roll component is pushed by the gyroscopic term J w x w as Euler's equations say:
+    w_dot_z = (J_x - J_y) w_x w_y / J_z."""
+    ctrl = dataclasses.replace(CTRL, inertia_kg_m2=(0.02, 0.03, 0.05))
+    a = ctl.coriolis(np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]]), ctrl)[0]
+    np.testing.assert_allclose(a, [0, 0, 0, 0, -1, 0], atol=1e-15)
+    w = np.array([[0.3, 2.0, 0.0]])
+    a = ctl.coriolis(w, np.zeros((1, 3)), ctrl)[0]
+    Jx, Jy, Jz = ctrl.inertia_kg_m2
+    np.testing.assert_allclose(a[:3], [(Jy - Jz) * 2.0 * 0.0 / Jx, (Jz - Jx) * 0.0 * 0.3 / Jy,
+                                       (Jx - Jy) * 0.3 * 2.0 / Jz], atol=1e-12)
+
+
+def test_gravity_body_is_Rt_g():
+    """gravity_body(R) = (0, R^T (0, 0, g0)) for rotations from scipy (reference: scipy's
+    inverse rotation applied to NED down), and by hand: level -> +z body; rolled right by
+    90 deg (body y points down) -> +y body; pitched up by 90 deg (nose up, body x up) -> -x body."""
+    Rs = Rotation.random(20, random_state=3)
+    g = np.array([0.0, 0.0, CTRL.gravity_m_s2])
+    got = ctl.gravity_body(Rs.as_matrix(), CTRL)
+    np.testing.assert_allclose(got[:, :3], 0.0, atol=0)
+    np.testing.assert_allclose(got[:, 3:], Rs.inv().apply(g), atol=1e-12)
+    for rotvec, body in (([0, 0, 0], [0, 0, 1]), ([np.pi / 2, 0, 0], [0, 1, 0]), ([0, np.pi / 2, 0], [-1, 0, 0])):
+        R = Rotation.from_rotvec(rotvec).as_matrix()[None]
+        np.testing.assert_allclose(ctl.gravity_body(R, CTRL)[0, 3:], CTRL.gravity_m_s2 * np.array(body), atol=1e-12)
 
 
 def test_gravity_compensation_holds_hover():
