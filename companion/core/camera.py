@@ -1,4 +1,4 @@
-"""Camera-occlusion relation of the navigation function (pure numpy, no I/O).
+"""Camera term of the navigation function (pure numpy, no I/O).
 
 The paper (section V) uses a camera term but prints no formula; this is ours
 (PAPER_NOTES 5, DESIGN section 4). The camera is fixed on the body, boresight along the
@@ -10,38 +10,91 @@ u = (q_j - q)/d the unit vector to j and d = |q_j - q|:
     beta_cam = cos(alpha) - c . u          (PAPER_NOTES 5)
 
 beta_cam is positive while j is outside the cone, zero on its edge, negative inside
-(minimum cos(alpha) - 1 on the boresight). A raw beta_cam cannot be a factor of G: it is
-negative inside the cone, and the paper's own start (UAV 2 in UAV 1's view) begins there.
-So it enters G_i as a smooth, strictly positive factor (a "soft" relation):
+(minimum cos(alpha) - 1 on the boresight).
 
+The camera cost (what navfn flies)
+----------------------------------
+    h(beta)   = ((M - beta)/M)^2 for beta < M, else 0         (M = ``cost_margin``, C^1, h'' = 2/M^2)
+    w(d)      = 1 - S(clip((d - fade_start)/(range - fade_start), 0, 1))   (range fade, S = 3t^2 - 2t^3)
+    chi       = 1 - S(clip((beta_d - M)/M_t, 0, 1)),  beta_d = cos(alpha) - c_d . u,  c_d = R_d e
+    c_i       = kappa w_R sum_j w(d_j) h(beta_j) chi_j          (kappa = ``cost_gain``, w_R = NavParams.w_rot)
+
+and navfn puts it into the numerator of psi: N = gamma + f + G c, psi = N/(N^k + G)^(1/k).
+For k = 1 and f = 0 that is psi = (gamma/G + c)/(gamma/G + c + 1): c is an attitude (and
+bearing) preference added to gamma/G, the same measure the attraction lives in.
+
+Why not a factor of G (the first form, :func:`camera_log_factor`, kept for comparison)
+------------------------------------------------------------------------------------
+psi >= 0 and psi = 0 exactly where gamma + f = 0, so a target with f = 0 (G > X) is a
+global minimum of psi whatever factor the camera puts into G: a factor can move the
+camera at a target only through f, i.e. only if it drags G below X. At the paper's q5 and
+q6 the neighbour ahead sits 26.6 deg off the boresight at 11.2 m, the factor leaves
+G = 0.33 > X and psi(g_d) = 0: the camera keeps filming it (test_paper_scenario). A factor strong
+enough to drag G below X anywhere inside the cone (tried: 0.1 on the cone's edge) puts the
+camera against f's edge, where psi'' is orders of magnitude above the attitude stiffness:
+at 50 Hz the held control chattered (the agents at q1, q5, q6 still turning at 0.9-2.9
+rad/s after 20 s). In the numerator, c moves the minimum at a target for any G, and its
+stiffness is bounded (below).
+
+What the cost does
+------------------
+- At a target whose camera would film j (c > 0 there), g_di is not the minimum of psi_i:
+  the attitude turns until gamma_R/G + c is stationary. For j on the target boresight and
+  a rotation about an axis with Ghat weights g_a, g_b, the balance
+  w_R (g_a + g_b) = kappa w G 2 (M - beta)/M^2 puts j at beta = M - (g_a + g_b) M^2/(2 kappa w G),
+  outside the cone (beta >= 0) iff kappa w G >= (g_a + g_b) M/2 (0.285 for yaw with the
+  defaults): at every target with G >= 0.19 for neighbours within fade_start_m, and at
+  G = 1 up to 13.6 m. Defaults, G = 1, w = 1: j ends 62.1 deg off the boresight (the band
+  ends at 62.6 deg). A neighbour off the target boresight needs less turning (sin(alpha -
+  angle) < sin alpha), so the boresight case is the worst.
+- The position settles off the target by |e| <= (l^2/2)(w_R (g_a + g_b)/d + gamma_R |grad_q log G|)
+  + the range-fade term: the attitude torque the camera holds, seen through the bearing
+  (|d beta/dq| <= |d beta/d theta|/d), plus the relations' G seen through the attitude
+  error. At the paper's q1 (q2 at 10 m) 2.3 cm, at q5/q6 1.3 cm (measured).
+- chi: only neighbours that lie near the TARGET boresight (within M of it in beta, fully;
+  not at all beyond M + M_t, 78 deg) count. Without it a neighbour sweeping across the view
+  pushes the boresight ahead of it ("snow plough"): in a head-on swap of two agents with
+  cameras north the boresight was pushed to 152 deg and held there by the neighbour's own
+  band (the way back crosses the neighbour, the way round crosses gamma_R's maximum), a
+  local minimum 0.2 m off in position. With chi the neighbour stops counting once it is
+  far from where the camera must point, and the camera comes back through it. chi does not
+  depend on the agent's own attitude, so it adds no attitude stiffness.
+- Stiffness at a 50 Hz held control: with psi = (gamma/G + c)/(gamma/G + c + 1),
+  psi'' <= gamma_R''/G + sum_j c_j'', c_j'' <= kappa w_R 2 sin^2(theta_M)/M^2 (0.197 per
+  neighbour, theta_M = 62.6 deg the band's end) against gamma_R'' = w_R (g_a + g_b) ~ 0.014.
+  A held gradient law J w_dot = -K psi' - J d_rot w is stable iff K psi''/J < 2 d_rot/dt
+  (the discrete map's constant coefficient 1 - d_rot dt + K psi'' dt^2/(2J) must stay
+  below 1): psi'' < 0.75 about z (J = 0.04) and < 0.375 about x, y (J = 0.02) with
+  K = 80, d_rot = 15, dt = 20 ms. One neighbour in the band keeps both for G > 0.08; two
+  neighbours in the band at once exceed the roll/pitch limit of the fully actuated plant.
+  The quadrotor uses only the yaw part (companion.core.quad_mapping, same limit).
+- The attitudes that put j at the band's edge form a circle of boresights round j, along
+  which gamma_R changes only by w_R (g_a - g_b)(1 - cos theta): a shallow valley. The
+  fully actuated agent arriving at q1 from q7 creeps along it from a yaw towards the
+  cheaper pitch solution for ~30 s (rates below 0.01 rad/s only 38 s after departure,
+  measured); a pure-yaw start stays in the horizontal plane by symmetry. A yaw-only
+  quadrotor has no valley.
+- Exactly on the boresight the gradient vanishes by symmetry (a smooth function of c.u),
+  an unstable critical point (h' != 0 there) that attitude noise leaves. On a quadrotor
+  (yaw only) the paper's q5 and q6 are such a point: the neighbour lies in the boresight's
+  vertical plane, so the yaw gradient is zero there, and yaw alone must turn ~59 deg to
+  clear it (the fully actuated agent pitches up 36.7 deg instead: g1 + g3 < g1 + g2).
+
+For the mission validator: the paper's requirement G_i > X is about collisions and stays
+the relations' G (navfn.G_value, include_camera=False). Whether a target's camera films
+a neighbour is navfn.camera_cost_value(R_d, q_d, others) > 0; such a target is flyable,
+but its attitude will not be held (the camera turns away as above): report it as a warning
+naming the vehicle, the target and the neighbour, not as an error (the paper's own q1, q5
+and q6 are such targets). If kappa w G < (g_a + g_b) M/2 at that target (G too low, or the
+neighbour near the end of the camera's range), say instead that the camera will NOT clear
+the neighbour.
+
+The factor form (:func:`camera_log_factor`, not used by navfn)
+-------------------------------------------------------------
     t     = clip((beta_cam - (cos(alpha) - 1)) / (margin - (cos(alpha) - 1)), 0, 1)
-    S(t)  = 3 t^2 - 2 t^3                                  (C^1 smoothstep)
-    w(d)  = 1 - S(clip((d - fade_start) / (range - fade_start), 0, 1))   (range fade)
     phi   = 1 - (1 - floor) * w(d) * (1 - S(t))
-
 phi = 1 when j is outside the cone by at least ``margin`` or beyond ``range_m``, and
-decreases smoothly to ``floor`` (> 0) when j sits on the boresight within
-``fade_start_m``. G_i is multiplied by phi for every neighbour inside the camera range, so
-log G_i gains log(phi). Choosing floor < X (the f-threshold of navfn) makes the term act
-even at a target (gamma = 0) through f_i, i.e. the minimum moves so that the camera turns
-away, as the paper describes; a target whose camera sees a neighbour then fails the
-"G_i > X at targets" check, which is the honest outcome.
-
-Behaviour (tested in test_agent_sim): at a target whose camera films a neighbour (the
-paper's UAV 1 vs UAV 2 at t = 0), psi_i trades the attitude distance against G_i and the
-camera settles with the neighbour at the cone's edge (44.3 deg for alpha = 45 deg with
-the defaults), inside the margin band. Exactly on the boresight the gradient vanishes
-by symmetry (any smooth function of c.u does), a critical point that attitude noise
-(sigma 0.5 deg) leaves within ~3 s.
-
-Known limit (measured, 7-agent swaps with every camera north, 50 Hz zero-order hold):
-when the target itself films a neighbour (G_i <= X there), the displaced minimum lies on
-the edge where G crosses X and f switches on; on that side the attitude stiffness
-K psi''/J_z gives w_n ~ 900 rad/s (w_n dt ~ 18 at 20 ms) against ~4-10 rad/s on the
-other, so a held control chatters against it (up to 0.3 m and 0.7 rad off, still up to
-0.5 m/s at 40 s). With the law evaluated continuously (5 ms, every RK stage) the same
-agents slow to < 1 cm/s by 40 s. Camera-compatible targets (G_i > X with this term) are
-the exact minimum and are reached (test_agent_sim, 100 swaps: errors < 1e-4 m).
+``floor`` (> 0) when j sits on the boresight within ``fade_start_m``.
 
 Gradients are left-trivialized in the rotation (body rate direction omega, R -> R exp(e
 hat omega)) and Euclidean in the NED positions:
@@ -69,8 +122,11 @@ class CameraParams:
     half_angle_rad: float = math.radians(45.0)  # PAPER_NOTES 5 default half field of view
     range_m: float = 15.0  # neighbours farther than this never count (q1-q2 is 10 m in paper section V)
     fade_start_m: float = 10.0  # full weight inside, fading smoothly to 0 at range_m
-    floor: float = 0.05  # factor on G with a neighbour on the boresight; < NavParams.x_threshold
-    margin: float = 0.1  # beta_cam beyond which the factor is exactly 1 (a little outside the cone)
+    floor: float = 0.05  # factor form only: factor on G with a neighbour on the boresight
+    margin: float = 0.1  # factor form only: beta_cam beyond which the factor is exactly 1
+    cost_gain: float = 1.5  # kappa [units of w_R]: clears the cone at a target for kappa w G >= 0.285 (docstring)
+    cost_margin: float = 0.3  # M: cost 0 for beta_cam >= M (j >= 62.6 deg off for alpha = 45 deg); c'' ~ kappa/M^2
+    target_margin: float = 0.2  # M_t: j counts fully within M of the TARGET boresight, not at all beyond M + M_t (78 deg)
     boresight_frd: tuple[float, float, float] = (1.0, 0.0, 0.0)  # DESIGN section 3: along body +x
 
     def __post_init__(self) -> None:
@@ -80,8 +136,10 @@ class CameraParams:
             raise CameraParamsError("need 0 <= fade_start_m < range_m")
         if not 0.0 < self.floor <= 1.0:
             raise CameraParamsError(f"floor must be in (0, 1], got {self.floor}")
-        if self.margin <= 0.0:
-            raise CameraParamsError("margin must be > 0")
+        if self.margin <= 0.0 or self.cost_margin <= 0.0 or self.target_margin <= 0.0:
+            raise CameraParamsError("margin, cost_margin and target_margin must be > 0")
+        if self.cost_gain < 0.0:
+            raise CameraParamsError(f"cost_gain must be >= 0, got {self.cost_gain}")
         if abs(np.linalg.norm(self.boresight_frd) - 1.0) > 1e-9:
             raise CameraParamsError("boresight_frd must be a unit vector")
 
@@ -142,3 +200,35 @@ def camera_log_factor(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, valid: 
     dlog_drot = coef_beta[..., None] * db_drot
     dlog_dq = coef_beta[..., None] * db_dq + coef_w[..., None] * dw_dq
     return np.log(phi), dlog_drot, dlog_dq
+
+
+def camera_cost(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, nbr_pos: np.ndarray, valid: np.ndarray,
+                p: CameraParams, w_rot: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Camera cost c_i = kappa w_R sum_j w(d_j) h(beta_j) chi(beta_dj) (module docstring) and
+    its gradients.
+
+    R (N,3,3) attitude, q (N,3) NED position, R_d (N,3,3) target attitude, nbr_pos (N,n,3).
+    Returns c (N,), dc/domega (N,3) left-trivialized (body), dc/dq (N,3) own NED position,
+    and dc/dq_j (N,n,3) per neighbour (NED). Invalid neighbours contribute nothing.
+    """
+    e = np.asarray(p.boresight_frd, dtype=float)
+    beta, db_drot, db_dq, d = camera_beta(R, q, nbr_pos, e, p.half_angle_rad)
+    beta_d, _, dbd_dq, _ = camera_beta(R_d, q, nbr_pos, e, p.half_angle_rad)
+    M = p.cost_margin
+    gap = np.maximum(M - beta, 0.0)
+    h = (gap / M) ** 2
+    dh = -2.0 * gap / M**2
+    X, dX = _smoothstep((beta_d - M) / p.target_margin)
+    chi = 1.0 - X
+    dchi_dq = (-dX / p.target_margin)[..., None] * dbd_dq
+    W, dW = _smoothstep((d - p.fade_start_m) / (p.range_m - p.fade_start_m))
+    w = 1.0 - W
+    dvec = nbr_pos - q[:, None, :]
+    u = dvec / np.maximum(d, 1e-12)[..., None]
+    dw_dq = (dW / (p.range_m - p.fade_start_m))[..., None] * u  # own position: dd/dq = -u, dw/dd = -dW/(range - fade)
+    scale = p.cost_gain * w_rot * np.asarray(valid, dtype=bool)
+    cj = scale * w * h * chi
+    coef_beta = scale * w * dh * chi
+    dcj_dq = (coef_beta[..., None] * db_dq + (scale * h * chi)[..., None] * dw_dq
+              + (scale * w * h)[..., None] * dchi_dq)
+    return cj.sum(axis=1), (coef_beta[..., None] * db_drot).sum(axis=1), dcj_dq.sum(axis=1), -dcj_dq

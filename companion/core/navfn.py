@@ -28,12 +28,15 @@ h_R = b_R + lambda b_R (1 - b_R)/(b_R + B_Rc^(1/sigma)), B_Rc = prod of b_R' ove
     relations of the same level (1 at the top level): the paper's RVF with the factor
     (1 - b_R) (ours) so that h_R = 1 exactly for a relation with a far member.
     Products in log space: log B_Rc = S_l - log b_R with S_l the level sum (O(2^n)).
-log G_i = sum_R log h_R + sum_j log phi_j. Far neighbours are exactly neutral, so
-    G = 1 in free space with no separate normalizer (PAPER_NOTES 2) and G is continuous
-    when a neighbour enters or leaves d_c; phi_j are the camera factors of
-    :mod:`companion.core.camera` (PAPER_NOTES 5).
+log G_i = sum_R log h_R. Far neighbours are exactly neutral, so G = 1 in free space with
+    no separate normalizer (PAPER_NOTES 2) and G is continuous when a neighbour enters or
+    leaves d_c. G holds the relations only: the camera is not a factor of G.
 f_i(G) = a0 + a2 G^2 + a3 G^3 for G <= X (a2 = -3 a0/X^2, a3 = 2 a0/X^3), else 0 (C^1).
-psi_i = (gamma + f)/((gamma + f)^k + G)^(1/k), general k > 0 (paper eq. potfun, k = 1 default).
+c_i = camera cost of :mod:`companion.core.camera` (PAPER_NOTES 5; 0 without a camera or
+    with no neighbour near the cone), in the numerator: N = gamma + f + G c.
+psi_i = N/(N^k + G)^(1/k), general k > 0 (paper eq. potfun, k = 1 default; c = 0 gives
+    the paper's form). A factor of G could move the camera at a target only through f
+    (psi = 0 wherever gamma + f = 0); c moves it for any G > X (camera module docstring).
 
 Gradient order and meaning: ``dpsi`` is the left-trivialized differential in se(3)*, a
 6-vector (rotation, translation): d/de psi(g exp(e eta)) = dpsi . eta. ``dpsi_dnbr`` is the
@@ -47,10 +50,12 @@ Public API
 ``potential(R, q, R_d, q_d, nbr_pos, params, ...) -> float`` and
 ``gradient(...) -> (dpsi (6,), dpsi_dnbr (n,3))``: single agent, R (3,3), nbr_pos (n,3).
 ``dpsi_dt(ev, nbr_vel_ned) -> (N,)``.
-``log_G(R, q, nbr_pos, params, nbr_valid=None, nbr_radius_m=None, include_camera=True) -> float``
+``log_G(R, q, nbr_pos, params, nbr_valid=None, nbr_radius_m=None, include_camera=False) -> float``
 ``G_value(...) -> float`` = exp(log_G): single agent, for "G_i > X at the target
     configuration" checks (pass the target pose of i and the target positions of the
-    others; compare with ``params.x_threshold``).
+    others; compare with ``params.x_threshold``). ``include_camera`` changes nothing.
+``camera_cost_value(R, q, nbr_pos, params, nbr_valid=None, R_d=None) -> float``: c_i for
+    one agent; > 0 at a target pose means its camera will turn away there.
 """
 
 from __future__ import annotations
@@ -62,7 +67,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from companion.core.camera import CameraParams, camera_log_factor
+from companion.core.camera import CameraParams, camera_cost
 
 
 class NavParamsError(ValueError):
@@ -119,6 +124,7 @@ class NavEval:
     dlogG_dnbr: np.ndarray  # (N,n,3)
     n_in_range: np.ndarray  # (N,) neighbours inside d_c taking part (<= max_neighbours)
     n_relations: np.ndarray  # (N,) relations enumerated per agent, 2^n_in - 1
+    camera_cost: np.ndarray  # (N,) c_i of companion.core.camera (0 without a camera or neighbours in view)
 
 
 # ----------------------------------------------------------------------------- pieces
@@ -232,20 +238,23 @@ def f_and_grad(G: np.ndarray, p: NavParams) -> tuple[np.ndarray, np.ndarray]:
     return np.where(on, a0 + a2 * G**2 + a3 * G**3, 0.0), np.where(on, 2 * a2 * G + 3 * a3 * G**2, 0.0)
 
 
-def psi_from(gamma: np.ndarray, G: np.ndarray, p: NavParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """psi = N/(N^k + G)^(1/k), N = gamma + f(G); returns psi, dpsi/dgamma, dpsi/dG (total), f.
+def psi_from(gamma: np.ndarray, G: np.ndarray, p: NavParams,
+             cam: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """psi = N/(N^k + G)^(1/k), N = gamma + f(G) + G c; returns psi, dpsi/dN, dpsi/dG (total), f.
 
-    dpsi/dN = G D^(-1/k - 1), dpsi/dG|_N = -(1/k) N D^(-1/k - 1), D = N^k + G.
+    c is the camera cost (``cam``, 0 if None). dpsi/dN = G D^(-1/k - 1),
+    dpsi/dG|_N = -(1/k) N D^(-1/k - 1), D = N^k + G, and N depends on G through f and G c.
     """
     f, fp = f_and_grad(G, p)
-    N = gamma + f
+    c = 0.0 if cam is None else cam
+    N = gamma + f + G * c
     k = p.k
     Nk = N**k
     D = Nk + G
     Dp = D ** (-1.0 / k - 1.0)
     psi = N * D ** (-1.0 / k)
     P = G * Dp
-    Q = P * fp - N * Dp / k
+    Q = P * (fp + c) - N * Dp / k
     return psi, P, Q, f
 
 
@@ -260,10 +269,12 @@ def _select_slots(q: np.ndarray, nbr_pos: np.ndarray, valid: np.ndarray, m: int)
 
 
 def log_G_batch(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, p: NavParams,
-                nbr_valid: np.ndarray | None = None, nbr_radius_m: np.ndarray | None = None,
-                include_camera: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                nbr_valid: np.ndarray | None = None,
+                nbr_radius_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """log G_i (N,), its se(3)* gradient (N,6), d log G/d q_j (N,n,3), neighbours in range (N,)
-    and the relations-only part of log G_i (N,)."""
+    and log G_i again (N,): the relations are all of G (the camera term is the cost c of
+    :func:`evaluate`, not a factor of G); the fifth value is kept for callers of the
+    relations-only part."""
     N, n = nbr_pos.shape[0], nbr_pos.shape[1]
     valid = np.ones((N, n), dtype=bool) if nbr_valid is None else np.asarray(nbr_valid, dtype=bool)
     rj = np.full((N, n), p.radius_m) if nbr_radius_m is None else np.asarray(nbr_radius_m, dtype=float)
@@ -298,15 +309,8 @@ def log_G_batch(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, p: NavParams,
             coef = (dlog_db * db_dd2)[..., None] * 2.0 * diff  # d log G / d q_own per slot
             dq_own += coef.sum(axis=1)
             dnbr[rows, idx] = -coef  # slot indices are distinct within a row
-    log_rel = logG.copy()
-    if include_camera and p.camera is not None and n > 0:
-        lphi, dphi_rot, dphi_q = camera_log_factor(R, q, nbr_pos, valid, p.camera)
-        logG += lphi.sum(axis=1)
-        drot += dphi_rot.sum(axis=1)
-        dq_own += dphi_q.sum(axis=1)
-        dnbr -= dphi_q
     lin = np.einsum("nji,nj->ni", R, dq_own)
-    return logG, np.concatenate([drot, lin], axis=-1), dnbr, n_in, log_rel
+    return logG, np.concatenate([drot, lin], axis=-1), dnbr, n_in, logG.copy()
 
 
 def evaluate(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, q_d: np.ndarray, nbr_pos: np.ndarray,
@@ -314,7 +318,8 @@ def evaluate(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, q_d: np.ndarray, nbr
              nbr_radius_m: np.ndarray | None = None) -> NavEval:
     """psi_i, dpsi (se(3)*, (rotation, translation)) and dpsi/dq_j for N agents at once.
 
-    dpsi = P dgamma + Q G dlogG and dpsi/dq_j = Q G dlogG/dq_j, with P, Q of :func:`psi_from`.
+    dpsi = P (dgamma + G dc) + Q G dlogG and dpsi/dq_j = P G dc/dq_j + Q G dlogG/dq_j, with
+    P, Q of :func:`psi_from` and c the camera cost (0 without a camera).
     """
     R = np.asarray(R, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -322,12 +327,21 @@ def evaluate(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, q_d: np.ndarray, nbr
     gam, dgam = gamma_and_grad(R, q, np.asarray(R_d, dtype=float), np.asarray(q_d, dtype=float), params)
     logG, dlogG, dlogG_nbr, n_in, log_rel = log_G_batch(R, q, nbr_pos, params, nbr_valid, nbr_radius_m)
     G = np.exp(logG)
-    psi, P, Q, f = psi_from(gam, G, params)
+    N, n = nbr_pos.shape[0], nbr_pos.shape[1]
+    if params.camera is not None and n > 0:
+        valid = np.ones((N, n), dtype=bool) if nbr_valid is None else np.asarray(nbr_valid, dtype=bool)
+        c, dc_rot, dc_q, dc_nbr = camera_cost(R, q, np.asarray(R_d, dtype=float), nbr_pos, valid, params.camera,
+                                              params.w_rot)
+        dc = np.concatenate([dc_rot, np.einsum("nji,nj->ni", R, dc_q)], axis=-1)
+    else:
+        c, dc, dc_nbr = np.zeros(N), np.zeros((N, 6)), np.zeros((N, n, 3))
+    psi, P, Q, f = psi_from(gam, G, params, c)
     QG = Q * G
-    dpsi = P[:, None] * dgam + QG[:, None] * dlogG
-    dnbr = QG[:, None, None] * dlogG_nbr
+    PG = P * G
+    dpsi = P[:, None] * dgam + PG[:, None] * dc + QG[:, None] * dlogG
+    dnbr = PG[:, None, None] * dc_nbr + QG[:, None, None] * dlogG_nbr
     return NavEval(psi=psi, dpsi=dpsi, dpsi_dnbr=dnbr, gamma=gam, f=f, G=G, log_G=logG, log_G_rel=log_rel, dlogG=dlogG,
-                   dlogG_dnbr=dlogG_nbr, n_in_range=n_in, n_relations=2 ** n_in - 1)
+                   dlogG_dnbr=dlogG_nbr, n_in_range=n_in, n_relations=2 ** n_in - 1, camera_cost=c)
 
 
 def dpsi_dt(ev: NavEval, nbr_vel_ned: np.ndarray) -> np.ndarray:
@@ -361,15 +375,31 @@ def gradient(R, q, R_d, q_d, nbr_pos, params: NavParams, nbr_valid=None,
 
 
 def log_G(R, q, nbr_pos, params: NavParams, nbr_valid=None, nbr_radius_m=None,
-          include_camera: bool = True) -> float:
-    """log G_i (normalized: 0 in free space) for one agent at pose (R, q) among nbr_pos (n,3)."""
+          include_camera: bool = False) -> float:
+    """log G_i (normalized: 0 in free space) for one agent at pose (R, q) among nbr_pos (n,3).
+
+    ``include_camera`` is accepted for existing callers and changes nothing: the camera
+    term is the cost c (:func:`camera_cost`), not a factor of G."""
     a = _one(R, q, R, q, nbr_pos, nbr_valid, nbr_radius_m)
-    return float(log_G_batch(a[0], a[1], a[4], params, a[5], a[6], include_camera)[0][0])
+    return float(log_G_batch(a[0], a[1], a[4], params, a[5], a[6])[0][0])
 
 
 def G_value(R, q, nbr_pos, params: NavParams, nbr_valid=None, nbr_radius_m=None,
-            include_camera: bool = True) -> float:
+            include_camera: bool = False) -> float:
     """G_i = exp(log G_i) in (0, 1] (1 in free space; h_R <= b_R + lambda (1 - b_R) <= 1
     for lambda <= 1); the paper requires G_i > X
-    (``params.x_threshold``) at every target configuration."""
-    return math.exp(log_G(R, q, nbr_pos, params, nbr_valid, nbr_radius_m, include_camera))
+    (``params.x_threshold``) at every target configuration. ``include_camera``: see :func:`log_G`."""
+    return math.exp(log_G(R, q, nbr_pos, params, nbr_valid, nbr_radius_m))
+
+
+def camera_cost_value(R, q, nbr_pos, params: NavParams, nbr_valid=None, R_d=None) -> float:
+    """c_i for one agent at pose (R, q) among nbr_pos (n,3): 0 iff no neighbour within the
+    camera's range is inside its cone widened by the cost margin (companion.core.camera).
+    At a target, c_i > 0 means the camera will turn away: g_di is then not the minimum of
+    psi_i and the attitude settles beside it (what the mission validator should report)."""
+    if params.camera is None:
+        return 0.0
+    a = _one(R, q, R, q, nbr_pos, nbr_valid, None)
+    valid = np.ones(a[4].shape[:2], dtype=bool) if a[5] is None else a[5]
+    Rd = a[0] if R_d is None else np.asarray(R_d, dtype=float)[None]
+    return float(camera_cost(a[0], a[1], Rd, a[4], valid, params.camera, params.w_rot)[0][0])

@@ -129,15 +129,12 @@ def _swap_worlds(n_worlds: int, seed: int, n: int = 7, radius_m: float = 12.0):
     """Random 7-agent swaps through a common region: starts on a circle at evenly spaced
     angles with a random rotation and +-0.09 rad jitter (chords >= 8.2 m), targets a random
     derangement of the starts (paths cross the middle), heights uniform in [-12, -8] m NED,
-    and a target yaw per agent, uniform, redrawn until the target configuration is
-    camera-compatible: G_i > X at every target WITH the camera relation the controller
-    flies with (navfn.G_value, include_camera=True). Why: with f = 0 for G > X,
-    psi = gamma/(gamma + G) vanishes only at gamma = 0, so g_d is the exact minimum; where
-    the target attitude films a neighbour (G_i <= X, most targets of a circle with every
-    camera north), f > 0 at g_d and the minimum legitimately moves away from it (the
-    camera turns away, test_camera_turns_away_from_the_neighbour_it_films), so such a
-    target cannot be a convergence target. Returns starts, goals (N,3), goal attitudes
-    (N,3,3) and the number of yaw redraws."""
+    and a target yaw per agent, uniform, redrawn until no target camera films a neighbour
+    (navfn.camera_cost_value = 0 at the target pose). Why: where the target attitude
+    films a neighbour the camera cost moves psi's minimum away from g_d on purpose (the
+    camera turns away; test_paper_scenario), so such a target cannot be a convergence
+    target; with c = 0 and G_i > X (asserted), g_d is the exact minimum. Returns starts,
+    goals (N,3), goal attitudes (N,3,3) and the number of yaw redraws."""
     rng = np.random.default_rng(seed)
     S, Gl, Rd = [], [], []
     redraws = 0
@@ -152,9 +149,9 @@ def _swap_worlds(n_worlds: int, seed: int, n: int = 7, radius_m: float = 12.0):
         for i in range(n):
             others = np.delete(goal, i, 0)
             assert navfn.G_value(np.eye(3), goal[i], others, NAV, include_camera=False) > NAV.x_threshold
-            while True:  # G_i depends on agent i's own attitude only: redraw its yaw alone
+            while True:  # c_i depends on agent i's own attitude only: redraw its yaw alone
                 R_goal[i] = se3.so3_exp(np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)]))
-                if navfn.G_value(R_goal[i], goal[i], others, NAV, include_camera=True) > NAV.x_threshold:
+                if navfn.camera_cost_value(R_goal[i], goal[i], others, NAV) == 0.0:
                     break
                 redraws += 1
         S.append(start)
@@ -248,14 +245,15 @@ def test_paper_full_hop_with_head_on_inside():
 
 def test_camera_turns_away_from_the_neighbour_it_films():
     """Paper section V: UAV 2 (at q2, 10 m east) sits in the view of UAV 1 at q1 (cameras east);
-    with the camera relation UAV 1 turns until UAV 2 is at the cone's edge (>= alpha - 1.5 deg),
-    without it the camera stays on UAV 2. Start 0.5 deg off the boresight (the paper's
-    attitude-noise sigma): exactly on it the gradient vanishes by symmetry."""
+    with the camera term UAV 1 turns until UAV 2 is outside the cone (angle >= alpha) and
+    comes to rest (rate < 0.01 rad/s), without it the camera stays on UAV 2. Start 0.5 deg
+    off the boresight (the paper's attitude-noise sigma): exactly on it the gradient
+    vanishes by symmetry. The seven-agent version: test_paper_scenario."""
     q = PAPER_NED[[0, 1]]
     R = np.broadcast_to(CAMERA_EAST, (2, 3, 3)).copy()
     R0 = R.copy()
     R0[0] = se3.so3_exp(np.array([0.0, 0.0, np.pi / 2 + np.radians(0.5)]))
-    angles = {}
+    angles, rates = {}, {}
     for cam in (True, False):
         nav = navfn.NavParams() if cam else navfn.NavParams(camera=None)
         sim = asim.SwarmSim(nav, CTRL, 1, 2)
@@ -263,8 +261,11 @@ def test_camera_turns_away_from_the_neighbour_it_films():
         c = tr.R[-1, 0, :, 0]
         u = (tr.q_ned[-1, 1] - tr.q_ned[-1, 0]) / np.linalg.norm(tr.q_ned[-1, 1] - tr.q_ned[-1, 0])
         angles[cam] = np.degrees(np.arccos(np.clip(c @ u, -1, 1)))
-    print(f"camera term: UAV1-to-UAV2 angle after 10 s {angles[True]:.1f} deg (without: {angles[False]:.2f} deg)")
-    assert angles[True] >= np.degrees(NAV.camera.half_angle_rad) - 1.5
+        rates[cam] = np.linalg.norm(tr.omega_frd[-1, 0])
+    print(f"camera term: UAV1-to-UAV2 angle after 10 s {angles[True]:.2f} deg, rate {rates[True]:.1e} rad/s "
+          f"(without: {angles[False]:.2f} deg)")
+    assert angles[True] >= np.degrees(NAV.camera.half_angle_rad)
+    assert rates[True] < 0.01
     assert angles[False] < 0.5
 
 

@@ -21,7 +21,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from companion.core import navfn, se3
-from companion.core.camera import CameraParams
+from companion.core.camera import camera_cost
 
 H = 1e-6
 P = navfn.NavParams()
@@ -345,16 +345,23 @@ def test_relation_cap_and_batch_equals_single():
     assert np.all(ev.n_relations == 2**ev.n_in_range - 1)
 
 
-def test_G_value_check_for_targets():
-    """The validator's check: targets 10 m apart (paper section V) give G = 1 > X without
-    the camera; a neighbour on the boresight at 9 m (beyond d_c, inside the camera's full
-    weight) pulls G to the camera floor, below X."""
+def test_G_value_and_camera_cost_checks_for_targets():
+    """The validator's checks. G_i > X: targets 10 m apart (paper section V) give G = 1; G
+    holds the relations only, so ``include_camera`` changes nothing. Whether a target's
+    camera films a neighbour: camera_cost_value > 0, here for one on the boresight at 9 m
+    (beyond d_c, inside the camera's full weight), equal to the closed form
+    kappa w_R ((M - beta)/M)^2 with beta = cos(alpha) - 1; 0 for one 90 deg off."""
     R = np.eye(3)
     targets = np.array([[0.0, 10.0, 0.0], [10.0, 10.0, -5.0]])
-    assert navfn.G_value(R, np.zeros(3), targets, P, include_camera=False) > P.x_threshold
-    G_cam = navfn.G_value(R, np.zeros(3), np.array([[9.0, 0.0, 0.0]]), P)
-    assert G_cam < P.x_threshold
-    assert abs(G_cam - CameraParams().floor) < 1e-12  # on the boresight inside fade_start: floor
+    assert navfn.G_value(R, np.zeros(3), targets, P, include_camera=False) == 1.0
+    on_axis = np.array([[9.0, 0.0, 0.0]])
+    assert navfn.G_value(R, np.zeros(3), on_axis, P, include_camera=True) == 1.0
+    cam = P.camera
+    beta = math.cos(cam.half_angle_rad) - 1.0
+    expect = cam.cost_gain * P.w_rot * ((cam.cost_margin - beta) / cam.cost_margin) ** 2
+    assert abs(navfn.camera_cost_value(R, np.zeros(3), on_axis, P) - expect) < 1e-15
+    assert navfn.camera_cost_value(R, np.zeros(3), np.array([[0.0, 9.0, 0.0]]), P) == 0.0
+    assert navfn.camera_cost_value(R, np.zeros(3), on_axis, P_NOCAM) == 0.0
 
 
 def test_params_validation():
@@ -363,3 +370,119 @@ def test_params_validation():
         navfn.NavParams(g_hat=(1.0, 1.0, 0.5))
     with pytest.raises(navfn.NavParamsError):
         navfn.NavParams(sensing_radius_m=1.0)
+
+
+# ----------------------------------------------------------------------------- camera cost
+# Reference values written out from the camera module's formulas; gradients against central
+# differences (same step and tolerance as above: h = 1e-6 on O(0.01-1) smooth functions).
+
+
+def _cam_cost(R, q, R_d, nbr, cam=P.camera, valid=None):
+    v = np.ones((1, len(nbr)), bool) if valid is None else valid
+    return camera_cost(R[None], q[None], R_d[None], nbr[None], v, cam, P.w_rot)
+
+
+def test_camera_cost_closed_form_values():
+    """c = kappa w_R w(d) h(beta) chi(beta_d): h = ((M - beta)/M)^2 below M, 0 above; w = 1 inside
+    fade_start, 1 - S(1/2) = 1/2 half way to range_m, 0 beyond; chi = 1 when j is within M of
+    the TARGET boresight, 1 - S(1/2) = 1/2 half way through M_t beyond, 0 further; invalid
+    neighbours add nothing."""
+    cam = P.camera
+    k = cam.cost_gain * P.w_rot
+    M, Mt, ca = cam.cost_margin, cam.target_margin, math.cos(cam.half_angle_rad)
+    R, q = np.eye(3), np.zeros(3)
+
+    def at(beta, d):  # neighbour at d with c.u = cos(alpha) - beta, in the x-y plane
+        ang = math.acos(ca - beta)
+        return np.array([[d * math.cos(ang), d * math.sin(ang), 0.0]])
+
+    mid_fade = 0.5 * (cam.fade_start_m + cam.range_m)
+    cases = [(at(-0.1, 5.0), R, k * ((M + 0.1) / M) ** 2), (at(M / 2, 5.0), R, k / 4), (at(M, 5.0), R, 0.0),
+             (at(M + 0.2, 5.0), R, 0.0), (at(M / 2, mid_fade), R, k / 8), (at(M / 2, cam.range_m + 0.1), R, 0.0)]
+    # chi: turn the target so that j sits at beta_d = M + M_t/2, then beyond M + M_t
+    for beta_d, factor in ((M + Mt / 2, 0.5), (M + Mt + 0.01, 0.0)):
+        nbr = at(M / 2, 5.0)
+        ang_j = math.atan2(nbr[0, 1], nbr[0, 0])
+        R_d = se3.so3_exp(np.array([0.0, 0.0, ang_j - math.acos(ca - beta_d)]))
+        cases.append((nbr, R_d, factor * k / 4))
+    for nbr, R_d, expect in cases:
+        c = _cam_cost(R, q, R_d, nbr)[0][0]
+        assert abs(c - expect) < 1e-15, (nbr, expect, c)
+    c, g_rot, g_q, g_n = _cam_cost(R, q, R, at(-0.1, 5.0), valid=np.zeros((1, 1), bool))
+    assert c[0] == 0.0 and not g_rot.any() and not g_q.any() and not g_n.any()
+
+
+def _cam_config(seed: int, n: int = 4):
+    """Own pose random; target attitude within ~0.6 rad of it (so chi runs through its band
+    for some neighbours); neighbours around the boresight at 2..15 m, so that the cone, the
+    cost band, the range fade and chi's band all appear."""
+    rng = np.random.default_rng(seed)
+    R = se3.so3_exp(rng.normal(size=3))
+    q = rng.normal(size=3) * 3
+    R_d = R @ se3.so3_exp(rng.normal(size=3) * 0.6)
+    dirs = (R @ (np.array([1.0, 0.0, 0.0]) + rng.normal(size=(n, 3)) * 0.7).T).T
+    dirs /= np.linalg.norm(dirs, axis=1)[:, None]
+    return R, q, R_d, q + dirs * rng.uniform(2.0, 15.0, size=(n, 1))
+
+
+@given(seeds)
+@settings(max_examples=60, deadline=None)
+def test_camera_cost_gradients(seed):
+    """dc/domega (left-trivialized), dc/dq (own, NED) and dc/dq_j vs central differences along
+    g exp(h e_k) and the neighbours' axes."""
+    R, q, R_d, nbr = _cam_config(seed)
+    c, g_rot, g_q, g_n = _cam_cost(R, q, R_d, nbr)
+    fd = _group_fd(lambda R_, q_: _cam_cost(R_, q_, R_d, nbr)[0][0], R, q)
+    _close(np.concatenate([g_rot[0], R.T @ g_q[0]]), fd)
+    _close(g_n[0], _nbr_fd(lambda nb: _cam_cost(R, q, R_d, nb)[0][0], nbr))
+
+
+def test_camera_cost_gradient_cases_cover_every_band():
+    """The configurations of the gradient test do exercise the cost: over 60 seeds some
+    neighbours have h > 0 with chi = 1, some chi strictly between 0 and 1, some 0 < w < 1."""
+    cam = P.camera
+    hits = {"h_chi1": 0, "chi_band": 0, "fade": 0}
+    for seed in range(60):
+        R, q, R_d, nbr = _cam_config(seed)
+        e = np.array(cam.boresight_frd)
+        u = (nbr - q) / np.linalg.norm(nbr - q, axis=1)[:, None]
+        d = np.linalg.norm(nbr - q, axis=1)
+        beta = math.cos(cam.half_angle_rad) - u @ (R @ e)
+        beta_d = math.cos(cam.half_angle_rad) - u @ (R_d @ e)
+        live = beta < cam.cost_margin
+        hits["h_chi1"] += int(np.sum(live & (beta_d < cam.cost_margin)))
+        hits["chi_band"] += int(np.sum(live & (beta_d > cam.cost_margin) & (beta_d < cam.cost_margin + cam.target_margin)))
+        hits["fade"] += int(np.sum(live & (d > cam.fade_start_m) & (d < cam.range_m)))
+    assert min(hits.values()) >= 5, hits
+
+
+@given(seeds, st.integers(min_value=1, max_value=5), st.sampled_from(["default", "k3"]))
+@settings(max_examples=40, deadline=None)
+def test_psi_gradients_with_camera_cost(seed, n, which):
+    """dpsi and dpsi/dq_j with the camera cost active (c > 0 asserted): N = gamma + f + G c,
+    k = 1 and k = 3, relations active (one neighbour within d_c)."""
+    p = {"default": P, "k3": P_K3}[which]
+    R, q, R_d, nbr = _cam_config(seed, n)
+    nbr = np.vstack([nbr, q + R @ np.array([0.0, 3.0, 1.0])])  # within d_c, beside the camera
+    q_d = q + np.random.default_rng(seed).normal(size=3) * 2
+    ev = navfn.evaluate(R[None], q[None], R_d[None], q_d[None], nbr[None], p)
+    assume(ev.camera_cost[0] > 1e-4)
+    dpsi, dnbr = navfn.gradient(R, q, R_d, q_d, nbr, p)
+    _close(dpsi, _group_fd(lambda R_, q_: navfn.potential(R_, q_, R_d, q_d, nbr, p), R, q))
+    _close(dnbr, _nbr_fd(lambda nb: navfn.potential(R, q, R_d, q_d, nb, p), nbr))
+
+
+def test_psi_with_camera_cost_written_out():
+    """psi = N/(N + G) with N = gamma + f(G) + G c (k = 1), from gamma, G and c evaluated
+    separately: the cost sits in the numerator, scaled by G."""
+    R, q, R_d, nbr = _cam_config(3, 3)
+    nbr = np.vstack([nbr, q + R @ np.array([0.0, 2.5, 0.5])])
+    q_d = q + np.array([1.0, -2.0, 0.5])
+    ev = navfn.evaluate(R[None], q[None], R_d[None], q_d[None], nbr[None], P)
+    G = navfn.G_value(R, q, nbr, P)
+    gam = navfn.gamma_and_grad(R[None], q[None], R_d[None], q_d[None], P)[0][0]
+    c = _cam_cost(R, q, R_d, nbr)[0][0]
+    f = navfn.f_and_grad(np.array([G]), P)[0][0]
+    N = gam + f + G * c
+    assert c > 0 and G < 1
+    assert abs(ev.psi[0] - N / (N + G)) < 1e-14
