@@ -32,12 +32,34 @@ Law, per agent i (Theorem 2 with our regularizations):
   - a_tb: deliberate tie-break for symmetric encounters (PAPER_NOTES 7: the collinear
     head-on sits on a saddle; a crowd can also deadlock), a "keep right" lateral
     acceleration on the translational block,
-        a_tb = kappa (1 - G_rel) R^T (e_down x n),   n = (q_d - q)/|q_d - q|,
-    kappa = ``tiebreak_m_s2``: each agent slides to its own right of the line to its target
-    (seen from above, NED down), so a head-on pair passes right-to-right and a jam turns
-    into a roundabout. It vanishes in free space (G = 1) and when the target is straight
-    above or below. Its power m a_tb . v <= m kappa (1 - G)|v| is the one term that can
-    raise V; set kappa = 0 to recover Theorem 1 exactly (the Lyapunov tests do both).
+        a_tb = kappa (1 - G_rel) S((|e| - r_in)/(r_out - r_in)) R^T (e_down x n),
+        e = q_d - q (q_d the carrot in reference mode),  n = e/|e|,
+    kappa = ``tiebreak_m_s2``, r_in = ``tiebreak_inner_m``, r_out = ``tiebreak_outer_m``, S the
+    C^1 smoothstep: each agent slides to its own right of the line to its target (seen from
+    above, NED down), so a head-on pair passes right-to-right and a jam turns into a
+    roundabout. It vanishes in free space (G = 1), when the target is straight above or
+    below, and within r_in of the target.
+    Why the distance fade: without it a_tb never vanishes at a target inside d_c of a
+    neighbour (1 - G_rel > 0 there) and pushes tangentially around the target, its direction
+    flipping with n as the agent crosses it: two agents swapping to targets 5 m apart still
+    circled 0.1-0.34 m from them at up to 0.86 m/s after 60 s (~ kappa (1 - G)/d_lin). With the fade the
+    law within r_in of the target is Theorem 1's law (the feed-forward vanishes once the
+    reference is at rest), so V does not increase there and the agent comes to rest AT g_d.
+    Why r_out = 2 m is enough: the stalls the tie-break is for have the blocking neighbour
+    between the agent and its target; a neighbour at rest at its own target then keeps the
+    agent at least r_i + r_j + (target spacing, >= 4 m for G > X = 0.3; 3 m at X = 0.1)
+    from its target, beyond r_out.
+    Why not gate it on closing speed: a static deadlock has no relative velocity, so such a
+    gate switches the tie-break off exactly where it is needed. What deadlocks a crossing
+    with the tie-break off (measured, six agents on a 6 m circle swapping through the
+    centre) is geometry, not the carrot or the reference: a ring contracting to its centre
+    closes every pairwise distance at once, and psi = gamma/(gamma + G) balances where
+    |grad log G| = 2/|e| along the radius; with the 4 m carrot that is where G reaches X
+    (ring radius 5.4 m, G = 0.299, f switching on), in set-point mode (|e| ~ 13 m) at 7.05 m,
+    with an 8 m carrot at 6.5 m; the reference's yield s is already 0 there. Only a motion
+    across the radius lets the agents pass, which is what a_tb gives.
+    Its power m a_tb . v <= m kappa (1 - G)|v| is the one term that can raise V; set
+    kappa = 0 to recover Theorem 1 exactly (the Lyapunov tests do both).
   - mu_GP: the GP's predicted residual acceleration (6-vector, same units/frame), optional.
   - gravity is known dynamics and is compensated explicitly (DESIGN section 4).
   - Actuator saturation: |u_rot| <= ``max_ang_accel_rad_s2``; the translational block is
@@ -89,6 +111,8 @@ class ControlParams:
     gravity_m_s2: float = G0_M_S2  # known dynamics, compensated (0 disables)
     tiebreak_m_s2: float = 4.0  # kappa of the keep-right tie-break (PAPER_NOTES 7); 0 = off
     carrot_m: float = 4.0  # reference mode: gamma's target at most this far (~ length_m)
+    tiebreak_inner_m: float = 0.5  # a_tb = 0 within this distance of gamma's target (module docstring)
+    tiebreak_outer_m: float = 2.0  # a_tb at full strength beyond it; < r_i + r_j + the smallest target spacing
 
     def __post_init__(self) -> None:
         if self.theta_c <= self.gain_K:
@@ -99,6 +123,8 @@ class ControlParams:
             raise ControlParamsError("damping and theta_floor must be positive")
         if self.carrot_m <= 0 or self.tiebreak_m_s2 < 0:
             raise ControlParamsError("need carrot_m > 0 and tiebreak_m_s2 >= 0")
+        if not 0.0 <= self.tiebreak_inner_m < self.tiebreak_outer_m:
+            raise ControlParamsError("need 0 <= tiebreak_inner_m < tiebreak_outer_m")
         if self.max_lin_accel_m_s2 <= self.gravity_m_s2:
             raise ControlParamsError("max_lin_accel_m_s2 must exceed gravity")
 
@@ -219,9 +245,11 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     a = a - D * (xi - xi_ref) + ff - coriolis(omega, v, ctrl)
     tb_power = np.zeros(len(a))
     if ctrl.tiebreak_m_s2 > 0.0:
-        w_tb = np.clip(1.0 - np.exp(ev.log_G_rel), 0.0, 1.0)[:, None]
-        e = np.asarray(q_d, dtype=float) - np.asarray(q, dtype=float)
-        n = e / np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-9)
+        e = q_d - q
+        ne = np.linalg.norm(e, axis=-1, keepdims=True)
+        fade = _smoothstep((ne - ctrl.tiebreak_inner_m) / (ctrl.tiebreak_outer_m - ctrl.tiebreak_inner_m))
+        w_tb = np.clip(1.0 - np.exp(ev.log_G_rel), 0.0, 1.0)[:, None] * fade
+        n = e / np.maximum(ne, 1e-9)
         lateral = np.stack([-n[:, 1], n[:, 0], np.zeros(len(n))], axis=-1)  # e_down x n
         a_tb = ctrl.tiebreak_m_s2 * w_tb * np.einsum("nij,nj->ni", Rt, lateral)
         a[:, 3:] += a_tb

@@ -164,6 +164,34 @@ def test_tiebreak_pushes_right_and_vanishes_in_free_space():
     np.testing.assert_allclose(far.u, far0.u, atol=0)
 
 
+def test_tiebreak_fades_with_the_distance_to_the_target():
+    """a_tb = kappa (1 - G_rel) S((|e| - r_in)/(r_out - r_in)) R^T (e_down x n): 0 within r_in
+    (so the law is Theorem 1's there), the smoothstep in between, full beyond r_out; exactly
+    zero at the target (no direction there). Neighbour fixed 4 m away; values from the
+    formula written here."""
+    R = se3.so3_exp(np.array([0.0, 0.0, 0.4]))
+    nbr = np.array([[0.0, 4.0, 0.0]])
+    off = dataclasses.replace(CTRL, tiebreak_m_s2=0.0)
+    r_in, r_out = CTRL.tiebreak_inner_m, CTRL.tiebreak_outer_m
+    for dist in (0.0, 0.3, r_in, 0.5 * (r_in + r_out), r_out, 5.0):
+        q_d = np.array([dist, 0.0, 0.0])  # target north, right = east
+        on = _law(R, np.zeros(3), np.zeros(3), np.zeros(3), R, q_d, nbr, np.zeros((1, 3)))
+        ref = _law(R, np.zeros(3), np.zeros(3), np.zeros(3), R, q_d, nbr, np.zeros((1, 3)), ctrl=off)
+        t = min(max((dist - r_in) / (r_out - r_in), 0.0), 1.0)
+        mag = CTRL.tiebreak_m_s2 * (1.0 - np.exp(on.nav.log_G_rel[0])) * t * t * (3 - 2 * t)
+        np.testing.assert_allclose(on.u[0, 3:] - ref.u[0, 3:], mag * R.T @ np.array([0.0, 1.0, 0.0]), atol=1e-12)
+        if dist <= r_in:
+            assert np.all(on.u == ref.u)
+
+
+def test_tiebreak_params_validated():
+    """Typed errors: the fade needs 0 <= inner < outer."""
+    with pytest.raises(ctl.ControlParamsError):
+        ctl.ControlParams(tiebreak_inner_m=2.0, tiebreak_outer_m=1.0)
+    with pytest.raises(ctl.ControlParamsError):
+        ctl.ControlParams(tiebreak_inner_m=-0.1)
+
+
 def test_mu_gp_is_subtracted():
     """mu_GP enters with a minus sign, unchanged when no saturation is active."""
     R, q = np.eye(3), np.zeros(3)
