@@ -162,13 +162,13 @@ def _swap_worlds(n_worlds: int, seed: int, n: int = 7, radius_m: float = 12.0):
 
 @pytest.mark.slow
 def test_100_random_swaps_no_pair_closer_than_safety_distance():
-    """100 seeded 7-agent swaps (moving reference, 10 s hops, run 40 s, camera relation on),
+    """100 seeded 7-agent swaps (moving reference, 10 s hops, run 40 s, camera term on),
     batched: no pair ever closer than r_i + r_j = 1.5 m, and every agent converges to its
     camera-compatible target (see _swap_worlds). Convergence criterion at t = 40 s (30 s
     after the reference stopped, ~50 translational time constants 1/(zeta w_n)): every
     agent within 5 cm and 0.05 rad of g_d with speed < 5 cm/s and rate < 0.05 rad/s; a
-    limit cycle or a displaced minimum (camera-incompatible targets wandered 0.1-0.3 m and
-    up to 0.7 rad at 40 s) fails it. Control at 50 Hz with zero-order hold (dt = 20 ms),
+    limit cycle or a displaced minimum (a target whose camera films a neighbour settles
+    ~60 deg off in attitude) fails it. Control at 50 Hz with zero-order hold (dt = 20 ms),
     as the companion flies it."""
     W = 100
     S, Gl, Rd, redraws = _swap_worlds(W, seed=2024)
