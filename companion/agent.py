@@ -122,7 +122,7 @@ class Status:
     next_depart_s: float | None
     psi: float
     G: float
-    log_G_camera: float
+    camera_cost: float  # the camera term c_i of psi's numerator (companion.core.camera)
     gamma: float
     n_neighbours: int
     nearest_sysid: int
@@ -416,7 +416,7 @@ class Agent:
         if law:
             nav = law["out"].nav
             psi, G, gam = float(nav.psi[0]), float(nav.G[0]), float(nav.gamma[0])
-            lgc = float(nav.log_G[0] - nav.log_G_rel[0])
+            lgc = float(nav.camera_cost[0])
             yaw_sp, tilt = math.degrees(law["sp"].yaw_sp_rad), law["sp"].tilt_limited
             if law["pred"] is not None:
                 gp_mean, gp_std, bound = law["pred"].mean, law["pred"].std, law["pred"].bound_cg
@@ -432,7 +432,7 @@ class Agent:
         return Status(t_s=t_s, t_mission_s=self.mission_time(t_s), phase=self.phase.value, vehicle_mode=mode,
                       armed=self.status.armed, pos_ned_m=pos, vel_ned_m_s=vel, yaw_deg=yaw, pos_std_m=std,
                       ref_ned_m=ref.pos_ned_m, goal_ned_m=ref.goal_ned_m, hop=ref.hop, next_depart_s=ref.next_depart_s,
-                      psi=psi, G=G, log_G_camera=lgc, gamma=gam, n_neighbours=n_nb, nearest_sysid=nearest_id,
+                      psi=psi, G=G, camera_cost=lgc, gamma=gam, n_neighbours=n_nb, nearest_sysid=nearest_id,
                       nearest_m=nearest_d, stale_neighbours=stale, thrust_norm=target.thrust_norm,
                       quat_sp=target.quat_wxyz, quat_law=law["quat_law"] if law else target.quat_wxyz,
                       yaw_sp_deg=yaw_sp, tilt_limited=tilt, gp_on=gp_on, gp_mean=gp_mean,

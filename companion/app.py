@@ -137,7 +137,7 @@ def hover_schedule(home_local_ned_m: np.ndarray, yaw_deg: float, altitude_m: flo
 CSV_COLUMNS = (
     "t_s", "t_mission_s", "phase", "mode", "armed", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "yaw_deg",
     "pos_std_m", "ref_x_m", "ref_y_m", "ref_z_m", "goal_x_m", "goal_y_m", "goal_z_m", "hop", "psi", "G",
-    "log_G_camera", "gamma", "n_neighbours", "nearest_sysid", "nearest_m", "stale_neighbours", "thrust_norm",
+    "camera_cost", "gamma", "n_neighbours", "nearest_sysid", "nearest_m", "stale_neighbours", "thrust_norm",
     "qw_sp", "qx_sp", "qy_sp", "qz_sp", "qw_law", "qx_law", "qy_law", "qz_law", "yaw_sp_deg", "tilt_limited", "gp_on", "gp_points",
     *(f"gp_mu_{k}" for k in ("wx", "wy", "wz", "ax", "ay", "az")),
     *(f"gp_sigma_{k}" for k in ("wx", "wy", "wz", "ax", "ay", "az")), "gp_bound_cg",
@@ -150,7 +150,7 @@ def csv_row(s: Status) -> list[str]:
     return [f(s.t_s, 3), f(s.t_mission_s, 3), s.phase, s.vehicle_mode, str(int(s.armed)),
             *(f(v) for v in s.pos_ned_m), *(f(v) for v in s.vel_ned_m_s), f(s.yaw_deg, 2), f(s.pos_std_m),
             *(f(v) for v in s.ref_ned_m), *(f(v) for v in s.goal_ned_m), str(s.hop), f(s.psi, 6), f(s.G, 6),
-            f(s.log_G_camera, 5), f(s.gamma, 6), str(s.n_neighbours), str(s.nearest_sysid),
+            f(s.camera_cost, 5), f(s.gamma, 6), str(s.n_neighbours), str(s.nearest_sysid),
             f(s.nearest_m if math.isfinite(s.nearest_m) else math.nan, 3), str(s.stale_neighbours),
             f(s.thrust_norm), *(f(v, 5) for v in s.quat_sp), *(f(v, 5) for v in s.quat_law), f(s.yaw_sp_deg, 2), str(int(s.tilt_limited)),
             str(int(s.gp_on)), str(s.gp_points), *(f(v, 5) for v in s.gp_mean), *(f(v, 5) for v in s.gp_std),

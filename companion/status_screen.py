@@ -77,7 +77,7 @@ class StatusScreen:
             nb = "none" if not s.n_neighbours else (f"{s.nearest_sysid} at {_num(s.nearest_m, '.2f', ' m')}"
                                                   f"  ({s.n_neighbours} known, {s.stale_neighbours} stale)")
             t.add_row("nearest", nb)
-            t.add_row("law", f"ψ {_num(s.psi, '.4f')}   G {_num(s.G, '.4f')}   camera log φ {_num(s.log_G_camera, '.3f')}"
+            t.add_row("law", f"ψ {_num(s.psi, '.4f')}   G {_num(s.G, '.4f')}   camera cost {_num(s.camera_cost, '.3f')}"
                              f"   thrust {_num(s.thrust_norm, '.3f')}")
             sig = max((v for v in s.gp_std[3:] if math.isfinite(v)), default=math.nan)
             t.add_row("GP", f"{'ON' if s.gp_on else 'off'}   {s.gp_points} points   max σ(force) {_num(sig, '.3f', ' m/s²')}"

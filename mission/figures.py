@@ -296,17 +296,16 @@ def _box_aspect(ax: Any, xyz: np.ndarray, floor: float = 0.25) -> None:
 
 
 def _camera_active(c: CompanionLog) -> np.ndarray:
-    if "log_G_camera" not in c.numeric:
+    if "camera_cost" not in c.numeric:
         return np.zeros(c.t_s.size, dtype=bool)
-    return np.nan_to_num(c.col("log_G_camera")) < -ACTIVE_LOG_G
+    return np.nan_to_num(c.col("camera_cost")) > ACTIVE_LOG_G
 
 
 def _avoidance_active(c: CompanionLog, sensing_m: float) -> np.ndarray:
     g = c.col("G") if "G" in c.numeric else np.full(c.t_s.size, np.nan)
     log_g = np.log(np.where(g > 0, g, np.nan))
-    cam = np.nan_to_num(c.col("log_G_camera")) if "log_G_camera" in c.numeric else 0.0
     near = np.nan_to_num(c.col("nearest_m"), nan=np.inf) < sensing_m if "nearest_m" in c.numeric else False
-    return (np.nan_to_num(log_g - cam) < -ACTIVE_LOG_G) | near
+    return (np.nan_to_num(log_g) < -ACTIVE_LOG_G) | near
 
 
 def fig_attitude(logs: RunLogs, report: dict[str, Any], path: Path, uav: int) -> None:

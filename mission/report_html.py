@@ -164,9 +164,9 @@ def _camera_activity(logs: RunLogs, sysid: int, t0: float | None, a: float, b: f
     with np.errstate(invalid="ignore"):
         w = (tm >= a) & (tm <= b)
     active = 0.0
-    if "log_G_camera" in c.numeric and w.any():
+    if "camera_cost" in c.numeric and w.any():
         dt = np.median(np.diff(c.t_s)) if c.t_s.size > 1 else 0.0
-        active = float(np.sum(np.nan_to_num(c.col("log_G_camera")[w]) < -ACTIVE_LOG_G) * dt)
+        active = float(np.sum(np.nan_to_num(c.col("camera_cost")[w]) > ACTIVE_LOG_G) * dt)
     dev = math.nan
     if t0 is not None and w.any():
         tr = logs.truth

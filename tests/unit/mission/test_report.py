@@ -33,7 +33,7 @@ TRUTH_HEADER = ("t_s,sysid,x_m,y_m,z_m,qw,qx,qy,qz,vx_m_s,vy_m_s,vz_m_s,p_rad_s,
                 "fdist_x_n,fdist_y_n,fdist_z_n,tdist_x_nm,tdist_y_nm,tdist_z_nm")
 COMPANION_HEADER = (
     "t_s,t_mission_s,phase,mode,armed,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,yaw_deg,pos_std_m,ref_x_m,ref_y_m,ref_z_m,"
-    "goal_x_m,goal_y_m,goal_z_m,hop,psi,G,log_G_camera,gamma,n_neighbours,nearest_sysid,nearest_m,"
+    "goal_x_m,goal_y_m,goal_z_m,hop,psi,G,camera_cost,gamma,n_neighbours,nearest_sysid,nearest_m,"
     "stale_neighbours,thrust_norm,qw_sp,qx_sp,qy_sp,qz_sp,qw_law,qx_law,qy_law,qz_law,yaw_sp_deg,tilt_limited,"
     "gp_on,gp_points,gp_mu_wx,gp_mu_wy,gp_mu_wz,gp_mu_ax,gp_mu_ay,gp_mu_az,gp_sigma_wx,gp_sigma_wy,gp_sigma_wz,"
     "gp_sigma_ax,gp_sigma_ay,gp_sigma_az,gp_bound_cg").split(",")
@@ -129,7 +129,7 @@ def write_run(d: Path, text: str, truth: dict[int, State], t0: dict[int, float],
                 row = dict.fromkeys(COMPANION_HEADER, "")
                 hop = max([h.index for h in v.hops if tm >= h.depart_s - 1e-9], default=-1)
                 row.update(t_s=f"{t:.3f}", phase="mission" if t >= 2.0 else "take-off", mode="OFFBOARD", armed="1",
-                           hop=str(hop if t >= 2.0 else -1), G="1.0", log_G_camera="0.0", gp_on="0")
+                           hop=str(hop if t >= 2.0 else -1), G="1.0", camera_cost="0.0", gp_on="0")
                 if t >= 2.0:
                     row["t_mission_s"] = f"{tm:.3f}"
                 ref, q_law = st["pos"], st["q"]
