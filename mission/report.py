@@ -33,7 +33,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from mission.model import Mission, MissionError, Vehicle, load_mission
-from mission.runlogs import CompanionLog, MockLog, ReportError, RunLogs, Truth, load_run
+from mission.runlogs import CompanionLog, MockLog, ReportError, RunLogs, Truth, load_run, read_truth
 
 __all__ = [
     "CompanionLog", "DEFINITIONS", "HOP_REACHED_M", "MockLog", "PAPER_POINTS_ENU_M", "ReportError", "RunLogs",
@@ -477,6 +477,23 @@ def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str
             "rms_pos_err_m_per_uav": per_uav,
             "rms_att_err_reference": "q*_law (before GP compensation)" if reference == "law" else
             "q*_sp (the attitude sent, GP compensation included: a companion log has no q*_law columns)"}
+
+
+def tracking_rms_m(run_dir: str | Path, sysid: int, t_from_s: float, t_to_s: float) -> float:
+    """RMS of truth position minus the companion's reference (ref_*) over mission time
+    [t_from_s, t_to_s] for one vehicle, truth interpolated at the companion's ticks."""
+    import csv
+    run = Path(run_dir)
+    with (run / f"companion_{sysid}.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r["t_mission_s"] and t_from_s <= float(r["t_mission_s"]) <= t_to_s]
+    if not rows:
+        raise ReportError(f"{run / f'companion_{sysid}.csv'}: no rows in mission time [{t_from_s}, {t_to_s}]")
+    t_c = np.array([float(r["t_s"]) for r in rows])
+    ref = np.array([[float(r[k]) for k in ("ref_x_m", "ref_y_m", "ref_z_m")] for r in rows])
+    tr = read_truth(run / "truth.csv")
+    k = tr.column(sysid)
+    truth = np.column_stack([np.interp(t_c, tr.t_s, tr.pos_ned_m[:, k, j]) for j in range(3)])
+    return float(np.sqrt(np.mean(np.sum((truth - ref) ** 2, axis=1))))
 
 
 def _rms(sq: np.ndarray) -> float | None:

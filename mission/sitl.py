@@ -90,8 +90,18 @@ class ProcessGroup:
             th.join(timeout=2)
 
 
-def summarize_hover(truth_csv: Path, altitude_m: float, hold_s: float) -> dict[str, float]:
-    """Metrics from the truth log: peak height, time to reach the band, hold statistics."""
+def hold_start_s(companion_csv: Path) -> float | None:
+    """Vehicle time of the companion's first hold tick (its take-off leg done), if any."""
+    with companion_csv.open() as f:
+        for r in csv.DictReader(f):
+            if r["phase"] == "mission":
+                return float(r["t_s"])
+    return None
+
+
+def summarize_hover(truth_csv: Path, companion_csv: Path, altitude_m: float, hold_s: float) -> dict[str, float]:
+    """Metrics from the truth log over the hold: from the companion's end of take-off (not
+    from the vehicle's first entry into a band) for ``hold_s`` of sim time."""
     with truth_csv.open() as f:
         rows = [r for r in csv.DictReader(f) if int(r["sysid"]) == 1]
     if not rows:
@@ -99,13 +109,12 @@ def summarize_hover(truth_csv: Path, altitude_m: float, hold_s: float) -> dict[s
     t = np.array([float(r["t_s"]) for r in rows])
     alt = -np.array([float(r["z_m"]) for r in rows])
     out: dict[str, float] = {"sim_time_s": float(t[-1]), "max_altitude_m": float(alt.max())}
-    near = np.nonzero(np.abs(alt - altitude_m) <= 0.3)[0]
-    if near.size:
-        t0 = t[near[0]]
+    t0 = hold_start_s(companion_csv)
+    if t0 is not None:
         win = (t >= t0) & (t <= t0 + hold_s)
         err = alt[win] - altitude_m
         out.update(
-            reached_at_s=float(t0), hold_window_s=float(t[win][-1] - t0),
+            hold_from_s=float(t0), hold_window_s=float(t[win][-1] - t0),
             hold_rms_error_m=float(np.sqrt(np.mean(err**2))), hold_max_error_m=float(np.max(np.abs(err))),
         )
     return out
@@ -144,7 +153,7 @@ def run_hover(altitude_m: float, hold_s: float, noise: str, out_dir: Path, seed:
     if mock.returncode != 0:
         print(f"hover: sitl-mock exited with {mock.returncode}", file=sys.stderr)
         return 1
-    s = summarize_hover(truth, altitude_m, hold_s)
+    s = summarize_hover(truth, out_dir / "companion.csv", altitude_m, hold_s)
     print(f"\nhover summary (from the mock's truth log {truth}):")
     for k, v in s.items():
         print(f"  {k:20s} {v:8.3f}")

@@ -32,9 +32,9 @@ points:                      # a 5 m circle about (0, 30) ENU at 8 m; g_i is opp
 
 schedule:
   start_s: 2.0
-  hop_time_s: 12.0
+  hop_time_s: 30.0           # the ring resolves as a roundabout, which took 20-26 s for the 10 m swap (measured)
   hold_s: 6.0
-  end_s: 40.0
+  end_s: 74.0
 
 vehicles:
   - {sysid: 1, airframe: paper_quad, start: s1, route: [g1, s1]}

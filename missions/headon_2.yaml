@@ -23,9 +23,9 @@ points:
 
 schedule:
   start_s: 2.0
-  hop_time_s: 8.0
-  hold_s: 2.0
-  end_s: 22.0
+  hop_time_s: 16.0           # a 20 m head-on swap with d_c = 8 m takes about 16 s (measured: the pass needs a 7 m wide berth)
+  hold_s: 4.0
+  end_s: 42.0
 
 vehicles:
   - {sysid: 1, airframe: paper_quad, start: west, route: [{point: east, yaw_deg: 90}, {point: west, yaw_deg: 270}]}
