@@ -102,6 +102,32 @@ def navfn_params(controller: ControllerParams, camera: bool = True):  # type: ig
     )
 
 
+def camera_notes(mission: Mission) -> list[str]:
+    """Targets whose camera would film a neighbour (companion.core.navfn.camera_cost_value > 0
+    at the target configuration): the law turns the camera away, so the target heading is
+    not held there. A note, not an error: the paper's own q1, q5 and q6 are such targets."""
+    from companion.core import navfn
+    params = navfn_params(mission.controller, camera=True)
+    if params.camera is None:
+        return []
+    seen: dict[tuple[float, ...], list] = {}
+    for t in mission.configuration_times_s():
+        poses = mission.targets_at(t)
+        ids = list(poses)
+        for i in ids:
+            p = poses[i]
+            others = [j for j in ids if j != i]
+            nbr = np.array([poses[j].pos_ned_m for j in others]).reshape(-1, 3)
+            R = yaw_rotation_ned(p.yaw_deg)
+            if navfn.camera_cost_value(R, np.array(p.pos_ned_m), nbr, params, R_d=R) > 0:
+                key = tuple(round(x, 1) for x in p.pos_ned_m)
+                hit = seen.setdefault(key, [p.yaw_deg, 0, t])
+                hit[1] += 1
+    notes = [f"target NED {k} with heading {yaw:g} deg films a neighbour's target ({n} time(s), first at t = {t0:g} s): "
+             f"the camera turns away there and the heading is not held" for k, (yaw, n, t0) in seen.items()]
+    return notes
+
+
 def navfn_g_function(mission: Mission) -> GFunction:
     """G_i from companion.core.navfn with the mission's controller parameters (no camera term)."""
     try:
@@ -142,6 +168,8 @@ def validate(mission: Mission, g_function: GFunction | None = None) -> Report:
                                             "consistent controller parameters"))
         if g_function is not None:
             _check_g(mission, g_function, issues)
+            if not issues:
+                notes.extend(camera_notes(mission))
     except GCheckUnavailable as exc:
         issues.append(mission.issue(
             "controller", f"G_i > X could not be checked: {exc}",

@@ -50,7 +50,12 @@ def test_min_hop_time_matches_simulation(d, v, a):
 def test_paper_mission_is_valid_and_g_is_free_space():
     m = load_mission(REPO / "missions" / "aerial_filming.yaml")
     report = V.validate(m)
-    assert report.ok and report.notes == ()
+    assert report.ok
+    # the camera notes name exactly the paper's q5, q6 and q1 (their cameras along x film the
+    # next point: 26.6 deg off the boresight at q5/q6, 0 deg at q1, inside the 45 deg cone)
+    filmed = sorted(n.split(" with ")[0] for n in report.notes)
+    assert filmed == ["target NED (-40.0, 130.0, -10.0)", "target NED (-50.0, 130.0, -15.0)",
+                      "target NED (-60.0, 130.0, -15.0)"]
     g = V.navfn_g_function(m)
     # nearest target neighbour is 10 m away, beyond d_c = 8 m: G is exactly its free-space value 1
     for t in m.configuration_times_s():
