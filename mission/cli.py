@@ -44,12 +44,13 @@ def _err(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def _load_valid(path: str):  # type: ignore[no-untyped-def]
-    """(mission, validation report) of a valid mission file, else MissionError."""
+def _load_valid(path: str, notes: bool = False):  # type: ignore[no-untyped-def]
+    """(mission, validation report) of a valid mission file, else MissionError; ``notes``
+    prints the validator's notes (validate and fly; upload and download stay one line)."""
     from mission.validate import validate
     mission = load_mission(path)
     report = validate(mission)
-    for note in report.notes:
+    for note in report.notes if notes else ():
         _err(f"{path}: note: {note}")
     if report.issues:
         raise MissionError(report.issues)
@@ -57,7 +58,7 @@ def _load_valid(path: str):  # type: ignore[no-untyped-def]
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    mission, report = _load_valid(args.file)
+    mission, report = _load_valid(args.file, notes=True)
     hops = sum(len(v.hops) for v in mission.vehicles)
     _out(f"{args.file}: valid: mission '{mission.name}', {len(mission.vehicles)} vehicles, {hops} hops, "
          f"{mission.end_s:g} s")

@@ -67,7 +67,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     from mission.cli import _err, _load_valid, _out
     from mission.fly import FlyError, FlyOptions, fly_sitl
 
-    mission, _ = _load_valid(args.file)  # MissionError -> exit 2 with the issues, before anything flies
+    mission, _ = _load_valid(args.file, notes=True)  # MissionError -> exit 2 with the issues, before anything flies
     if args.gp is not None:
         try:
             parse_gp_mode(args.gp)
