@@ -51,7 +51,7 @@ def _load_valid(path: str, notes: bool = False):  # type: ignore[no-untyped-def]
     mission = load_mission(path)
     report = validate(mission)
     for note in report.notes if notes else ():
-        _err(f"{path}: note: {note}")
+        _out(f"{path}: note: {note}")  # information, like the close passes: stdout
     if report.issues:
         raise MissionError(report.issues)
     return mission, report
