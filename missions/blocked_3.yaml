@@ -26,14 +26,14 @@ points:
 
 schedule:
   start_s: 2.0
-  hop_time_s: 22.0           # passing a vehicle that does not give way takes longer than a swap (about 24 s, measured)
+  hop_time_s: 30.0           # passing a vehicle that does not give way takes longer than a swap (one run took 24 s, another was still 5 m off after 28 s)
   hold_s: 6.0
-  end_s: 58.0
+  end_s: 74.0
 
 vehicles:
   - {sysid: 1, airframe: paper_quad, start: west, route: [{point: east, yaw_deg: 90}, {point: west, yaw_deg: 270}]}
   - {sysid: 2, airframe: paper_quad, start: east, route: [{point: west, yaw_deg: 270}, {point: east, yaw_deg: 90}]}
-  - {sysid: 3, airframe: paper_quad, start: mid, route: [{point: mid_up, hop_time_s: 26.0}, {point: mid, hop_time_s: 24.0, hold_s: 0.0}]}
+  - {sysid: 3, airframe: paper_quad, start: mid, route: [{point: mid_up, hop_time_s: 34.0}, {point: mid, hop_time_s: 32.0, hold_s: 0.0}]}
 
 controller:
   k: 1
