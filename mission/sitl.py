@@ -132,6 +132,9 @@ def run_hover(altitude_m: float, hold_s: float, noise: str, out_dir: Path, seed:
             "--vehicles", "1", "--clock", "lockstep", "--noise", noise, "--seed", str(seed),
             "--api-port-base", str(api), "--api-local-port-base", "0", "--gcs-port", str(gcs),
             "--gcs-local-port-base", "0", "--truth-log", str(truth), "--duration-s", f"{duration:g}",
+            # whole seconds: the companion's start proposal (a whole UTC second) then falls on the
+            # same sim instant every run, so a seed reproduces the flight
+            "--utc-epoch", str(int(time.time())),
         ], "sitl-mock", sink)
         comp = group.start("companion", [
             "--connect", f"udpin:127.0.0.1:{api}", "--altitude-m", f"{altitude_m:g}",
