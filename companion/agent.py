@@ -49,7 +49,14 @@ import pymap3d
 from companion.config import FlightConfig
 from companion.core import control as ctl
 from companion.core.ekf import EkfConfig, NavEkf
-from companion.core.quad_mapping import attitude_from_force, law_to_quad, matrix_from_quat_wxyz, thrust_to_normalized
+from companion.core.quad_mapping import (
+    attitude_from_force,
+    law_to_quad,
+    matrix_from_quat_wxyz,
+    quat_wxyz_from_matrix,
+    thrust_to_normalized,
+)
+from companion.core.se3 import so3_exp
 from companion.learner import Learner, Prediction
 from companion.link.offboard import FlightSequence, Phase, SendCommand, SequenceConfig, VehicleStatus, arm_command
 from companion.neighbours import NeighbourReport, NeighbourTable
@@ -361,9 +368,7 @@ class Agent:
         self.yaw_sp = sp.yaw_sp_rad
         R_sp = matrix_from_quat_wxyz(sp.quat_wxyz)
         if mu is not None and cfg.learner.compensate_rotation:
-            from companion.core.se3 import so3_exp
             R_sp = R_sp @ so3_exp(-mu[:3] / cfg.learner.attitude_p_1_s**2)
-        from companion.core.quad_mapping import quat_wxyz_from_matrix
         quat = quat_wxyz_from_matrix(R_sp)
         thrust = thrust_to_normalized(sp.thrust_n, cfg.ctrl.mass_kg, self.hover)
         # learn from the previous tick's applied command (what the vehicle has been flying)
@@ -396,8 +401,8 @@ class Agent:
         return BusOut(odo, prop)
 
     def own_state(self, t_s: float):  # type: ignore[no-untyped-def]
-        """The estimate to publish, mission frame, stamped with UTC."""
-        from companion.link.swarm_bus import OwnState
+        """The estimate to publish (companion.link.swarm_bus.OwnState), mission frame, UTC-stamped."""
+        from companion.link.swarm_bus import OwnState  # the bus's record; the agent itself opens no socket
         est = self.ekf.estimate()
         return OwnState(t_utc_s=self.utc(t_s) or 0.0, pos_ned_m=self._pos_mission(est), vel_ned_m_s=est.vel_ned_m_s,
                         q_wxyz=est.q_wxyz, pos_var_m2=est.pos_std_m**2, vel_var_m2_s2=est.vel_std_m_s**2)
