@@ -130,6 +130,7 @@ def run_hover(altitude_m: float, hold_s: float, noise: str, out_dir: Path, seed:
     try:
         mock = group.start("sitl-mock", [
             "--vehicles", "1", "--clock", "lockstep", "--noise", noise, "--seed", str(seed),
+            "--lockstep-wait-clients", "1",  # sim time waits for the companion (a cold start imports for seconds)
             "--api-port-base", str(api), "--api-local-port-base", "0", "--gcs-port", str(gcs),
             "--gcs-local-port-base", "0", "--truth-log", str(truth), "--duration-s", f"{duration:g}",
             # whole seconds: the companion's start proposal (a whole UTC second) then falls on the

@@ -74,8 +74,15 @@ def replay(msgs: list) -> tuple[NavEkf, list[NavEstimate]]:
     ATTITUDE_QUATERNION (the last message of every tick)."""
     ekf = NavEkf(CFG)
     out = []
+    seen: set[tuple[str, int]] = set()
     for m in msgs:
         kind = m.get_type()
+        # the mock's start-up hold (sim time at 0 until the companion answers) sends the t = 0
+        # tick more than once; each vehicle sample is fed once, as a filter on the vehicle sees it
+        stamp = (kind, m.time_usec if kind == "HIGHRES_IMU" else m.time_boot_ms)
+        if stamp in seen:
+            continue
+        seen.add(stamp)
         if kind == "HIGHRES_IMU":
             ekf.predict_imu(m.time_usec / 1e6, [m.xgyro, m.ygyro, m.zgyro], [m.xacc, m.yacc, m.zacc])
         elif kind == "LOCAL_POSITION_NED":
