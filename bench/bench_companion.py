@@ -27,11 +27,9 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.agent import Agent, Observations
-from companion.app import hover_schedule
+from companion.app import decode_into
 from companion.config import from_mission
-from companion.link.offboard import VehicleStatus
 from companion.link.swarm_bus import SwarmBus
-from companion.link.wire import MODE_FLAG_SAFETY_ARMED, Px4Mode
 from companion.neighbours import NeighbourReport
 from mission.model import load_mission
 
@@ -85,21 +83,11 @@ def main() -> int:
         c0 = time.process_time()
         for b in pending:  # decode every message of this tick (the pump's work)
             x = parser.parse_char(b) if b is not buf else msg
-            if x is None:
+            if x is None or x.get_type() == "ATTITUDE_QUATERNION":
                 continue
-            t = x.get_type()
-            if t == "HOME_POSITION":
-                obs.home = (np.array([x.x, x.y, x.z]), (x.latitude * 1e-7, x.longitude * 1e-7, x.altitude * 1e-3))
-                if agent is None:
-                    agent = Agent(sysid, schedule, mission.sysids, (o.lat_deg, o.lon_deg, o.alt_m), 0.5, fc)
-            elif t == "HEARTBEAT":
-                obs.status = VehicleStatus(Px4Mode.from_custom_mode(x.custom_mode), bool(x.base_mode & MODE_FLAG_SAFETY_ARMED))
-            elif t == "HIGHRES_IMU":
-                obs.imu.append((x.time_usec / 1e6, np.array([x.xgyro, x.ygyro, x.zgyro]), np.array([x.xacc, x.yacc, x.zacc])))
-            elif t == "LOCAL_POSITION_NED":
-                obs.position.append((x.time_boot_ms / 1e3, np.array([x.x, x.y, x.z]), np.array([x.vx, x.vy, x.vz])))
-            elif t == "SYSTEM_TIME" and x.time_unix_usec > 0:
-                obs.system_time = (x.time_boot_ms / 1e3, x.time_unix_usec / 1e6)
+            decode_into(obs, x)
+            if x.get_type() == "HOME_POSITION" and agent is None:
+                agent = Agent(sysid, schedule, mission.sysids, (o.lat_deg, o.lon_deg, o.alt_m), 0.5, fc)
         pending = []
         t_s = msg.time_boot_ms / 1e3
         obs.attitude.append((t_s, np.array([msg.q1, msg.q2, msg.q3, msg.q4])))

@@ -157,6 +157,33 @@ def csv_row(s: Status) -> list[str]:
             f(s.gp_bound_cg, 4)]
 
 
+def decode_into(o: Observations, msg) -> None:  # type: ignore[no-untyped-def]
+    """Add one vehicle message to the observations of the coming tick (the pump's decoding,
+    also used by bench/bench_companion.py to replay a tlog)."""
+    mtype = msg.get_type()
+    if mtype == "HEARTBEAT":
+        try:
+            mode = Px4Mode.from_custom_mode(msg.custom_mode)
+        except ValueError:
+            mode = None
+        o.status = VehicleStatus(mode=mode, armed=bool(msg.base_mode & MODE_FLAG_SAFETY_ARMED))
+    elif mtype == "HIGHRES_IMU":
+        o.imu.append((msg.time_usec / 1e6, np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
+                      np.array([msg.xacc, msg.yacc, msg.zacc])))
+    elif mtype == "LOCAL_POSITION_NED":
+        o.position.append((msg.time_boot_ms / MS_PER_S, np.array([msg.x, msg.y, msg.z]),
+                           np.array([msg.vx, msg.vy, msg.vz])))
+    elif mtype == "HOME_POSITION":
+        o.home = (np.array([msg.x, msg.y, msg.z]), (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3))
+    elif mtype == "SYSTEM_TIME":
+        if msg.time_unix_usec > 0:  # PX4 sends 0 until it has a UTC source
+            o.system_time = (msg.time_boot_ms / MS_PER_S, msg.time_unix_usec / 1e6)
+    elif mtype == "COMMAND_ACK":
+        o.acks.append((msg.command, msg.result))
+    elif mtype == "ATTITUDE_QUATERNION":
+        o.attitude.append((msg.time_boot_ms / MS_PER_S, np.array([msg.q1, msg.q2, msg.q3, msg.q4])))
+
+
 class Companion:
     """Wires the link, the swarm bus and the agent; supervises."""
 
@@ -315,34 +342,12 @@ class Pump:
 
     def _handle(self, msg) -> None:  # type: ignore[no-untyped-def]
         mtype = msg.get_type()
-        o = self.obs
         self.rates[mtype] = self.rates.get(mtype, 0) + 1
-        if mtype == "HEARTBEAT":
-            try:
-                mode = Px4Mode.from_custom_mode(msg.custom_mode)
-            except ValueError:
-                mode = None
-            o.status = VehicleStatus(mode=mode, armed=bool(msg.base_mode & MODE_FLAG_SAFETY_ARMED))
-        elif mtype == "HIGHRES_IMU":
-            o.imu.append((msg.time_usec / 1e6, np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
-                          np.array([msg.xacc, msg.yacc, msg.zacc])))
-        elif mtype == "LOCAL_POSITION_NED":
-            o.position.append((msg.time_boot_ms / MS_PER_S, np.array([msg.x, msg.y, msg.z]),
-                               np.array([msg.vx, msg.vy, msg.vz])))
-        elif mtype == "HOME_POSITION":
-            local = np.array([msg.x, msg.y, msg.z])
-            o.home = (local, (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3))
-            if self.agent is None:
-                self._make_agent(local)
-                if self.mission is None:  # hover job: the mission frame is the vehicle's own
-                    o.home = (local, None)  # type: ignore[assignment]
-        elif mtype == "SYSTEM_TIME":
-            if msg.time_unix_usec > 0:  # PX4 sends 0 until it has a UTC source
-                o.system_time = (msg.time_boot_ms / MS_PER_S, msg.time_unix_usec / 1e6)
-        elif mtype == "COMMAND_ACK":
-            o.acks.append((msg.command, msg.result))
-        elif mtype == "ATTITUDE_QUATERNION":
-            o.attitude.append((msg.time_boot_ms / MS_PER_S, np.array([msg.q1, msg.q2, msg.q3, msg.q4])))
+        decode_into(self.obs, msg)
+        if mtype == "HOME_POSITION" and self.agent is None:
+            self._make_agent(self.obs.home[0])
+        if mtype == "HOME_POSITION" and self.mission is None:  # hover job: the mission frame is the vehicle's own
+            self.obs.home = (self.obs.home[0], None)  # type: ignore[assignment]
 
     def _tick(self, msg, writer) -> int | None:  # type: ignore[no-untyped-def]
         time_boot_ms = msg.time_boot_ms
