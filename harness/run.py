@@ -1,0 +1,269 @@
+"""``run_mission``: a mission flown by our companions' agents on the mock's world, in one process.
+
+The parts are the ones SITL runs, stepped directly:
+
+- the world: ``sitl_mock.world.World`` built from the command line ``mission.fly.fly_sitl``
+  gives ``sitl-mock`` (``sitl_mock.cli.parse_args``: same airframes, wind, gusts, wrenches,
+  seeds, start poses parked on the ground, mission start), so physics, rotors, inner loop,
+  wind and sensor models are the mock's own;
+- each vehicle's autopilot: ``harness.vehicle.EmulatedVehicle`` (the mock's commander,
+  onboard stream schedule and message builders; the companion's decoder);
+- each companion: ``companion.agent.Agent`` configured as ``companion --mission FILE`` does
+  (``companion.config.from_mission``, the schedule decoded from the vehicle's mission items
+  by ``mission.items``, MPC_THR_HOVER read from the vehicle, GP refits synchronous as
+  ``fly_sitl`` runs them), one step per ATTITUDE_QUATERNION;
+- the swarm bus: each agent's ODOMETRY (``Agent.own_state``) and start proposal reach the
+  others at their next step.
+
+Per 20 ms tick, in ``sitl_mock.runner.Sim.run``'s order: the agents answer tick k's telemetry
+(commands and the setpoint handled by the commander at t_k), the commanders update, the world
+advances to t_{k+1}, truth is logged, tick k+1's telemetry is built.
+
+Timing as in ``fly_sitl``: vehicles start parked below their start poses, mission t = 0 is
+sim time ``ceil(START_MARGIN_S + highest start / TAKEOFF_SPEED_M_S)``, given to every agent
+as ``start_utc_s`` (``start="operator"``, fly_sitl's default) or agreed over the emulated bus
+(``start="agree"``); the run ends when every agent is done or at the schedule's end +
+``LANDING_MARGIN_S``.
+
+Differences from the SITL path (why the two agree within a tolerance, not bit for bit):
+
+1. Start-up: the mock holds sim time at 0 until every companion answers, resending the t = 0
+   tick; each resend draws new sensor noise (``World.samples``), so how many resends happen
+   (wall-clock timing of process start-up) shifts SITL's noise sequence. Here t = 0 is sent
+   once, then the stream schedule restarts as after the hold.
+2. The swarm bus: in SITL a report reaches a neighbour one or two ticks later depending on
+   which process answered last; here always at the next tick. Reports are UTC-stamped and
+   predicted by the neighbour table, so the effect is a few centimetres at hop speeds.
+3. The wire: float fields are rounded to float32 as a packed message would be
+   (``wire_float32``); ODOMETRY's body-frame velocity is carried in NED (rounding of the
+   rotation there is below float32 resolution of the result).
+4. The end: SITL stops the mock a few wall-clock polls after the last companion exits (extra
+   truth rows of landed vehicles); here the run stops at that tick.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from companion.agent import Agent, Observations, StepResult
+from companion.config import from_mission
+from companion.link.offboard import SequenceConfig
+from companion.neighbours import NeighbourReport
+from harness.runlog import RunDir
+from harness.vehicle import EmulatedVehicle
+from mission.fly import LANDING_MARGIN_S, START_MARGIN_S, TAKEOFF_SPEED_M_S
+from mission.items import items_to_schedule, mission_items
+from mission.model import Mission, load_mission
+from sitl_mock.autopilot import VehicleView
+from sitl_mock.cli import RunConfig, parse_args
+from sitl_mock.world import World
+
+DEFAULT_UTC_EPOCH_S = 1_800_000_000
+"""Simulated UTC at sim time 0 [s since 1970] unless given (whole seconds, as fly_sitl uses)."""
+
+START_MODES = ("operator", "agree")
+
+
+class HarnessError(ValueError):
+    """Options the harness cannot run."""
+
+
+@dataclass(frozen=True)
+class MissionTiming:
+    """When a run starts and ends, as ``mission.fly.fly_sitl`` sets it."""
+
+    mission_start_sim_s: int
+    """Sim time of mission t = 0 [s] (whole seconds)."""
+    duration_s: float
+    """Sim-time limit of the run [s]."""
+
+
+def mission_timing(mission: Mission, duration_s: float | None = None) -> MissionTiming:
+    """fly_sitl's operator start (late enough to arm and climb to the highest start pose) and limit."""
+    end = max((v.hops[-1].arrive_s + v.hops[-1].hold_s) for v in mission.vehicles if v.hops)
+    highest = max(-v.start_ned[2] for v in mission.vehicles)
+    t0 = math.ceil(START_MARGIN_S + highest / TAKEOFF_SPEED_M_S)
+    return MissionTiming(t0, duration_s if duration_s is not None else t0 + end + LANDING_MARGIN_S)
+
+
+def world_command_line(mission: Mission, seed: int, noise: bool, timing: MissionTiming, utc_epoch_s: int,
+                       start: str) -> list[str]:
+    """The ``sitl-mock`` arguments fly_sitl would give for this run (sockets aside)."""
+    argv = ["--mission", str(mission.path), "--seed", str(seed), "--noise", "on" if noise else "off",
+            "--duration-s", f"{timing.duration_s:g}", "--utc-epoch", str(utc_epoch_s)]
+    if start == "operator":
+        argv += ["--mission-start-s", str(timing.mission_start_sim_s)]
+    for v in sorted(mission.vehicles, key=lambda v: v.sysid):
+        x, y, _ = v.start_ned
+        argv.append(f"--start-ned={x:.3f},{y:.3f},0,{v.start_yaw_deg:.2f}")
+    return argv
+
+
+@dataclass
+class HarnessResult:
+    """What a run did; the logs (if any) are in ``out_dir``."""
+
+    out_dir: Path | None
+    sysids: tuple[int, ...]
+    mission_start_sim_s: float | None
+    """Sim time of mission t = 0 the agents flew (None if no agent reached it)."""
+    sim_time_s: float
+    wall_time_s: float
+    agent_wall_s: float
+    """Wall time inside ``Agent.step`` (all agents) [s]."""
+    world_wall_s: float
+    """Wall time in the world, commanders and observation building [s]."""
+    ticks: int
+    contacts: int
+    phases: dict[int, str]
+    """Each agent's phase at the end ('done' after landing and disarming)."""
+    t_s: np.ndarray
+    """(T,) sim time of each truth sample [s]."""
+    pos_ned_m: np.ndarray
+    """(T, N, 3) truth positions, mission frame NED [m]."""
+    exit_failed: dict[int, bool] = field(default_factory=dict)
+
+    @property
+    def wall_per_sim_s(self) -> float:
+        """Wall time per simulated second."""
+        return self.wall_time_s / self.sim_time_s if self.sim_time_s > 0 else math.nan
+
+
+def _bus_report(sysid: int, agent: Agent, t_s: float, wire_float32: bool) -> NeighbourReport:
+    """The ODOMETRY a neighbour decodes (companion.link.swarm_bus): UTC in whole microseconds."""
+    s = agent.own_state(t_s)
+    cv = (lambda a: np.asarray(a, dtype=np.float32).astype(float)) if wire_float32 else (lambda a: np.asarray(a, float))
+    return NeighbourReport(sysid, int(s.t_utc_s * 1e6) / 1e6, cv(s.pos_ned_m), cv(s.vel_ned_m_s), cv(s.pos_var_m2))
+
+
+def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode: str | None = None,
+                camera: bool = True, duration_s: float | None = None, noise: bool = True, *,
+                out_dir: str | Path | None = None, utc_epoch_s: int = DEFAULT_UTC_EPOCH_S,
+                start: str = "operator", wire_float32: bool = True,
+                progress: Callable[[float], None] | None = None) -> HarnessResult:
+    """Fly the mission in process (module docstring); write a SITL-shaped run directory to ``out_dir``.
+
+    ``gp_mode``: 'off', 'on', 'at=SECONDS' or None (the mission's); ``camera`` False flies
+    without the camera term; ``duration_s`` limits sim time (default: fly_sitl's);
+    ``noise`` False publishes exact sensors; ``progress(sim_s)`` is called once per sim second.
+    """
+    if start not in START_MODES:
+        raise HarnessError(f"start {start!r}: expected one of {START_MODES}")
+    mission = mission_path_or_model if isinstance(mission_path_or_model, Mission) else load_mission(mission_path_or_model)
+    timing = mission_timing(mission, duration_s)
+    run_cfg: RunConfig = parse_args(world_command_line(mission, seed, noise, timing, utc_epoch_s, start))
+    wcfg = run_cfg.world
+    sysids = tuple(sorted(mission.sysids))
+    n = len(sysids)
+    airframes = wcfg.vehicle_airframes()
+    vehicles = [EmulatedVehicle(i, airframes[i].hover_throttle, wcfg.origin_lla, run_cfg.params, wire_float32)
+                for i in range(n)]
+    world = World(wcfg, [float(v.params.get_float("MPC_THR_HOVER")) for v in vehicles])
+    o = mission.origin
+    start_utc = float(utc_epoch_s + timing.mission_start_sim_s) if start == "operator" else None
+    agents: list[Agent] = []
+    for i, sid in enumerate(sysids):
+        fc = from_mission(mission, sid, camera=camera, gp_mode=gp_mode)
+        fc = replace(fc, mission=replace(fc.mission, start_utc_s=start_utc), learner=replace(fc.learner, sync_refit=True))
+        schedule = items_to_schedule(mission_items(mission, sid), mission.origin)  # what the companion downloads
+        agents.append(Agent(sid, schedule, sysids, (o.lat_deg, o.lon_deg, o.alt_m), vehicles[i].hover_param(), fc,
+                            sequence=SequenceConfig()))
+    logs = RunDir(Path(out_dir), sysids) if out_dir is not None else None
+    end_us = int(round(timing.duration_s * 1e6))
+    done = [False] * n
+    failed: dict[int, bool] = {}
+    last_status: dict[int, str] = {}
+    inbox_reports: list[list[NeighbourReport]] = [[] for _ in range(n)]
+    inbox_proposals: list[dict[int, int]] = [{} for _ in range(n)]
+    t_log: list[float] = []
+    pos_log: list[np.ndarray] = []
+    agent_wall = 0.0
+    ticks = 0
+    wall0 = time.perf_counter()
+
+    def update_commanders() -> list:
+        s = world.states
+        t_s = world.t_us / 1e6
+        return [v.update(t_s, VehicleView(s.pos_ned_m[i], s.vel_ned_m_s[i], s.quat_wxyz[i], float(world.ground_z[i])))
+                for i, v in enumerate(vehicles)]
+
+    def log_truth() -> None:
+        t_log.append(world.t_us / 1e6)
+        pos_log.append(world.states.pos_ned_m.copy())
+        if logs is not None:
+            logs.truth.write(world.truth_rows([v.autopilot.armed for v in vehicles],
+                                              [v.autopilot.landed for v in vehicles]))
+
+    def observe() -> list[Observations | None]:
+        samples = world.samples([v.autopilot.nav.home_lla()[2] for v in vehicles])
+        return [v.observations(samples[i]) for i, v in enumerate(vehicles)]
+
+    update_commanders()
+    log_truth()
+    obs = observe()
+    for v in vehicles:  # the start-up hold ends: every stream is due at the next tick
+        v.telemetry.reset_schedule()
+    while True:
+        t_us = world.t_us
+        time_boot_ms = t_us // 1000
+        t_s = time_boot_ms / 1000.0
+        a0 = time.perf_counter()
+        for i, agent in enumerate(agents):
+            o_i = obs[i]
+            if done[i] or o_i is None:
+                continue
+            o_i.neighbours.extend(inbox_reports[i])
+            o_i.proposals.update(inbox_proposals[i])
+            inbox_reports[i], inbox_proposals[i] = [], {}
+            res: StepResult = agent.step(o_i, t_s)
+            for cmd in res.commands:
+                vehicles[i].command(cmd, t_s)
+            vehicles[i].setpoint(res.target, time_boot_ms, t_s)
+            if res.bus.odometry or res.bus.proposal_utc_s is not None:
+                rep = _bus_report(agent.sysid, agent, t_s, wire_float32) if res.bus.odometry else None
+                for j in range(n):
+                    if j == i or done[j]:
+                        continue
+                    if rep is not None:
+                        inbox_reports[j].append(rep)
+                    if res.bus.proposal_utc_s is not None:
+                        inbox_proposals[j][agent.sysid] = res.bus.proposal_utc_s
+            if logs is not None:
+                logs.status(agent.sysid, res.status)
+            last_status[agent.sysid] = res.status.phase
+            if res.done:
+                done[i] = True
+                failed[agent.sysid] = res.exit_failed
+                agent.close()
+        agent_wall += time.perf_counter() - a0
+        if all(done) or t_us >= end_us:
+            break
+        cmds = update_commanders()
+        world.tick(cmds, np.array([v.autopilot.landed for v in vehicles]))
+        ticks += 1
+        log_truth()
+        obs = observe()
+        if progress is not None and world.t_us % 1_000_000 == 0:
+            progress(world.t_us / 1e6)
+    for i, agent in enumerate(agents):
+        if not done[i]:
+            agent.close()
+    wall = time.perf_counter() - wall0
+    sim_s = world.t_us / 1e6
+    starts = [a.start_utc_s - utc_epoch_s for a in agents if a.start_utc_s is not None]
+    if logs is not None:
+        logs.mock_log(n=n, seed=seed, noise=noise, physics_hz=wcfg.physics_hz, utc_epoch_us=wcfg.utc_epoch_us,
+                      mission_start_us=run_cfg.mission_start_us, sim_s=sim_s, wall_s=wall,
+                      contacts=len(world.contacts))
+        logs.close()
+    return HarnessResult(
+        out_dir=None if out_dir is None else Path(out_dir), sysids=sysids,
+        mission_start_sim_s=float(np.median(starts)) if starts else None, sim_time_s=sim_s, wall_time_s=wall,
+        agent_wall_s=agent_wall, world_wall_s=wall - agent_wall, ticks=ticks, contacts=len(world.contacts),
+        phases=last_status, t_s=np.array(t_log), pos_ned_m=np.array(pos_log), exit_failed=failed)
