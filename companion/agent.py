@@ -147,6 +147,8 @@ class Status:
     gp_bound_cg: float
     start_utc_s: float | None
     note: str
+    rejected_input: int = 0  # vehicle messages refused before the agent (link + companion.link.plausibility)
+    rejected_measurements: int = 0  # EKF inputs rejected or gated (companion.core.ekf.EkfCounters.rejected_total)
 
 
 @dataclass(frozen=True)
@@ -442,7 +444,8 @@ class Agent:
                       quat_sp=target.quat_wxyz, quat_law=law["quat_law"] if law else target.quat_wxyz,
                       yaw_sp_deg=yaw_sp, tilt_limited=tilt, gp_on=gp_on, gp_mean=gp_mean,
                       gp_std=gp_std, gp_points=self.learner.gp.n_points, gp_bound_cg=bound,
-                      start_utc_s=self.start_utc_s, note=self.note or self.seq.reason)
+                      start_utc_s=self.start_utc_s, note=self.note or self.seq.reason,
+                      rejected_measurements=self.ekf.counters.rejected_total)
 
     def close(self) -> None:
         self.learner.close()

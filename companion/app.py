@@ -13,7 +13,7 @@ import csv
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -23,6 +23,7 @@ from companion.agent import Agent, Observations, Status
 from companion.config import FlightConfig, from_mission
 from companion.link.connection import LinkError, open_connection, parse_connection, wait_vehicle_heartbeat
 from companion.link.offboard import SequenceConfig, VehicleStatus
+from companion.link.plausibility import InputGate
 from companion.link.swarm_bus import DEFAULT_SWARM, SwarmBus, parse_swarm
 from companion.link.tlog import TlogWriter
 from companion.link.vehicle_link import VehicleLink
@@ -141,6 +142,7 @@ CSV_COLUMNS = (
     "qw_sp", "qx_sp", "qy_sp", "qz_sp", "qw_law", "qx_law", "qy_law", "qz_law", "yaw_sp_deg", "tilt_limited", "gp_on", "gp_points",
     *(f"gp_mu_{k}" for k in ("wx", "wy", "wz", "ax", "ay", "az")),
     *(f"gp_sigma_{k}" for k in ("wx", "wy", "wz", "ax", "ay", "az")), "gp_bound_cg",
+    "rejected_input", "rejected_measurements",
 )
 
 
@@ -154,12 +156,15 @@ def csv_row(s: Status) -> list[str]:
             f(s.nearest_m if math.isfinite(s.nearest_m) else math.nan, 3), str(s.stale_neighbours),
             f(s.thrust_norm), *(f(v, 5) for v in s.quat_sp), *(f(v, 5) for v in s.quat_law), f(s.yaw_sp_deg, 2), str(int(s.tilt_limited)),
             str(int(s.gp_on)), str(s.gp_points), *(f(v, 5) for v in s.gp_mean), *(f(v, 5) for v in s.gp_std),
-            f(s.gp_bound_cg, 4)]
+            f(s.gp_bound_cg, 4), str(s.rejected_input), str(s.rejected_measurements)]
 
 
-def decode_into(o: Observations, msg) -> None:  # type: ignore[no-untyped-def]
+def decode_into(o: Observations, msg, gate: InputGate | None = None) -> bool:  # type: ignore[no-untyped-def]
     """Add one vehicle message to the observations of the coming tick (the pump's decoding,
-    also used by bench/bench_companion.py to replay a tlog)."""
+    also used by bench/bench_companion.py to replay a tlog). With ``gate``, a message it
+    finds implausible (companion.link.plausibility) is counted there and left out: False."""
+    if gate is not None and not gate.check(msg):
+        return False
     mtype = msg.get_type()
     if mtype == "HEARTBEAT":
         try:
@@ -182,6 +187,7 @@ def decode_into(o: Observations, msg) -> None:  # type: ignore[no-untyped-def]
         o.acks.append((msg.command, msg.result))
     elif mtype == "ATTITUDE_QUATERNION":
         o.attitude.append((msg.time_boot_ms / MS_PER_S, np.array([msg.q1, msg.q2, msg.q3, msg.q4])))
+    return True
 
 
 class Companion:
@@ -248,8 +254,9 @@ class Companion:
         if mission is not None and len(mission.sysids) > 1:
             bus = SwarmBus(parse_swarm(cfg.swarm), ident.sysid, mission.sysids)
             self.report(f"swarm bus {cfg.swarm}: peers {list(bus.peers)}")
+        gate = InputGate(autopilot=ident.autopilot, vehicle_type=ident.vehicle_type)
         try:
-            return Pump(self, link, bus, mission, schedule, hover, fc).run()
+            return Pump(self, link, bus, mission, schedule, hover, fc, gate).run()
         finally:
             if bus is not None:
                 bus.close()
@@ -259,8 +266,9 @@ class Pump:
     """The message loop: decode into Observations, one agent step per ATTITUDE_QUATERNION."""
 
     def __init__(self, comp: Companion, link: VehicleLink, bus: SwarmBus | None, mission, schedule,  # type: ignore[no-untyped-def]
-                 hover: float, fc: FlightConfig) -> None:
+                 hover: float, fc: FlightConfig, gate: InputGate | None = None) -> None:
         self.comp, self.link, self.bus = comp, link, bus
+        self.gate = gate or InputGate()
         self.mission, self.schedule, self.hover, self.fc = mission, schedule, hover, fc
         self.agent: Agent | None = None
         self.obs = Observations()
@@ -313,18 +321,20 @@ class Pump:
                         self.comp.report(f"lost the vehicle: no message for {c.link_timeout_s:.0f} s")
                         return EXIT_NO_VEHICLE
                     continue
-                last_msg_wall = time.monotonic()
                 # Drain what is already waiting, then step once on the newest tick: a
                 # companion that fell behind (a loaded computer, real time) answers the
                 # latest telemetry instead of working through a growing backlog of stale
                 # ticks. In lockstep only one tick is ever waiting, so nothing changes there.
+                # Only messages the input gate accepts count: as a tick, and as a sign of
+                # life of the link (a stream of spoofed frames does not keep a lost link alive).
                 tick = None
                 for _ in range(MAX_DRAIN):
-                    if msg.get_type() == "ATTITUDE_QUATERNION":
-                        if tick is not None:
-                            self.skipped_ticks += 1
-                        tick = msg
-                    self._handle(msg)
+                    if self._handle(msg):
+                        last_msg_wall = time.monotonic()
+                        if msg.get_type() == "ATTITUDE_QUATERNION":
+                            if tick is not None:
+                                self.skipped_ticks += 1
+                            tick = msg
                     msg = self.link.recv(0.0)
                     if msg is None:
                         break
@@ -337,17 +347,32 @@ class Pump:
         finally:
             if log_file is not None:
                 log_file.close()
+            self.comp.report(f"rejected input: {self.rejected_summary()}")
             if self.agent is not None:
                 self.agent.close()
 
-    def _handle(self, msg) -> None:  # type: ignore[no-untyped-def]
+    def rejected_summary(self) -> str:
+        """What was refused, by reason: link (unparsable, other source), input gate, EKF."""
+        lc = self.link.counters
+        parts = [f"bad_frames {lc.bad_frames}", f"other_source {lc.other_source}"]
+        parts += [f"{k} {v}" for k, v in sorted(self.gate.counts.items())]
+        if self.agent is not None:
+            ekf = self.agent.ekf.counters
+            parts += [f"ekf_{k} {v}" for k, v in ekf.__dict__.items() if k.startswith(("rejected", "gate_", "restarts"))
+                      or k.endswith("_gated")]
+        return ", ".join(parts)
+
+    def _handle(self, msg) -> bool:  # type: ignore[no-untyped-def]
+        """Decode one message from the vehicle's sysid; False if the input gate refused it."""
         mtype = msg.get_type()
+        if not decode_into(self.obs, msg, self.gate):
+            return False
         self.rates[mtype] = self.rates.get(mtype, 0) + 1
-        decode_into(self.obs, msg)
         if mtype == "HOME_POSITION" and self.agent is None:
             self._make_agent(self.obs.home[0])
         if mtype == "HOME_POSITION" and self.mission is None:  # hover job: the mission frame is the vehicle's own
             self.obs.home = (self.obs.home[0], None)  # type: ignore[assignment]
+        return True
 
     def _tick(self, msg, writer) -> int | None:  # type: ignore[no-untyped-def]
         time_boot_ms = msg.time_boot_ms
@@ -369,7 +394,7 @@ class Pump:
                 self.bus.publish(agent.own_state(t_s))
             if res.bus.proposal_utc_s is not None:
                 self.bus.propose_start(res.bus.proposal_utc_s, time_boot_ms)
-        s = res.status
+        s = replace(res.status, rejected_input=self.link.counters.bad_frames + self.gate.rejected)
         if writer is not None:
             writer.writerow(csv_row(s))
         self._report(s)
@@ -382,7 +407,8 @@ class Pump:
         if self.comp.on_status is not None:
             bus = self.bus.counters.__dict__ if self.bus is not None else {}
             self.comp.on_status(s, {"link": dict(self.rates), "bus": dict(bus), "skipped_ticks": self.skipped_ticks,
-                                    "bad_frames": self.link.counters.bad_frames})
+                                    "bad_frames": self.link.counters.bad_frames,
+                                    "rejected": dict(self.gate.counts)})
         if s.phase != self._last_phase:
             self._last_phase = s.phase
             tm = "" if s.t_mission_s is None else f" (mission t={s.t_mission_s:.2f}s)"

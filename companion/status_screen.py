@@ -86,6 +86,9 @@ class StatusScreen:
             t.add_row("link Hz", rates or "-")
             t.add_row("link", f"skipped stale ticks {self._extra.get('skipped_ticks', 0)}   "
                               f"bad frames {self._extra.get('bad_frames', 0)}")
+            why = "  ".join(f"{k} {v}" for k, v in sorted(self._extra.get("rejected", {}).items()))
+            t.add_row("rejected", f"input {s.rejected_input}   measurements {s.rejected_measurements}"
+                                  + (f"   ({why})" if why else ""))
             bus = self._extra.get("bus", {})
             if bus:
                 t.add_row("bus", f"sent {bus.get('sent', 0)}  heard {bus.get('neighbour_reports', 0)}  "

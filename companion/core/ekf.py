@@ -21,7 +21,9 @@ after rejected fusion; a velocity reset widens the position variance by the drif
 implies): the inputs are the vehicle's own estimates, so a persistent jump (an estimator
 reset, or the mock's inelastic touchdown, which its IMU does not show) is followed, not
 locked out. Non-finite values, wrong shapes, zero-norm or non-unit quaternions, IMU
-readings beyond any Pixhawk IMU's full scale and samples not newer than the last of their
+readings beyond any Pixhawk IMU's full scale, velocities beyond ``max_speed_m_s``, positions
+further than ``max_position_jump_m`` from the estimate (a jump no airframe makes: rejected,
+never gated, so it cannot trigger a gate reset) and samples not newer than the last of their
 stream are rejected and counted. No update or predict call raises; ``estimate`` raises
 ``EkfNotInitialized`` before the first position and attitude.
 """
@@ -68,6 +70,8 @@ class EkfConfig:
     quat_norm_tolerance: float = 0.01               # |norm - 1| allowed (MAVLink sends unit float32 q)
     max_measurement_offset_s: float = 0.1           # 5 IMU periods at 50 Hz
     max_predict_dt_s: float = 1.0                   # longer IMU gap: restart (PX4 calls a 1 s silence a lost link)
+    max_speed_m_s: float = 100.0                    # |velocity| beyond: no airframe (racing quads reach ~50 m/s)
+    max_position_jump_m: float = 50.0               # |position - estimate| beyond: no estimator reset, not gated
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -115,6 +119,11 @@ class EkfCounters:
     time_compensated: int = 0         # fused with its offset from the filter time compensated
     gate_resets: int = 0              # a block reset to its measurement after gate_reset_s of gating
     restarts: int = 0                 # IMU gap > max_predict_dt_s: back to uninitialized
+
+    @property
+    def rejected_total(self) -> int:
+        """Inputs not used: rejected by a check or gated out."""
+        return sum(v for k, v in self.__dict__.items() if k.startswith("rejected_") or k.endswith("_gated"))
 
 
 class EkfNotInitialized(RuntimeError):
@@ -210,6 +219,11 @@ class NavEkf:
         v = None if vel_ned_m_s is None else _vec(vel_ned_m_s, 3)
         if p is None or (vel_ned_m_s is not None and v is None) or not _finite(t_s):
             self._n["rejected_non_finite"] += 1
+            return False
+        c, x = self._cfg, self._x
+        if (v is not None and math.sqrt(v @ v) > c.max_speed_m_s) or (
+                x is not None and float(np.linalg.norm(p - x.pos_ned_m)) > c.max_position_jump_m):
+            self._n["rejected_implausible"] += 1
             return False
         return self._measure("position", t_s, p, v)
 
