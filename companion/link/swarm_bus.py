@@ -21,7 +21,10 @@ Transports (``--swarm URL``):
   HOST:BASE+s and sends to BASE+j for every other sysid j of the mission.
 
 Receiving never raises: undecodable datagrams are counted (``bad_frames``), frames from
-another component or an unexpected message are counted and dropped.
+another component or an unexpected message are counted and dropped (``other``), and so
+are implausible ones (``implausible``): a UTC stamp or start proposal outside
+2015..2100, a non-unit quaternion, a start proposal that differs from the one that
+sysid made before (a proposal is fixed once made, companion.agent).
 """
 
 from __future__ import annotations
@@ -41,6 +44,10 @@ from companion.neighbours import NeighbourReport
 DEFAULT_SWARM = "mcast:239.255.76.67:14600"
 START_NAME = "T0_UTC"
 MAX_DATAGRAMS_PER_POLL = 256
+UTC_RANGE_S = (1.4200704e9, 4.1024448e9)
+"""Plausible UTC [s]: 2015-01-01 (MAVLink 2's signing epoch) to 2100-01-01 (companion.link.plausibility)."""
+QUAT_NORM_TOLERANCE = 0.01
+"""|norm - 1| of a float32 unit quaternion (companion.core.ekf)."""
 
 
 class SwarmBusError(Exception):
@@ -78,6 +85,7 @@ class BusCounters:
     start_proposals: int = 0
     bad_frames: int = 0
     other: int = 0
+    implausible: int = 0
     send_errors: int = 0
 
 
@@ -121,6 +129,7 @@ class SwarmBus:
         self._mav.robust_parsing = True
         self._parser = mavlink.MAVLink(None)
         self._parser.robust_parsing = True
+        self._proposals: dict[int, int] = {}  # the first start proposal heard from each sysid
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         try:
             if spec.kind == "mcast":
@@ -187,17 +196,24 @@ class SwarmBus:
             except OSError:
                 self.counters.bad_frames += 1
                 break
-            self.counters.received += 1
-            try:
-                msgs = self._parser.parse_buffer(data) or []
-            except Exception:  # noqa: BLE001 - pymavlink raises many types on garbage; count and drop
-                self.counters.bad_frames += 1
-                continue
-            if not msgs:
-                self.counters.bad_frames += 1
-            for m in msgs:
-                self._accept(m, out)
+            self.datagram(data, out)
         return out
+
+    def datagram(self, data: bytes, out: Received) -> None:
+        """Decode one datagram into ``out`` (what ``poll`` does with each; no I/O)."""
+        self.counters.received += 1
+        try:
+            msgs = self._parser.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - pymavlink raises many types on garbage; count and drop
+            self.counters.bad_frames += 1
+            return
+        if not msgs:
+            self.counters.bad_frames += 1
+        for m in msgs:
+            try:
+                self._accept(m, out)
+            except Exception:  # noqa: BLE001 - a decoded but hostile message must not kill the companion
+                self.counters.bad_frames += 1
 
     def _accept(self, m, out: Received) -> None:  # type: ignore[no-untyped-def]
         mtype = m.get_type()
@@ -211,8 +227,9 @@ class SwarmBus:
         if mtype == "ODOMETRY" and m.frame_id == mavlink.MAV_FRAME_LOCAL_NED:
             q = np.array(m.q, dtype=float)
             nq = float(np.linalg.norm(q))
-            if not math.isfinite(nq) or nq < 0.5:
-                self.counters.bad_frames += 1
+            if (not math.isfinite(nq) or abs(nq - 1.0) > QUAT_NORM_TOLERANCE
+                    or not UTC_RANGE_S[0] <= m.time_usec / 1e6 <= UTC_RANGE_S[1]):
+                self.counters.implausible += 1
                 return
             q = q / nq
             R = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()
@@ -224,6 +241,12 @@ class SwarmBus:
             out.reports.append(NeighbourReport(src, m.time_usec / 1e6, np.array([m.x, m.y, m.z], dtype=float), vel, var))
             self.counters.neighbour_reports += 1
         elif mtype == "NAMED_VALUE_INT" and _name(m.name) == START_NAME:
+            first = self._proposals.setdefault(src, int(m.value))
+            if first != m.value or not UTC_RANGE_S[0] <= m.value <= UTC_RANGE_S[1]:
+                if first == m.value:
+                    del self._proposals[src]
+                self.counters.implausible += 1
+                return
             out.proposals[src] = int(m.value)
             self.counters.start_proposals += 1
         else:
