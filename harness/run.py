@@ -31,9 +31,13 @@ Differences from the SITL path (why the two agree within a tolerance, not bit fo
    tick; each resend draws new sensor noise (``World.samples``), so how many resends happen
    (wall-clock timing of process start-up) shifts SITL's noise sequence. Here t = 0 is sent
    once, then the stream schedule restarts as after the hold.
-2. The swarm bus: in SITL a report reaches a neighbour one or two ticks later depending on
-   which process answered last; here always at the next tick. Reports are UTC-stamped and
-   predicted by the neighbour table, so the effect is a few centimetres at hop speeds.
+2. The swarm bus: in SITL a report reaches a neighbour one or two ticks later. A companion
+   polls the bus before it waits for the next tick, so the report of the companion that
+   answered a tick last is read by the other one tick after the next (which of the two is
+   last varies from tick to tick with process scheduling). Here every report arrives
+   ``bus_latency_ticks`` ticks after it was sent (default 1). Reports are UTC-stamped and
+   predicted by the neighbour table, so the state error this makes is small, but where
+   vehicles negotiate a pass (a head-on saddle) the outcome is sensitive to it.
 3. The wire: float fields are rounded to float32 as a packed message would be
    (``wire_float32``); ODOMETRY's body-frame velocity is carried in NED (rounding of the
    rotation there is below float32 resolution of the result).
@@ -145,16 +149,19 @@ def _bus_report(sysid: int, agent: Agent, t_s: float, wire_float32: bool) -> Nei
 def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode: str | None = None,
                 camera: bool = True, duration_s: float | None = None, noise: bool = True, *,
                 out_dir: str | Path | None = None, utc_epoch_s: int = DEFAULT_UTC_EPOCH_S,
-                start: str = "operator", wire_float32: bool = True,
+                start: str = "operator", wire_float32: bool = True, bus_latency_ticks: int = 1,
                 progress: Callable[[float], None] | None = None) -> HarnessResult:
     """Fly the mission in process (module docstring); write a SITL-shaped run directory to ``out_dir``.
 
     ``gp_mode``: 'off', 'on', 'at=SECONDS' or None (the mission's); ``camera`` False flies
     without the camera term; ``duration_s`` limits sim time (default: fly_sitl's);
-    ``noise`` False publishes exact sensors; ``progress(sim_s)`` is called once per sim second.
+    ``noise`` False publishes exact sensors; ``bus_latency_ticks`` (>= 1) is how many ticks a
+    swarm-bus message takes; ``progress(sim_s)`` is called once per sim second.
     """
     if start not in START_MODES:
         raise HarnessError(f"start {start!r}: expected one of {START_MODES}")
+    if bus_latency_ticks < 1:
+        raise HarnessError(f"bus_latency_ticks {bus_latency_ticks}: a message sent at a tick is read at a later one (>= 1)")
     mission = mission_path_or_model if isinstance(mission_path_or_model, Mission) else load_mission(mission_path_or_model)
     timing = mission_timing(mission, duration_s)
     run_cfg: RunConfig = parse_args(world_command_line(mission, seed, noise, timing, utc_epoch_s, start))
@@ -179,8 +186,8 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     done = [False] * n
     failed: dict[int, bool] = {}
     last_status: dict[int, str] = {}
-    inbox_reports: list[list[NeighbourReport]] = [[] for _ in range(n)]
-    inbox_proposals: list[dict[int, int]] = [{} for _ in range(n)]
+    # in flight on the bus: (tick index it is read at, recipient, report or None, (sysid, proposal) or None)
+    in_flight: list[tuple[int, int, NeighbourReport | None, tuple[int, int] | None]] = []
     t_log: list[float] = []
     pos_log: list[np.ndarray] = []
     agent_wall = 0.0
@@ -214,26 +221,30 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
         time_boot_ms = t_us // 1000
         t_s = time_boot_ms / 1000.0
         a0 = time.perf_counter()
+        arrived = [m for m in in_flight if m[0] <= ticks]
+        if arrived:
+            in_flight = [m for m in in_flight if m[0] > ticks]
+            for _, j, rep, prop in arrived:
+                o_j = obs[j]
+                if o_j is None:  # no step this tick: read at the next one
+                    in_flight.append((ticks + 1, j, rep, prop))
+                    continue
+                if rep is not None:
+                    o_j.neighbours.append(rep)
+                if prop is not None:
+                    o_j.proposals[prop[0]] = prop[1]
         for i, agent in enumerate(agents):
             o_i = obs[i]
             if done[i] or o_i is None:
                 continue
-            o_i.neighbours.extend(inbox_reports[i])
-            o_i.proposals.update(inbox_proposals[i])
-            inbox_reports[i], inbox_proposals[i] = [], {}
             res: StepResult = agent.step(o_i, t_s)
             for cmd in res.commands:
                 vehicles[i].command(cmd, t_s)
             vehicles[i].setpoint(res.target, time_boot_ms, t_s)
             if res.bus.odometry or res.bus.proposal_utc_s is not None:
                 rep = _bus_report(agent.sysid, agent, t_s, wire_float32) if res.bus.odometry else None
-                for j in range(n):
-                    if j == i or done[j]:
-                        continue
-                    if rep is not None:
-                        inbox_reports[j].append(rep)
-                    if res.bus.proposal_utc_s is not None:
-                        inbox_proposals[j][agent.sysid] = res.bus.proposal_utc_s
+                prop = None if res.bus.proposal_utc_s is None else (agent.sysid, res.bus.proposal_utc_s)
+                in_flight += [(ticks + bus_latency_ticks, j, rep, prop) for j in range(n) if j != i and not done[j]]
             if logs is not None:
                 logs.status(agent.sysid, res.status)
             last_status[agent.sysid] = res.status.phase
