@@ -23,6 +23,12 @@ Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
 - Landed detection with hysteresis; auto-disarm COM_DISARM_LAND s after landing and
   COM_DISARM_PRFLT s after arming without takeoff.
 - AUTO modes are flown by :class:`sitl_mock.navigator.Navigator`.
+- Parameters out of their range, or infinite where a number is needed, are refused with
+  MAV_RESULT_DENIED ("supported but invalid parameters; retrying will not work") and
+  change nothing: mode numbers outside 0..255, altitudes outside
+  [ALT_MIN_AMSL_M, ALT_MAX_AMSL_M], latitudes beyond ±90° or longitudes beyond ±180°,
+  message ids outside MAVLink 2's 24 bits, intervals below -1 µs, mission items that
+  do not exist. NaN keeps its MAVLink meaning ("unset") where the command has one.
 """
 
 from __future__ import annotations
@@ -70,6 +76,12 @@ GROUND_SPEED_M_S = 0.3
 """Speed below which a vehicle in ground contact may be landed."""
 MAX_ARM_TILT_DEG = 60.0
 """Arming refused beyond this tilt (PX4 COM_ARM_IMU / attitude check, rounded)."""
+ALT_MIN_AMSL_M = -1000.0
+"""Lowest altitude a command may ask for [m AMSL]: below the Dead Sea shore (-430 m)."""
+ALT_MAX_AMSL_M = 10000.0
+"""Highest [m AMSL]: above Everest (8849 m); no multirotor flies there."""
+MSGID_MAX = (1 << 24) - 1
+"""Largest MAVLink 2 message id (24 bits)."""
 
 _NEEDS_STICKS = (OffboardLossAction.POSITION, OffboardLossAction.ALTITUDE, OffboardLossAction.MANUAL)
 """COM_OBL_RC_ACT choices that are manual (stick) modes in PX4."""
@@ -106,6 +118,11 @@ class VehicleView:
 
 def _finite(x: float) -> bool:
     return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def _in(x: float, lo: float, hi: float) -> bool:
+    """Finite and within [lo, hi]."""
+    return _finite(x) and lo <= x <= hi
 
 
 def _yaw_of(q: np.ndarray) -> float:
@@ -236,7 +253,9 @@ class Autopilot:
                 result = MAV.MAV_RESULT_DENIED
             return [self._ack(msg, command, result)]
         if command == MAV.MAV_CMD_DO_SET_MODE:
-            if not (_finite(p[0]) and _finite(p[1])) or not int(p[0]) & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            if not (_in(p[0], 0, 255) and _in(p[1], 0, 255)) or not int(p[0]) & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            if not (math.isnan(p[2]) or _in(p[2], 0, 255)):
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
             sub = int(p[2]) if _finite(p[2]) else 0
             try:
@@ -245,6 +264,8 @@ class Autopilot:
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
             return [self._ack(msg, command, ok if self._request_mode(mode, t_s) else rej)]
         if command == MAV.MAV_CMD_NAV_TAKEOFF:
+            if not (math.isnan(p[6]) or _in(p[6], ALT_MIN_AMSL_M, ALT_MAX_AMSL_M)):
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
             alt_amsl = p[6] if _finite(p[6]) else None
             if self.mode == MODE_TAKEOFF:
                 return [self._ack(msg, command, ok)]
@@ -261,15 +282,17 @@ class Autopilot:
         if command == MAV.MAV_CMD_MISSION_START:
             if not self.nav.has_mission():
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            if _finite(p[0]) and p[0] >= 0 and self.mode != MODE_MISSION:
-                self.nav.set_current(int(p[0]))
+            if not (math.isnan(p[0]) or _in(p[0], 0, 2**31)):
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
+            if _finite(p[0]) and self.mode != MODE_MISSION and not self.nav.set_current(int(p[0])):
+                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
             return [self._ack(msg, command, ok if self._request_mode(MODE_MISSION, t_s) else rej)]
         if command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT:
-            if not _finite(p[0]) or not self.nav.set_current(int(p[0])):
+            if not _in(p[0], 0, 2**31) or not self.nav.set_current(int(p[0])):
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
             return [self._ack(msg, command, ok)]
         if command == MAV.MAV_CMD_REQUEST_MESSAGE:
-            if not _finite(p[0]):
+            if not _in(p[0], 0, MSGID_MAX):
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
             self.requests.append((int(p[0]), msg))
             return []  # the shell acks once it knows whether it can send the message
@@ -277,7 +300,7 @@ class Autopilot:
             self.requests.append((MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION, msg))
             return []
         if command == MAV.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if not (_finite(p[0]) and _finite(p[1])):
+            if not (_in(p[0], 0, MSGID_MAX) and _finite(p[1]) and p[1] >= -1.0):
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
             self.intervals.append((int(p[0]), float(p[1])))
             return [self._ack(msg, command, ok)]
@@ -292,9 +315,13 @@ class Autopilot:
     def _reposition(self, msg: Any, p: tuple, t_s: float) -> int:
         """DO_REPOSITION (QGC "fly here", MAVSDK goto_location): fly to the point and hold
         there in AUTO.LOITER (PX4). Needs to be armed and airborne; NaN keeps a coordinate."""
+        scale = 1e-7 if msg.get_type() == "COMMAND_INT" else 1.0
+        bad = [not (math.isnan(v) or _in(v * k, -lim, lim)) for v, k, lim in
+               ((p[4], scale, 90.0), (p[5], scale, 180.0), (p[3], 1.0, 360.0))]
+        if any(bad) or not (math.isnan(p[6]) or _in(p[6], ALT_MIN_AMSL_M, ALT_MAX_AMSL_M)):
+            return MAV.MAV_RESULT_DENIED
         if not self.armed or self.landed or self._view is None:
             return MAV.MAV_RESULT_TEMPORARILY_REJECTED
-        scale = 1e-7 if msg.get_type() == "COMMAND_INT" else 1.0
         lat = p[4] * scale if _finite(p[4]) and p[4] != 0 else None
         lon = p[5] * scale if _finite(p[5]) and p[5] != 0 else None
         alt = p[6] if _finite(p[6]) else None

@@ -81,7 +81,7 @@ from sitl_mock.mission_items import (
 _COMP_MISSIONPLANNER = 190
 _SEVERITY_CRITICAL = 2
 _CMD_DO_SET_MISSION_CURRENT = 224
-_RESULT_ACCEPTED, _RESULT_FAILED = 0, 4  # MAV_RESULT
+_RESULT_ACCEPTED, _RESULT_DENIED, _RESULT_FAILED = 0, 2, 4  # MAV_RESULT
 _UINT16_MAX = 65535
 _MISSION_MODE_ACTIVE, _MISSION_MODE_SUSPENDED = 1, 2  # MISSION_CURRENT.mission_mode
 
@@ -230,6 +230,8 @@ class MissionServer:
         """COMMAND_LONG/INT 224: param1 seq (-1 keeps), param2 1 = reset. -> COMMAND_ACK (+ MISSION_CURRENT)."""
         seq_f = float(cmd.param1)
         ack_to = (cmd.get_srcSystem(), cmd.get_srcComponent())
+        if math.isinf(seq_f):
+            return [_command_ack(_RESULT_DENIED, *ack_to)]
         if not (math.isnan(seq_f) or int(seq_f) == -1):  # -1 / NaN: keep the current item
             if not 0 <= int(seq_f) < len(self._stored[MissionType.MISSION]):
                 return [_command_ack(_RESULT_FAILED, *ack_to)]

@@ -26,12 +26,17 @@ needs from a vehicle"):
   the stream for that link.
 - PARAM_REQUEST_READ: by index when ``param_index >= 0`` (out of range: no answer), else
   by name (unknown: STATUSTEXT ``[pm] unknown param: NAME``, no PARAM_VALUE).
-- PARAM_SET: accepted when the name exists and ``param_type`` is the parameter's type;
-  then stored and echoed as PARAM_VALUE with the same value and type. Unknown name:
-  STATUSTEXT and no change (PX4). A type mismatch or a non-finite FLOAT is refused: the
-  value stays and the current value is echoed with its true type, so the client sees
-  what the vehicle holds (PX4 copies the 4 bytes regardless; refusing keeps a float
-  written to an INT32 parameter from turning into garbage).
+- PARAM_SET: accepted when the name exists, ``param_type`` is the parameter's type and
+  the value is finite and within the parameter's ``min``/``max`` (PX4's metadata); then
+  stored and echoed as PARAM_VALUE with the same value and type. Refusals change nothing
+  and say why with PARAM_ERROR (MAVLink's parameter protocol, to the sender) beside
+  PX4's STATUSTEXT: an unknown name gets MAV_PARAM_ERROR_DOES_NOT_EXIST; a type
+  mismatch, a non-finite value or one out of range get
+  MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE, followed by the current value echoed with its true
+  type, so a client without PARAM_ERROR (MAVSDK) still reads what the vehicle holds.
+  PX4 copies the 4 bytes regardless and leaves ranges to the ground station; the mock
+  refuses, so hostile or corrupted input cannot set a parameter no vehicle would fly
+  with (a float written to an INT32 parameter, a NaN timeout, a hover thrust of 5).
 - INT32 values travel bytewise in the float ``param_value`` field, never float-cast
   (:func:`int32_to_wire_float` / :func:`wire_float_to_int32`; the same encoding as
   pymavlink's ``mavparm.MAVParmDict.mavset``). On receipt the 4 bytes are read from
@@ -348,15 +353,22 @@ class ParamServer:
             return [_statustext(_MAV_SEVERITY_INFO, f"[pm] unknown param: {name}")]
         return [self.value_message(name)]
 
+    def _param_error(self, msg: Any, name: str, error: int) -> Any:
+        index = self._index.get(name, -1)
+        return mavlink2.MAVLink_param_error_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                    name.encode("ascii", "replace")[:16], index, error)
+
     def _handle_set(self, msg: Any, link_id: Hashable) -> list[Any]:
         name = _msg_param_id(msg)
         defn = self._table.get(name)
         if defn is None:
-            return [_statustext(_MAV_SEVERITY_INFO, f"[pm] unknown param: {name}")]
+            return [_statustext(_MAV_SEVERITY_INFO, f"[pm] unknown param: {name}"),
+                    self._param_error(msg, name, mavlink2.MAV_PARAM_ERROR_DOES_NOT_EXIST)]
+        out_of_range = mavlink2.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
         if msg.param_type != int(defn.ptype):
             return [_statustext(_MAV_SEVERITY_WARNING,
                                 f"[pm] {name}: type {msg.param_type} != {int(defn.ptype)}"),
-                    self.value_message(name)]
+                    self._param_error(msg, name, out_of_range), self.value_message(name)]
         raw = raw_param_value(msg)
         try:
             if defn.ptype is ParamType.INT32:
@@ -367,7 +379,12 @@ class ParamServer:
             value = _coerce(defn, value)
         except ParamValueError:
             return [_statustext(_MAV_SEVERITY_WARNING, f"[pm] {name}: invalid value"),
-                    self.value_message(name)]
+                    self._param_error(msg, name, out_of_range), self.value_message(name)]
+        if (defn.min is not None and value < defn.min) or (defn.max is not None and value > defn.max):
+            lo = "-inf" if defn.min is None else f"{defn.min:g}"
+            hi = "inf" if defn.max is None else f"{defn.max:g}"
+            return [_statustext(_MAV_SEVERITY_WARNING, f"[pm] {name}: {value:g} out of [{lo}, {hi}]"),
+                    self._param_error(msg, name, out_of_range), self.value_message(name)]
         if self._store(name, value):
             self._queue_announce(name, skip_link=link_id)
         return [self.value_message(name)]

@@ -36,7 +36,7 @@ class ParamDef:
     """One PX4 parameter: wire name (<= 16 chars), type, default, unit and meaning.
 
     ``min``/``max`` are PX4's metadata (what QGroundControl shows); PX4 itself stores
-    out-of-range values sent by PARAM_SET, and so does the mock. ``reboot_required``
+    out-of-range values sent by PARAM_SET, the mock refuses them (sitl_mock.param_server). ``reboot_required``
     marks parameters PX4 only applies at boot (the mock stores them and keeps running
     with the boot value).
     """

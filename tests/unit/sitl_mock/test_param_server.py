@@ -225,7 +225,8 @@ def test_set_unknown_name_changes_nothing():
     before = {n: server.get(n) for n in server.names()}
     out = server.handle(Gcs().send(
         mavlink2.MAVLink_param_set_message(1, 1, b"NOT_A_PARAM", 1.0, REAL32)), 0.0)
-    assert [m.get_type() for m in out] == ["STATUSTEXT"]
+    assert [m.get_type() for m in out] == ["STATUSTEXT", "PARAM_ERROR"]
+    assert out[1].error == mavlink2.MAV_PARAM_ERROR_DOES_NOT_EXIST
     assert {n: server.get(n) for n in server.names()} == before
 
 
@@ -234,8 +235,9 @@ def test_set_with_wrong_type_is_refused_and_current_value_echoed():
     # a float-cast 4.0 sent as REAL32 to an INT32 parameter
     out = Gcs.receive(server.handle(Gcs().send(
         mavlink2.MAVLink_param_set_message(1, 1, b"COM_OBL_RC_ACT", 4.0, REAL32)), 0.0))
-    assert [m.get_type() for m in out] == ["STATUSTEXT", "PARAM_VALUE"]
-    assert out[1].param_type == INT32 and decode_value(out[1]) == 0
+    assert [m.get_type() for m in out] == ["STATUSTEXT", "PARAM_ERROR", "PARAM_VALUE"]
+    assert out[1].error == mavlink2.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+    assert out[2].param_type == INT32 and decode_value(out[2]) == 0
     assert server.get_int("COM_OBL_RC_ACT") == 0
 
 
@@ -244,7 +246,33 @@ def test_set_non_finite_float_is_refused():
     out = Gcs.receive(server.handle(Gcs().send(
         mavlink2.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", float("nan"), REAL32)), 0.0))
     assert out[-1].param_value == 1.0 and server.get_float("COM_OF_LOSS_T") == 1.0
+    assert out[1].get_type() == "PARAM_ERROR" and out[1].error == mavlink2.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
 
+
+@pytest.mark.parametrize("name, value, ptype", [
+    (b"COM_OF_LOSS_T", float("inf"), REAL32), (b"COM_OF_LOSS_T", float("-inf"), REAL32),
+    (b"COM_OF_LOSS_T", -1.0, REAL32), (b"COM_OF_LOSS_T", 61.0, REAL32),       # PX4 range [0, 60] s
+    (b"MPC_THR_HOVER", 5.0, REAL32), (b"MPC_THR_HOVER", 0.0, REAL32),          # [0.1, 0.8]
+    (b"MPC_THR_HOVER", 3.0e38, REAL32),
+    (b"COM_OBL_RC_ACT", int32_to_wire_float(8), INT32),                        # [0, 7]
+    (b"COM_OBL_RC_ACT", int32_to_wire_float(-1), INT32),
+    (b"NAV_RCL_ACT", int32_to_wire_float(2**31 - 1), INT32),
+])
+def test_set_out_of_range_or_non_finite_is_refused_and_changes_nothing(name, value, ptype):
+    """Reference: PX4's parameter metadata ranges (sitl_mock.px4_params); MAVLink's
+    PARAM_ERROR with MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE, then the unchanged value echoed."""
+    server = ParamServer()
+    seen = []
+    server.subscribe(lambda n, v: seen.append(n))
+    before = {n: server.get(n) for n in server.names()}
+    gcs = Gcs()
+    out = Gcs.receive(server.handle(gcs.send(mavlink2.MAVLink_param_set_message(1, 1, name, value, ptype)), 0.0))
+    assert [m.get_type() for m in out] == ["STATUSTEXT", "PARAM_ERROR", "PARAM_VALUE"]
+    err = out[1]
+    assert err.error == mavlink2.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE and err.param_id == name.decode()
+    assert (err.target_system, err.target_component) == (gcs.tx.srcSystem, gcs.tx.srcComponent)
+    assert {n: server.get(n) for n in server.names()} == before and seen == []
+    assert server.poll(0.1) == []  # nothing announced on any link
 
 @pytest.mark.parametrize("target,answered", [
     ((1, 1), True), ((1, 0), True), ((0, 1), True), ((2, 1), False), ((1, 190), False)])
