@@ -9,7 +9,12 @@ as a report needs them. The SITL figure is either flown here with the same missi
 sim-time limit (``--sitl``: ``mission.fly.fly_sitl``, lockstep, sitl-mock + one companion
 process per vehicle), or read from the stop line of a SITL run's ``sitl-mock.log``
 (``--sitl-log``; the mock's own sim and wall time, start-up of the processes excluded).
-Both figures are the mock's or the harness's loop time, not the process start-up.
+Both wall figures are the mock's or the harness's loop time, not the process start-up.
+CPU time per sim second is printed beside wall time, since this machine is shared: the
+harness's own (one process, GP refits in line), and with ``--sitl`` that of every SITL
+process (sitl-mock, the companions, the upload; resource.getrusage of the waited children,
+start-up included). On an idle machine the harness's wall time is its CPU time; SITL's wall
+time is at best its CPU time spread over the cores.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import argparse
 import os
 import platform
 import re
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -54,16 +60,22 @@ def main() -> int:
     res = run_mission(a.mission, a.seed, duration_s=a.duration_s, out_dir=base / "harness")
     steps = max(1, res.ticks) * n
     print(f"harness: {res.sim_time_s:.2f} s sim in {res.wall_time_s:.2f} s wall: "
-          f"{res.wall_per_sim_s:.3f} s wall per sim s ({1 / res.wall_per_sim_s:.2f}x real time); "
+          f"{res.wall_per_sim_s:.3f} s wall per sim s ({1 / res.wall_per_sim_s:.2f}x real time), "
+          f"{res.cpu_per_sim_s:.3f} s CPU per sim s; "
           f"agents {res.agent_wall_s / res.wall_time_s:.0%} of it ({1e3 * res.agent_wall_s / steps:.2f} ms per agent "
           f"step), world + commanders + telemetry {1e3 * res.world_wall_s / max(1, res.ticks):.2f} ms per tick")
     sitl: tuple[float, float] | None = None
     if a.sitl:
         from mission.fly import FlyOptions, fly_sitl
         t = time.monotonic()
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         fly = fly_sitl(FlyOptions(a.mission, base / "sitl", seed=a.seed, duration_s=a.duration_s))
-        print(f"sitl run: {time.monotonic() - t:.1f} s wall with process start-up and upload; died: {fly.died or 'none'}")
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
         sitl = _sitl_figure_from_log(base / "sitl" / "sitl-mock.log")
+        print(f"sitl run: {time.monotonic() - t:.1f} s wall with process start-up and upload, {cpu:.1f} s CPU of all "
+              f"its processes ({cpu / sitl[0]:.3f} s CPU per sim s, {cpu / sitl[0] / res.cpu_per_sim_s:.1f}x the "
+              f"harness's); died: {fly.died or 'none'}")
     elif a.sitl_log is not None:
         sitl = _sitl_figure_from_log(a.sitl_log)
     if sitl is not None:

@@ -35,7 +35,10 @@ Differences from the SITL path (why the two agree within a tolerance, not bit fo
    polls the bus before it waits for the next tick, so the report of the companion that
    answered a tick last is read by the other one tick after the next (which of the two is
    last varies from tick to tick with process scheduling). Here every report arrives
-   ``bus_latency_ticks`` ticks after it was sent (default 1). Reports are UTC-stamped and
+   ``bus_latency_ticks`` ticks after it was sent. The default, 2, is what SITL's truth
+   agrees with longest: on headon_2 with noise off, two SITL runs of one seed and the
+   harness at 2 ticks leave identical truth until the same tick (vehicles 7.1 m apart), the
+   harness at 1 tick parts from them earlier (10.4 m apart). Reports are UTC-stamped and
    predicted by the neighbour table, so the state error this makes is small, but where
    vehicles negotiate a pass (a head-on saddle) the outcome is sensitive to it.
 3. The wire: float fields are rounded to float32 as a packed message would be
@@ -119,6 +122,8 @@ class HarnessResult:
     """Sim time of mission t = 0 the agents flew (None if no agent reached it)."""
     sim_time_s: float
     wall_time_s: float
+    cpu_time_s: float
+    """CPU time of this process over the run [s] (time.process_time; GP refits run in line)."""
     agent_wall_s: float
     """Wall time inside ``Agent.step`` (all agents) [s]."""
     world_wall_s: float
@@ -138,6 +143,11 @@ class HarnessResult:
         """Wall time per simulated second."""
         return self.wall_time_s / self.sim_time_s if self.sim_time_s > 0 else math.nan
 
+    @property
+    def cpu_per_sim_s(self) -> float:
+        """CPU time per simulated second."""
+        return self.cpu_time_s / self.sim_time_s if self.sim_time_s > 0 else math.nan
+
 
 def _bus_report(sysid: int, agent: Agent, t_s: float, wire_float32: bool) -> NeighbourReport:
     """The ODOMETRY a neighbour decodes (companion.link.swarm_bus): UTC in whole microseconds."""
@@ -149,7 +159,7 @@ def _bus_report(sysid: int, agent: Agent, t_s: float, wire_float32: bool) -> Nei
 def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode: str | None = None,
                 camera: bool = True, duration_s: float | None = None, noise: bool = True, *,
                 out_dir: str | Path | None = None, utc_epoch_s: int = DEFAULT_UTC_EPOCH_S,
-                start: str = "operator", wire_float32: bool = True, bus_latency_ticks: int = 1,
+                start: str = "operator", wire_float32: bool = True, bus_latency_ticks: int = 2,
                 progress: Callable[[float], None] | None = None) -> HarnessResult:
     """Fly the mission in process (module docstring); write a SITL-shaped run directory to ``out_dir``.
 
@@ -192,7 +202,7 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     pos_log: list[np.ndarray] = []
     agent_wall = 0.0
     ticks = 0
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
 
     def update_commanders() -> list:
         s = world.states
@@ -265,7 +275,7 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     for i, agent in enumerate(agents):
         if not done[i]:
             agent.close()
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     sim_s = world.t_us / 1e6
     starts = [a.start_utc_s - utc_epoch_s for a in agents if a.start_utc_s is not None]
     if logs is not None:
@@ -276,5 +286,5 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     return HarnessResult(
         out_dir=None if out_dir is None else Path(out_dir), sysids=sysids,
         mission_start_sim_s=float(np.median(starts)) if starts else None, sim_time_s=sim_s, wall_time_s=wall,
-        agent_wall_s=agent_wall, world_wall_s=wall - agent_wall, ticks=ticks, contacts=len(world.contacts),
+        cpu_time_s=cpu, agent_wall_s=agent_wall, world_wall_s=wall - agent_wall, ticks=ticks, contacts=len(world.contacts),
         phases=last_status, t_s=np.array(t_log), pos_ned_m=np.array(pos_log), exit_failed=failed)
