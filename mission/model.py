@@ -22,7 +22,7 @@ from pathlib import Path
 
 from mission.geodesy import Origin, enu_to_ned, geodetic_to_ned, ned_to_geodetic
 from mission.params import ControllerParams, Disturbances, read_controller, read_disturbances
-from mission.source import Issue, Mapping, MissionError, Node, SourceMap, compose_file
+from mission.source import Issue, Mapping, MissionError, Node, SourceMap, compose_file, read_source
 
 __all__ = [
     "Airframe", "ControllerParams", "Disturbances", "Hop", "Issue", "Mission", "MissionError", "Origin",
@@ -196,13 +196,7 @@ _SAFETY = {"contact_distance_m": "distance at which airframes touch, metres",
 def load_mission(path: str | Path) -> Mission:
     """Read and schema-check the mission file at ``path``; raise :class:`MissionError` if invalid."""
     p = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionError([Issue(p, 1, 1, "<file>", "no such file", "the path of a mission YAML file")]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MissionError([Issue(p, 1, 1, "<file>", f"cannot read: {exc}", "a readable UTF-8 YAML file")]) from None
-    return parse_mission(text, p)
+    return parse_mission(read_source(p), p)
 
 
 def parse_mission(text: str, path: str = "<string>") -> Mission:

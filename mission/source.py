@@ -5,12 +5,22 @@ type and range and, when it is wrong, raises :class:`MissionError` naming the fi
 1-based line and column, the field path (``vehicles[2].route[0]``) and what would be
 valid. Unknown and duplicate keys are errors; a key that differs from a known one only
 by its unit suffix gets a hint naming the right key.
+
+Hostile or mistaken input ends in one MissionError line, in bounded time and memory
+(:func:`read_source`, :func:`compose_file`): only a regular file is opened (a directory,
+FIFO or device is named as such; a FIFO is never opened, so nothing blocks), at most
+``MAX_FILE_BYTES`` are read, the text must be UTF-8 (a BOM for UTF-16/32 or NUL bytes are
+named), and before composing, one streaming pass over the parser's events refuses
+nesting deeper than ``MAX_DEPTH`` (the composer recurses), more than ``MAX_ALIASES``
+aliases (anchor/alias bombs) and more than ``MAX_NODES`` nodes.
 """
 
 from __future__ import annotations
 
 import difflib
 import math
+import os
+import stat
 from dataclasses import dataclass, field
 from typing import Iterator
 
@@ -20,6 +30,18 @@ _UNIT_SUFFIXES = ("_m_s2", "_m_s", "_deg_s", "_rad_s", "_kg_m2", "_1_s", "_deg",
                   "_s", "_mm", "_cm", "_km", "_m", "_ft", "_kg", "_g", "_n", "_nm", "_hz", "_kmh", "_mph")
 
 _TAG = "tag:yaml.org,2002:"
+
+MAX_FILE_BYTES = 1 << 20
+"""Largest mission file read [bytes]: 1 MiB, ~200 times the largest shipped mission (5.4 kB)."""
+MAX_DEPTH = 32
+"""Deepest nesting of lists and mappings: the mission format needs 6."""
+MAX_ALIASES = 1000
+"""Most aliases (``*name``) in one file; an alias bomb needs many more to blow up."""
+MAX_NODES = 20_000
+"""Most scalars, lists and mappings in one file: the paper's mission has ~700; composing
+20,000 in pure Python takes ~0.5 s."""
+_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's parser for the bounds pass when PyYAML has it (100 times faster on a 1 MiB file)."""
 
 
 @dataclass(frozen=True)
@@ -127,7 +149,8 @@ class Node:
         tag = n.tag[len(_TAG):] if n.tag.startswith(_TAG) else n.tag
         kind = {"str": "string", "int": "integer", "float": "number", "bool": "boolean",
                 "null": "null (empty)"}.get(tag, tag)
-        return f"{kind} '{n.value}'"
+        value = " ".join(str(n.value).split())
+        return f"{kind} '{value[:40]}…'" if len(value) > 40 else f"{kind} '{value}'"
 
     def _scalar(self, tag: str) -> bool:
         return isinstance(self.node, yaml.ScalarNode) and self.node.tag == _TAG + tag
@@ -280,19 +303,92 @@ def _range_text(lo: float | None, hi: float | None, lo_inclusive: bool, hi_inclu
     return ""
 
 
+def _file_issue(path: str, message: str, expected: str = "a mission YAML file (UTF-8 text)") -> MissionError:
+    return MissionError([Issue(path, 1, 1, "<file>", message, expected)])
+
+
+def read_source(path: str) -> str:
+    """The text of the mission file ``path``, or MissionError saying in one line why not."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise _file_issue(path, "no such file", "the path of a mission YAML file") from None
+    except OSError as exc:
+        raise _file_issue(path, f"cannot read: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode)
+                else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+                else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+        raise _file_issue(path, f"is {kind}, not a file")
+    if st.st_size > MAX_FILE_BYTES:
+        raise _file_issue(path, f"file is {st.st_size} bytes, more than {MAX_FILE_BYTES} (1 MiB)",
+                          "a mission YAML file of at most 1 MiB")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise _file_issue(path, f"cannot read: {exc.strerror or exc}") from None
+    if len(data) > MAX_FILE_BYTES:  # grew since the stat
+        raise _file_issue(path, f"file is more than {MAX_FILE_BYTES} bytes (1 MiB)", "a mission YAML file of at most 1 MiB")
+    if data.startswith((b"\xff\xfe", b"\xfe\xff", b"\x00\x00\xfe\xff")):
+        raise _file_issue(path, "text is UTF-16 or UTF-32 (a byte-order mark at the start)", "UTF-8 text")
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise _file_issue(path, f"binary data (a NUL byte at offset {nul}), not a text file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _file_issue(path, f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})",
+                          "UTF-8 text") from None
+
+
+def _check_shape(path: str, text: str) -> None:
+    """One streaming pass over the parser's events: depth, aliases and nodes bounded."""
+    depth = aliases = nodes = 0
+    for ev in yaml.parse(text, Loader=_FAST_LOADER):
+        if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            nodes += 1
+            if depth > MAX_DEPTH:
+                m = ev.start_mark
+                raise MissionError([Issue(path, m.line + 1, m.column + 1, "<document>",
+                                          f"nesting deeper than {MAX_DEPTH} levels", "a mission mapping (6 levels deep)")])
+        elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+        elif isinstance(ev, yaml.ScalarEvent):
+            nodes += 1
+        elif isinstance(ev, yaml.AliasEvent):
+            aliases += 1
+            if aliases > MAX_ALIASES:
+                m = ev.start_mark
+                raise MissionError([Issue(path, m.line + 1, m.column + 1, "<document>",
+                                          f"more than {MAX_ALIASES} aliases", "a mission without an alias bomb")])
+        if nodes > MAX_NODES:
+            m = ev.start_mark
+            raise MissionError([Issue(path, m.line + 1, m.column + 1, "<document>", f"more than {MAX_NODES} values",
+                                      "a mission of a few thousand values")])
+
+
 def compose_file(path: str, text: str) -> tuple[Node, SourceMap]:
     """Parse ``text`` (the contents of ``path``) into a positioned root node."""
     smap = SourceMap(path)
     try:
+        _check_shape(path, text)
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
-        problem = exc.problem or exc.context or "cannot parse"
+        problem = " ".join(str(exc.problem or exc.context or "cannot parse").split())
         raise MissionError([Issue(path, line, col, "<document>", f"YAML syntax error: {problem}",
                                   "valid YAML (indent with spaces, 'key: value', lists with '- ')")]) from None
     except yaml.YAMLError as exc:
-        raise MissionError([Issue(path, 1, 1, "<document>", f"YAML error: {exc}", "valid YAML")]) from None
+        text1 = " ".join(str(getattr(exc, "reason", None) or exc).split())
+        raise MissionError([Issue(path, 1, 1, "<document>", f"YAML error: {text1}", "valid YAML")]) from None
+    except (RecursionError, MemoryError):
+        raise MissionError([Issue(path, 1, 1, "<document>", "too deeply nested or too large to read",
+                                  "a mission mapping")]) from None
+
     if root is None:
         raise MissionError([Issue(path, 1, 1, "<document>", "the file is empty",
                                   "a mission mapping (see the mission format in the README)")])
