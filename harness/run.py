@@ -68,7 +68,7 @@ from mission.fly import LANDING_MARGIN_S, START_MARGIN_S, TAKEOFF_SPEED_M_S
 from mission.items import items_to_schedule, mission_items
 from mission.model import Mission, load_mission
 from sitl_mock.autopilot import VehicleView
-from sitl_mock.cli import RunConfig, parse_args
+from sitl_mock.cli import CliError, RunConfig, parse_args
 from sitl_mock.world import World
 
 DEFAULT_UTC_EPOCH_S = 1_800_000_000
@@ -174,7 +174,10 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
         raise HarnessError(f"bus_latency_ticks {bus_latency_ticks}: a message sent at a tick is read at a later one (>= 1)")
     mission = mission_path_or_model if isinstance(mission_path_or_model, Mission) else load_mission(mission_path_or_model)
     timing = mission_timing(mission, duration_s)
-    run_cfg: RunConfig = parse_args(world_command_line(mission, seed, noise, timing, utc_epoch_s, start))
+    try:  # the world sitl-mock would build from fly_sitl's command line (it reads the mission file)
+        run_cfg: RunConfig = parse_args(world_command_line(mission, seed, noise, timing, utc_epoch_s, start))
+    except CliError as exc:
+        raise HarnessError(f"cannot build the world of {mission.path}: {exc}") from None
     wcfg = run_cfg.world
     sysids = tuple(sorted(mission.sysids))
     n = len(sysids)

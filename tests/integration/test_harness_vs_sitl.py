@@ -16,7 +16,9 @@ Tolerances, each from what was measured on this scenario:
   delivery, at 7.1 m with two; two SITL runs of the same seed also part at 7.1 m.
 - The head-on pass is a saddle: a tick of bus timing changes how wide and how long it is.
   Two SITL runs of seed 1 with noise off differ by up to 7 m in the middle of the pass and by
-  0.3 m in minimum separation (3.56 m, 3.27 m); so the pass is compared by its outcome: no
+  0.3 m in minimum separation (3.56 m, 3.27 m); SITL against the harness, up to 1.0 m and
+  by 0.06 m in one measured pair of runs, up to 8.6 m and by 0.35 m in another. So the pass
+  is compared by its outcome: no
   contact, at least the 1.5 m safety distance in both, the same hops on time, minimum
   separations within 1.0 m of each other.
 - At the end of each hold (at rest at the target, where the path no longer matters): within

@@ -125,3 +125,11 @@ def test_same_seed_same_truth(hover_run, hover_file):  # type: ignore[no-untyped
 def test_unknown_start_mode_is_refused(hover_file):  # type: ignore[no-untyped-def]
     with pytest.raises(HarnessError):
         run_mission(hover_file, seed=1, start="whenever")
+
+
+def test_a_mission_without_its_file_is_refused():
+    """The world is built from sitl-mock's command line, which reads the mission file."""
+    from mission.model import parse_mission
+
+    with pytest.raises(HarnessError, match="cannot build the world"):
+        run_mission(parse_mission(HOVER_MISSION), seed=1)
