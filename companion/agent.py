@@ -186,8 +186,6 @@ class Agent:
         self.own_proposal: int | None = None
         self.proposals: dict[int, int] = {}
         self.leg: Leg | None = None
-        self.yaw_sp: float | None = None
-        self._last_tick: float | None = None
         self._last_bus: float | None = None
         self._last_proposal_sent: float | None = None
         self._ready_since: float | None = None
@@ -246,8 +244,6 @@ class Agent:
     def step(self, obs: Observations, t_s: float) -> StepResult:
         self._ingest(obs)
         commands = list(self.seq.step(t_s, self.status))
-        dt = 0.0 if self._last_tick is None else min(max(t_s - self._last_tick, 0.0), 0.1)
-        self._last_tick = t_s
         ready_to_fly = self.ekf.initialized and self.offset_ned_m is not None
         est = self.ekf.estimate() if self.ekf.initialized else None
         self._advance_phase(t_s, est)
@@ -264,14 +260,13 @@ class Agent:
         law = None
         if flying:
             assert est is not None
-            target, law = self._fly(t_s, dt, est)
+            target, law = self._fly(t_s, est)
         else:
             yaw = 0.0 if est is None else math.atan2(est.R_ned_frd[1, 0], est.R_ned_frd[0, 0])
             q, _ = attitude_from_force(np.array([0.0, 0.0, -1.0]), yaw)
             target = AttitudeTarget(q, 0.0, None)
             self._prev_R_sp = None
             self._prev_thrust_acc_m_s2 = None
-            self.yaw_sp = None
         bus = self._bus(t_s, est)
         status = self._status(t_s, est, target, law)
         done = self.phase in (MissionPhase.DONE, MissionPhase.YIELDED, MissionPhase.FAILED)
@@ -334,7 +329,7 @@ class Agent:
         return RefPoint(self.schedule.start.copy(), z, z.copy(), self.schedule.start_yaw_rad, -1,
                         None if not self.schedule.hops else self.schedule.hops[0].depart_s, self.schedule.start.copy())
 
-    def _fly(self, t_s: float, dt: float, est):  # type: ignore[no-untyped-def]
+    def _fly(self, t_s: float, est):  # type: ignore[no-untyped-def]
         cfg = self.cfg
         ref = self._reference(t_s)
         R = est.R_ned_frd
@@ -362,12 +357,9 @@ class Agent:
                               nbr_pos, nbr_vel, cfg.nav, cfg.ctrl, mu_gp=None if mu_law is None else mu_law[None],
                               ref_vel_ned=ref.vel_ned_m_s[None], ref_acc_ned=ref.acc_ned_m_s2[None],
                               nbr_radius_m=radius)
-        if self.yaw_sp is None:
-            self.yaw_sp = math.atan2(R[1, 0], R[0, 0])
         J = cfg.ctrl.inertia_kg_m2
         yaw_gain = cfg.ctrl.gain_K / (J[2] * cfg.ctrl.damping_rot_1_s)
-        sp = law_to_quad(R, out.u[0, 3:], out.nav.dpsi[0, :3], self.yaw_sp, dt, cfg.ctrl.mass_kg, yaw_gain, cfg.quad)
-        self.yaw_sp = sp.yaw_sp_rad
+        sp = law_to_quad(R, out.u[0, 3:], out.nav.dpsi[0, :3], cfg.ctrl.mass_kg, yaw_gain, cfg.quad)
         R_sp = matrix_from_quat_wxyz(sp.quat_wxyz)
         if mu is not None and cfg.learner.compensate_rotation:
             R_sp = R_sp @ so3_exp(-mu[:3] / cfg.learner.attitude_p_1_s**2)
@@ -384,7 +376,7 @@ class Agent:
         t_applied = thrust * cfg.ctrl.mass_kg * G0_M_S2 / self.hover
         self._prev_R_sp = R_sp
         self._prev_thrust_acc_m_s2 = t_applied / cfg.ctrl.mass_kg
-        rates = R.T @ (E3 * sp.yaw_rate_rad_s)
+        rates = None  # the heading rides on the setpoint's lead (quad_mapping.law_to_quad), no rate feed-forward
         law = dict(ref=ref, out=out, view=view, sp=sp, pred=pred, gp_on=gp_on, quat=quat, thrust=thrust,
                    quat_law=sp.quat_wxyz)
         return AttitudeTarget(quat, thrust, rates), law

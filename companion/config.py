@@ -105,7 +105,8 @@ def from_mission(mission, sysid: int, *, camera: bool | None = None, gp_mode: st
         ctrl = replace(base, mass_kg=float(mass_kg if mass_kg is not None else air.mass_kg),
                        inertia_kg_m2=tuple(air.inertia_kg_m2), gain_K=c.gain_K, theta_c=c.gain_c,
                        damping_lin_1_s=c.damping_linear_1_s, damping_rot_1_s=c.damping_angular_1_s,
-                       theta_floor=c.theta_floor, max_lin_accel_m_s2=base.gravity_m_s2 + air.max_accel_m_s2)
+                       theta_floor=c.theta_floor, max_lin_accel_m_s2=base.gravity_m_s2 + air.max_accel_m_s2,
+                       max_speed_m_s=air.max_speed_m_s)
     except ValueError as exc:
         raise ConfigError(f"controller parameters: {exc}") from None
     g = c.gp

@@ -5,7 +5,10 @@ that cannot be flown safely is refused with its reasons and exit 2, before take-
 Then for each seed: ``mission.fly.fly_sitl`` (sitl-mock + one companion per vehicle as
 real processes), a progress bar in sim time (vehicles in the air, minimum separation so
 far, wall and sim time), and the report from the logs (``mission.report``) into DIR (with
-``--seeds N``, into DIR/seed_S with a summary over seeds in DIR/summary.json).
+``--seeds N``, into DIR/seed_S with a summary over seeds in DIR/summary.json and
+summary.html; with ``--ablations``, into DIR/<variant> for the variants of ABLATIONS, with
+DIR/comparison.json and comparison.html side by side and the GP's effect over the same
+mission-time window in each run).
 
 Exit codes: 0 every run completed (a safety violation is reported, not hidden: it is in
 the report and the summary line, and the exit stays 0 only if no contact happened);
@@ -37,6 +40,9 @@ def add_fly_parser(sub) -> None:  # type: ignore[no-untyped-def]
     f.add_argument("--duration-s", type=float, default=None, help="sim time limit (default: schedule end + 60 s)")
     f.add_argument("--noise", choices=("on", "off"), default="on", help="the paper's sensor noise (default on)")
     f.add_argument("--wall-limit-s", type=float, default=3600.0, help="give up after this much wall time per run")
+    f.add_argument("--ablations", action="store_true",
+                   help="fly the ablations side by side (GP off / on / the mission's switch-on; camera term off) "
+                        "into DIR/<variant>, with DIR/comparison.json and comparison.html")
     f.set_defaults(func=cmd_fly)
 
 
@@ -78,14 +84,24 @@ def cmd_fly(args: argparse.Namespace) -> int:
     if args.seeds is not None and args.seeds < 1:
         _err("mission fly: --seeds must be >= 1")
         return EXIT_INVALID
+    if args.ablations and (args.seeds or 1) > 1:
+        _err("mission fly: --ablations flies one seed; give --seed, not --seeds")
+        return EXIT_INVALID
     out = Path(args.out)
     reports = []
     worst = EXIT_OK
-    for seed in seeds:
-        run_dir = out if len(seeds) == 1 else out / f"seed_{seed}"
-        opt = FlyOptions(Path(args.file), run_dir, seed=seed, noise=args.noise, gp=args.gp,
-                         camera=not args.no_camera_term, duration_s=args.duration_s, wall_limit_s=args.wall_limit_s,
-                         clock=args.clock)
+    if args.ablations:
+        runs = [(name, seeds[0], gp, camera) for name, gp, camera in ABLATIONS]
+    else:
+        runs = [(None if len(seeds) == 1 else f"seed_{seed}", seed, args.gp, not args.no_camera_term) for seed in seeds]
+    labelled = []
+    for name, seed, gp, camera in runs:
+        run_dir = out if name is None else out / name
+        if args.ablations:
+            gp_text = gp or "the mission's switch-on"
+            _out(f"ablation {name}: gp {gp_text}, camera term {'on' if camera else 'off'}")
+        opt = FlyOptions(Path(args.file), run_dir, seed=seed, noise=args.noise, gp=gp, camera=camera,
+                         duration_s=args.duration_s, wall_limit_s=args.wall_limit_s, clock=args.clock)
         total = args.duration_s or (mission.end_s + 60.0)
         prog, update = _progress_bar(total)
         try:
@@ -101,17 +117,45 @@ def cmd_fly(args: argparse.Namespace) -> int:
         from mission.report import write_report
         rep = write_report(run_dir, Path(args.file), seed=seed, wall_time_s=res.wall_time_s)
         reports.append(rep)
+        labelled.append((name or f"seed {seed}", rep, f"{name}/report.html" if name else "report.html"))
         _out(f"seed {seed}: {_separation_line(rep, mission.controller.safety_distance_m)}, "
-             f"hops on time {rep['hops_on_time']}/{rep['hops_total']}, wall {res.wall_time_s:.0f} s; "
+             f"hops on time {rep['hops_on_time']}/{rep['hops_total']}, "
+             f"touchdowns above 2 m/s {rep['hard_touchdowns']} (fastest {rep['max_touchdown_speed_m_s']:.1f} m/s), "
+             f"wall {res.wall_time_s:.0f} s; "
              f"report {run_dir / 'report.html'}")
         if rep["contacts"]:
             worst = max(worst, EXIT_CONTACT)
-    if len(seeds) > 1 and reports:
+    from mission.report_html import write_comparison_html, write_summary_html
+    if args.ablations and reports:
+        from mission.report import ablation_effects
+        effects = ablation_effects({label: rep for label, rep, _ in labelled})
+        (out / "comparison.json").write_text(json.dumps({"runs": [label for label, _, _ in labelled],
+                                                         "effects": effects}, indent=2))
+        write_comparison_html(labelled, out / "comparison.html", effects)
+        for line in _effect_lines(effects):
+            _out(line)
+        _out(f"ablations side by side: {out / 'comparison.html'}")
+    elif len(seeds) > 1 and reports:
         from mission.report import summarize
         summary = summarize(reports)
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        _out(f"summary of {len(reports)} seeds: {out / 'summary.json'}")
+        write_summary_html(summary, out / "summary.html", [link for _, _, link in labelled])
+        _out(f"summary of {len(reports)} seeds: {out / 'summary.json'}, {out / 'summary.html'}")
     return worst
+
+
+ABLATIONS = (("gp_off", "off", True), ("gp_on", "on", True), ("gp_mission", None, True),
+             ("camera_off", None, False))
+"""(directory, --gp, camera term) of ``--ablations``: GP off, on from the start, on at the
+mission's ``gp.switch_on_s`` (the paper's 80 s), and that last with the camera term off."""
+
+
+def _effect_lines(effects: dict) -> list[str]:
+    lines = []
+    for key, e in effects.items():
+        if e.get("cut") is not None:
+            lines.append(f"{key}: {e['without']:.3f} -> {e['with']:.3f} ({100 * e['cut']:+.0f} % cut) {e['what']}")
+    return lines
 
 
 def main() -> int:  # pragma: no cover - `mission fly` is the entry point

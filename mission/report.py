@@ -67,6 +67,9 @@ DEFINITIONS = {
     "camera_occupancy_s": "per UAV, mission time in [0, schedule end] with some other vehicle inside its camera "
                           "cone (boresight body +x, the mission's half-angle and range), truth attitude and "
                           "positions; per cycle: windows of the schedule's period starting at the end of hop 0",
+    "touchdowns": "per UAV, each arrival at the ground (truth height above the mission's ground plane falling "
+                  "to safety.ground_tolerance_m): mission time and truth speed; hard_touchdowns counts those "
+                  "faster than HARD_TOUCHDOWN_M_S = 2 m/s",
     "hops_on_time": "hops whose target the vehicle (truth) comes within 1 m of between its departure and the "
                     "next hop's departure (the last hop: its arrival plus hold)",
     "start_skew_s": "spread over vehicles of the sim time at which the companion's hop index becomes 0, minus "
@@ -78,6 +81,10 @@ DEFINITIONS = {
                      "all vehicles pooled, split by mission time into the phases",
     "rms_att_err_deg": "RMS of the angle between the truth attitude and the law's attitude setpoint q*_law "
                        "(before GP compensation), same rows and phases",
+    "rms_pos_err_m_compare": "the same RMS over the mission-time window rms_compare_window_s = [the later of the "
+                             "disturbance start and the mission file's gp.switch_on_s, schedule end], whatever "
+                             "the run's GP mode: the window in which ablations compare GP on with GP off",
+    "rms_att_err_deg_compare": "the attitude RMS over rms_compare_window_s",
     "phases": "undisturbed: [0, disturbance start); disturbed_no_gp: [disturbance start, GP on); disturbed_gp: "
               "from GP on. Disturbance start: the earlier of the mission's schedule and the first non-zero "
               "wrench in truth; GP on: each vehicle's first row with gp_on = 1",
@@ -309,6 +316,35 @@ def camera_occupancy(logs: RunLogs, t0: dict[int, float | None]) -> dict[str, An
             "cycle_period_s": cycle[0] if cycle else None, "camera_in_view_at_start": at_start}
 
 
+HARD_TOUCHDOWN_M_S = 2.0
+"""A touchdown faster than this (truth speed) counts as hard: ~3x PX4's MPC_LAND_SPEED
+default of 0.7 m/s, and faster than a 450 mm quad's legs take sideways."""
+
+
+def touchdowns(logs: RunLogs, t0: dict[int, float | None]) -> dict[str, Any]:
+    """Every arrival at the ground (truth: height above the mission's ground plane falls to
+    the mission's ground tolerance from above it) with the speed it arrives at."""
+    truth, tol = logs.truth, logs.mission.ground_tolerance_m
+    out: dict[str, list[dict[str, float]]] = {}
+    worst, hard = 0.0, 0
+    for s in truth.sysids:
+        i = truth.column(s)
+        z = truth.pos_ned_m[:, i, 2]
+        with np.errstate(invalid="ignore"):
+            k = np.flatnonzero((z[:-1] < -tol) & (z[1:] >= -tol)) + 1
+        start = t0.get(s)
+        rows = []
+        for j in k:
+            v = truth.vel_ned_m_s[j, i]
+            sp = float(np.linalg.norm(v))
+            rows.append({"t_s": float(truth.t_s[j] - start) if start is not None else None,
+                         "speed_m_s": sp, "descent_m_s": float(v[2]), "horizontal_m_s": float(np.hypot(v[0], v[1]))})
+            worst = max(worst, sp)
+            hard += sp > HARD_TOUCHDOWN_M_S
+        out[str(s)] = rows
+    return {"touchdowns": out, "max_touchdown_speed_m_s": worst, "hard_touchdowns": hard}
+
+
 def hop_metrics(logs: RunLogs, t0: dict[int, float | None]) -> dict[str, Any]:
     """Hops flown on time (truth within HOP_REACHED_M of the target before the next departure)."""
     truth = logs.truth
@@ -472,8 +508,22 @@ def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str
             att_sq[p].append(ea[np.isfinite(ea)] ** 2)
             per_uav.setdefault(str(s), {})[p] = _rms(ep[np.isfinite(ep)] ** 2)
 
+    d = phases["disturbance_start_s"]
+    gp = logs.mission.controller.gp
+    w0 = None if d is None else max(d, gp.switch_on_s) if gp.switch_on_s is not None else d
+    cmp_pos: list[np.ndarray] = []
+    cmp_att: list[np.ndarray] = []
+    if w0 is not None:
+        for s in logs.companions:
+            tm, rows, e_pos, e_att, _ = tracking_series(logs, s)
+            sel = rows & (tm >= w0)
+            cmp_pos.append(e_pos[sel][np.isfinite(e_pos[sel])] ** 2)
+            cmp_att.append(e_att[sel][np.isfinite(e_att[sel])] ** 2)
     return {"rms_pos_err_m": {p: _rms(np.concatenate(pos_sq[p])) for p in PHASES},
             "rms_att_err_deg": {p: _rms(np.concatenate(att_sq[p])) for p in PHASES},
+            "rms_compare_window_s": None if w0 is None else [w0, logs.mission.end_s],
+            "rms_pos_err_m_compare": _rms(np.concatenate(cmp_pos)) if cmp_pos else None,
+            "rms_att_err_deg_compare": _rms(np.concatenate(cmp_att)) if cmp_att else None,
             "rms_pos_err_m_per_uav": per_uav,
             "rms_att_err_reference": "q*_law (before GP compensation)" if reference == "law" else
             "q*_sp (the attitude sent, GP compensation included: a companion log has no q*_law columns)"}
@@ -649,6 +699,7 @@ def compute_report(logs: RunLogs) -> dict[str, Any]:
                         f"(the mock checks every physics step, truth.csv every {np.median(logs.truth.dt_s):.3f} s)")
     rep.update(camera_occupancy(logs, t0))
     rep.update(hop_metrics(logs, t0))
+    rep.update(touchdowns(logs, t0))
     rep.update(start_skew(logs, t0))
     phases = phase_bounds(logs, t0)
     if (phases["disturbance_onset_truth_s"] is not None and phases["disturbance_start_scheduled_s"] is not None
@@ -707,6 +758,40 @@ def _numbers(x: Any, prefix: str = "") -> dict[str, float]:
     elif isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x):
         out[prefix] = float(x)
     return out
+
+
+def ablation_effects(runs: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """What each ablation changes, from the reports of ``mission fly --ablations`` (labels of
+    ``mission.fly_cli.ABLATIONS``): GP on against GP off over the same window (position and
+    attitude RMS), GP at the mission's switch-on against off, camera term off against on.
+    ``cut`` = 1 - with/without (positive: the feature lowers the number)."""
+    def eff(what: str, key: str, off: str, on: str, get: Any = None) -> dict[str, Any]:
+        a, b = runs.get(off), runs.get(on)
+        pick = get or (lambda r: r.get(key))
+        x = None if a is None else pick(a)
+        y = None if b is None else pick(b)
+        cut = None if x in (None, 0) or y is None else 1.0 - y / x
+        return {"what": what, "without": x, "with": y, "cut": cut, "runs": [off, on]}
+
+    def occ(r: dict[str, Any]) -> float | None:
+        m = r.get("camera_occupancy_max_cycle_s") or {}
+        vals = [v for v in m.values() if v is not None]
+        return max(vals) if vals else None
+
+    window = next((r.get("rms_compare_window_s") for r in runs.values() if r.get("rms_compare_window_s")), None)
+    span = f"mission time {window[0]:g}-{window[1]:g} s" if window else "the compare window"
+    return {
+        "gp_position": eff(f"RMS position error [m] over {span}, GP on vs off", "rms_pos_err_m_compare",
+                           "gp_off", "gp_on"),
+        "gp_attitude": eff(f"RMS attitude error [deg] over {span}, GP on vs off", "rms_att_err_deg_compare",
+                           "gp_off", "gp_on"),
+        "gp_mission_position": eff(f"RMS position error [m] over {span}, GP from the mission's switch-on vs off",
+                                   "rms_pos_err_m_compare", "gp_off", "gp_mission"),
+        "gp_mission_attitude": eff(f"RMS attitude error [deg] over {span}, GP from the mission's switch-on vs off",
+                                   "rms_att_err_deg_compare", "gp_off", "gp_mission"),
+        "camera_term": eff("largest camera occupancy of a UAV in one cycle [s], camera term on vs off", "",
+                           "camera_off", "gp_mission", occ),
+    }
 
 
 def summarize(reports: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -769,6 +854,8 @@ def summary_lines(rep: dict[str, Any]) -> list[str]:
         f"contacts {rep['contacts']}, below {rep['safety_distance_m']:g} m for {g(rep['safety_violations_s'])} s",
         f"hops on time {rep['hops_on_time']}/{rep['hops_total']}, start skew {g(rep['start_skew_s'], '.3f')} s "
         f"(truth {g(rep['start_skew_truth_s'], '.3f')} s)",
+        f"touchdowns faster than {HARD_TOUCHDOWN_M_S:g} m/s: {rep['hard_touchdowns']} "
+        f"(fastest {g(rep['max_touchdown_speed_m_s'], '.2f')} m/s)",
         "camera occupancy [s]: " + ", ".join(f"{s}: {g(v, '.1f')}" for s, v in occ.items()),
         "RMS position error [m]: " + ", ".join(f"{p} {g(rms_p[p])}" for p in PHASES),
         "RMS attitude error [deg]: " + ", ".join(f"{p} {g(rms_a[p])}" for p in PHASES),

@@ -111,6 +111,8 @@ def _metrics_rows(rep: dict[str, Any]) -> list[list[Any]]:
                                              f"{_num(rep['contacts_mock'])}")],
         ["safety_violations_s", rep["safety_violations_s"], "s", _e(f"below {rep['safety_distance_m']} m")],
         ["hops_on_time", rep["hops_on_time"], f"of {rep['hops_total']}", _e(DEFINITIONS["hops_on_time"])],
+        ["hard_touchdowns", rep.get("hard_touchdowns"), "",
+         _e(f"fastest {_num(rep.get('max_touchdown_speed_m_s'), '.2f')} m/s; {DEFINITIONS['touchdowns']}")],
         ["start_skew_s", rep["start_skew_s"], "s", _e(DEFINITIONS["start_skew_s"])],
         ["start_skew_truth_s", rep["start_skew_truth_s"], "s", _e(DEFINITIONS["start_skew_truth_s"])],
     ]
@@ -416,20 +418,31 @@ def comparison_rows(reports: Sequence[dict[str, Any]]) -> list[list[Any]]:
         ("safety_violations_s", lambda r: r["safety_violations_s"]),
         ("hops on time", lambda r: _e(hops(r))),
         ("start_skew_s", lambda r: r["start_skew_s"]),
+        ("hard_touchdowns (> 2 m/s)", lambda r: r.get("hard_touchdowns")),
+        ("max_touchdown_speed_m_s", lambda r: r.get("max_touchdown_speed_m_s")),
         ("camera_occupancy_s, largest UAV", lambda r: _max_of(r["camera_occupancy_s"])),
         ("camera occupancy per cycle, largest [s]", lambda r: _max_of(r.get("camera_occupancy_max_cycle_s"))),
         *((f"rms_pos_err_m.{p}", (lambda p: lambda r: r["rms_pos_err_m"][p])(p)) for p in PHASES),
         *((f"rms_att_err_deg.{p}", (lambda p: lambda r: r["rms_att_err_deg"][p])(p)) for p in PHASES),
         ("gp_coverage_2sigma, mean of the outputs", cov),
+        ("rms_pos_err_m_compare", lambda r: r.get("rms_pos_err_m_compare")),
+        ("rms_att_err_deg_compare", lambda r: r.get("rms_att_err_deg_compare")),
         ("wall_time_s", lambda r: r["wall_time_s"]),
     ]
     return [[_e(name), *(get(r) for r in reports)] for name, get in spec]
 
 
-def write_comparison_html(runs: Sequence[tuple[str, dict[str, Any], str]], path: Path) -> Path:
-    """Write a side-by-side table of several runs: ``runs`` = (label, report, link to its report.html)."""
+def write_comparison_html(runs: Sequence[tuple[str, dict[str, Any], str]], path: Path,
+                          effects: dict[str, dict[str, Any]] | None = None) -> Path:
+    """Write a side-by-side table of several runs: ``runs`` = (label, report, link to its report.html);
+    ``effects`` (mission.report.ablation_effects) as a table above it."""
     header = ["number", *(label for label, _, _ in runs)]
     links = "".join(f"<li><a href='{_e(link)}'>{_e(label)}</a></li>" for label, _, link in runs)
+    if effects:
+        rows = [[_e(e["what"]), _e(" vs ".join(reversed(e["runs"]))), e["without"], e["with"],
+                 None if e["cut"] is None else f"{100 * e['cut']:+.0f} %"] for e in effects.values()]
+        links += "</ul><h2>What each feature changes</h2>" + _table(
+            ["number", "runs (with vs without)", "without", "with", "cut"], rows) + "<ul>"
     body = f"""<!doctype html><html><head><meta charset='utf-8'><title>swarmnav comparison</title>
 <style>{_CSS}</style></head><body>
 <h1>Runs side by side</h1>

@@ -52,11 +52,19 @@ What the cost does
   (|d beta/dq| <= |d beta/d theta|/d), plus the relations' G seen through the attitude
   error. At the paper's q1 (q2 at 10 m) 2.3 cm, at q5/q6 1.3 cm (measured).
 - chi: only neighbours that lie near the TARGET boresight (within M of it in beta, fully;
-  not at all beyond M + M_t, 78 deg) count. Without it a neighbour sweeping across the view
-  pushes the boresight ahead of it ("snow plough"): in a head-on swap of two agents with
-  cameras north the boresight was pushed to 152 deg and held there by the neighbour's own
-  band (the way back crosses the neighbour, the way round crosses gamma_R's maximum), a
-  local minimum 0.2 m off in position. With chi the neighbour stops counting once it is
+  not at all beyond M + M_t, 102 deg with M_t = 0.6) count. M_t was 0.2 (78 deg): on the
+  paper's mission a camera turning ~62 deg away from the neighbour ahead then filmed,
+  at no cost, the one arriving beside it (at q6, turning south away from q3 films the UAV
+  arriving at q5; north films q1), 5 s at a time. Measured in the harness (first 78 s of
+  the paper's mission, seed 1, yaw lead 0.15 s): camera occupancy 6-13 s per UAV with
+  M_t = 0.2, 2.3-6.3 s with 0.6, 0.5-4.8 s with 1.0; but with 0.8 or more two agents whose
+  targets are 5 m apart (test_crowd_pairs) come to rest 0.16 m off them, the snow plough
+  below held by a neighbour 90 deg off the target boresight. Without chi a neighbour
+  sweeping across the view pushes the boresight ahead of it ("snow plough"): in a head-on
+  swap of two agents with cameras north the boresight was pushed to 152 deg and held
+  there by the neighbour's own band (the way back crosses the neighbour, the way round
+  crosses gamma_R's maximum), a local minimum 0.2 m off in position. With chi the
+  neighbour stops counting once it is
   far from where the camera must point, and the camera comes back through it. chi does not
   depend on the agent's own attitude, so it adds no attitude stiffness.
 - Stiffness at a 50 Hz held control: with psi = (gamma/G + c)/(gamma/G + c + 1),
@@ -126,7 +134,7 @@ class CameraParams:
     margin: float = 0.1  # factor form only: beta_cam beyond which the factor is exactly 1
     cost_gain: float = 1.5  # kappa [units of w_R]: clears the cone at a target for kappa w G >= 0.285 (docstring)
     cost_margin: float = 0.3  # M: cost 0 for beta_cam >= M (j >= 62.6 deg off for alpha = 45 deg); c'' ~ kappa/M^2
-    target_margin: float = 0.2  # M_t: j counts fully within M of the TARGET boresight, not at all beyond M + M_t (78 deg)
+    target_margin: float = 0.6  # M_t: j counts fully within M of the TARGET boresight, not at all beyond M + M_t (102 deg)
     boresight_frd: tuple[float, float, float] = (1.0, 0.0, 0.0)  # DESIGN section 3: along body +x
 
     def __post_init__(self) -> None:

@@ -19,16 +19,32 @@ Law, per agent i (Theorem 2 with our regularizations):
     stability.
   - F_d xi = -D xi with D = diag(d_rot I3, d_lin I3): <<F_d xi, xi>>_II < 0 for xi != 0.
   - xi_ref: zero in set-point mode (the theorems). In moving-reference mode
-    (companion.core.reference) xi_ref = s (0, R^T v_ref) and xi_ref_dot = s (0, R^T a_ref -
+    (companion.core.reference) xi_ref = s (0, R^T v_cmd) and xi_ref_dot = s (0, R^T a_ref -
     Omega x R^T v_ref), the body-frame derivative of R^T v_ref along the motion, so that
-    the agent flies the reference with feed-forward. s = S((G_rel - X)/(1 - X)) (C^1
-    smoothstep of the relations part of G, without camera factors) is 1 in free space and
-    0 at G_rel <= X: the reference yields as soon as a neighbour is inside the sensing
-    radius, and near neighbours the law is the theorems' set-point law again (absolute
-    damping, no feed-forward), which is what stops two fast agents in time. Also in this mode the target of gamma is the carrot
-    q_d' = q + sat(q_d - q, ``carrot_m``) (the point of the reference at most carrot_m away),
-    so that an agent held back by its neighbours is still pulled with the near-goal
-    stiffness rather than the weak far-field one (PAPER_NOTES 4: stalls).
+    the agent flies the reference with feed-forward. Also in this mode the target of gamma
+    is the carrot q_d' = q + sat(q_d - q, ``carrot_m``) (the point of the reference at most
+    carrot_m away), so that an agent held back by its neighbours is still pulled with the
+    near-goal stiffness rather than the weak far-field one (PAPER_NOTES 4: stalls).
+    The yield s = prod_j S((d_ca,j - r_i - r_j)/``yield_margin_m``) (C^1 smoothstep S),
+    d_ca,j the smallest distance to neighbour j over the next ``yield_horizon_s`` if both
+    kept their velocities (the current distance if they are parting): s = 1 while every
+    neighbour will stay clear by the margin, 0 for a neighbour about to come within
+    r_i + r_j, and there the law is the theorems' set-point law again (absolute damping, no
+    feed-forward), which is what stops two fast agents in time. Why predicted, not G: the
+    first form, s = S((G_rel - X)/(1 - X)), yielded for any neighbour inside d_c; on the
+    paper's mission the seven hop side by side 7-10 m apart (G_rel ~ 0.2-0.7) and lost
+    their feed-forward on every hop, and the UAV landing at q7 fell 15-21 m behind its
+    8 s hop (63 % of hops on time, mission fly seed 1).
+    v_cmd = sat(v_ref + sat(k_c (q_d - q), ``catchup_max_m_s``), max(``max_speed_m_s``, |v_ref|)):
+    the damping pulls towards the reference POINT as well as its velocity (k_c =
+    ``catchup_gain_1_s``). Without it an agent that fell behind (an evasion) closes the gap
+    only at the terminal speed of the carrot's attraction against D, K |dpsi|/(m d_lin)
+    ~ 2.6 m/s, and arrives after the next hop departs. Near the target it adds D k_c to
+    the translational stiffness (2 K/(l^2 m) = 3.4 s^-2 -> 4.7 s^-2, damping ratio
+    d_lin / (2 sqrt(4.7)) = 0.58). The descent part of v_cmd is at most
+    ``land_speed_m_s`` + ``descent_slope_1_s`` h at height h above ``ground_ned_z_m``, so
+    an agent catching up towards a target on the ground does not arrive diving.
+    Both are multiplied by s: they vanish where the theorems' law takes over.
   - a_tb: deliberate tie-break for symmetric encounters (PAPER_NOTES 7: the collinear
     head-on sits on a saddle; a crowd can also deadlock), a "keep right" lateral
     acceleration on the translational block,
@@ -58,8 +74,26 @@ Law, per agent i (Theorem 2 with our regularizations):
     (ring radius 5.4 m, G = 0.299, f switching on), in set-point mode (|e| ~ 13 m) at 7.05 m,
     with an 8 m carrot at 6.5 m; the reference's yield s is already 0 there. Only a motion
     across the radius lets the agents pass, which is what a_tb gives.
+    In reference mode the weight is max(1 - G_rel, 1 - s_tb), s_tb the yield's clearance
+    over ``tiebreak_horizon_s`` (3 s, longer than the yield's 1 s): a head-on pair closing
+    at 12 m/s starts sliding ~36 m apart, where a lateral 1.5 m costs 0.3 m/s^2 and no
+    braking, instead of inside d_c, where it takes the full kappa and the yield stops them.
+    Side rule (reference mode): keep-right is only a convention, and a pair that arrives
+    already offset the other way (one displaced by an earlier evasion) is pushed through
+    each other by it (measured: 1.08 m at the paper's q7). So the lateral direction is
+    multiplied by g = 1 - w (1 - clip((m + b)/b, -1, 1)), m = -d_ca . lateral the side on
+    which the most critical neighbour (smallest clearance factor) will pass (> 0: on the
+    left, keep right), b = ``tiebreak_side_bias_m``, w = S(closing speed /
+    ``tiebreak_side_closing_m_s``): an approaching neighbour that will pass clearly on the
+    right (m < -2 b) makes the agent keep LEFT. For a head-on pair both get the same g (m
+    changes sign with the lateral), so they always part; without closing speed (a static
+    jam) w = 0 and the roundabout above is kept.
     Its power m a_tb . v <= m kappa (1 - G)|v| is the one term that can raise V; set
     kappa = 0 to recover Theorem 1 exactly (the Lyapunov tests do both).
+  - theta uses max(psi_t, 0) (``theta_one_sided``): the theorem needs K psi_t + theta
+    <<xi, xi>> <= 0, which psi_t <= 0 meets with theta = 0; |psi_t| braked the agent (up
+    to ``theta_max_m_s2``) also while its neighbours' motion LOWERED psi, e.g. when they
+    fly away from it.
   - mu_GP: the GP's predicted residual acceleration (6-vector, same units/frame), optional.
   - gravity is known dynamics and is compensated explicitly (DESIGN section 4).
   - Actuator saturation: |u_rot| <= ``max_ang_accel_rad_s2``; the translational block is
@@ -113,6 +147,18 @@ class ControlParams:
     carrot_m: float = 4.0  # reference mode: gamma's target at most this far (~ length_m)
     tiebreak_inner_m: float = 0.5  # a_tb = 0 within this distance of gamma's target (module docstring)
     tiebreak_outer_m: float = 2.0  # a_tb at full strength beyond it; < r_i + r_j + the smallest target spacing
+    yield_horizon_s: float = 1.0  # reference mode: closest approach predicted this far ahead (module docstring)
+    tiebreak_horizon_s: float = 3.0  # reference mode: a_tb also from the closest approach this far ahead
+    tiebreak_side_bias_m: float = 0.3  # reference mode: keep left once the neighbour passes > 2x this on the right
+    tiebreak_side_closing_m_s: float = 0.5  # ... and closes at least this fast (static jams keep right)
+    catchup_gain_1_s: float = 0.5  # reference mode: damping towards v_ref + sat(k (p_ref - q), catchup_max_m_s)
+    catchup_max_m_s: float = 4.0
+    max_speed_m_s: float = 8.0  # reference mode: |v_ref + catch-up| cap (the airframe's max_speed_m_s)
+    ground_ned_z_m: float | None = 0.0  # reference mode: the ground plane (mission frame, z = 0 at the origin)
+    land_speed_m_s: float = 0.7  # ... commanded descent at most this + descent_slope_1_s x height (PX4 MPC_LAND_SPEED)
+    descent_slope_1_s: float = 1.0
+    yield_margin_m: float = 2.0  # full feed-forward once every predicted closest approach is r_i + r_j + this
+    theta_one_sided: bool = True  # theta from max(psi_t, 0) instead of |psi_t| (module docstring)
 
     def __post_init__(self) -> None:
         if self.theta_c <= self.gain_K:
@@ -125,6 +171,8 @@ class ControlParams:
             raise ControlParamsError("need carrot_m > 0 and tiebreak_m_s2 >= 0")
         if not 0.0 <= self.tiebreak_inner_m < self.tiebreak_outer_m:
             raise ControlParamsError("need 0 <= tiebreak_inner_m < tiebreak_outer_m")
+        if self.yield_horizon_s < 0 or self.yield_margin_m <= 0:
+            raise ControlParamsError("need yield_horizon_s >= 0 and yield_margin_m > 0")
         if self.max_lin_accel_m_s2 <= self.gravity_m_s2:
             raise ControlParamsError("max_lin_accel_m_s2 must exceed gravity")
 
@@ -192,6 +240,58 @@ def gp_target(R: np.ndarray, omega: np.ndarray, v: np.ndarray, xi_dot: np.ndarra
     return xi_dot - coriolis(omega, v, ctrl) - u - gravity_body(R, ctrl)
 
 
+def closest_approach(q: np.ndarray, vel_ned: np.ndarray, nbr_pos: np.ndarray, nbr_vel: np.ndarray,
+                     horizon_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(N,n,3) offset to each neighbour at the closest approach within ``horizon_s`` on
+    straight-line motion (the current offset if receding), and (N,n) closing speed [m/s]."""
+    dp = np.asarray(nbr_pos, dtype=float) - q[:, None, :]
+    dv = np.asarray(nbr_vel, dtype=float) - vel_ned[:, None, :]
+    vv = np.sum(dv * dv, axis=-1)
+    along = -np.sum(dp * dv, axis=-1)
+    t_ca = np.clip(along / np.maximum(vv, 1e-12), 0.0, horizon_s)
+    closing = along / np.maximum(np.linalg.norm(dp, axis=-1), 1e-9)
+    return dp + dv * t_ca[..., None], closing
+
+
+def _clearance_factors(d_ca: np.ndarray, nav: navfn.NavParams, ctrl: ControlParams, nbr_valid: np.ndarray | None,
+                       nbr_radius_m: np.ndarray | None) -> np.ndarray:
+    r_j = nav.radius_m if nbr_radius_m is None else np.asarray(nbr_radius_m, dtype=float)
+    sig = _smoothstep((np.linalg.norm(d_ca, axis=-1) - (nav.radius_m + r_j)) / ctrl.yield_margin_m)
+    if nbr_valid is not None:
+        sig = np.where(np.asarray(nbr_valid, dtype=bool), sig, 1.0)
+    return sig
+
+
+def approach_clearance(q: np.ndarray, vel_ned: np.ndarray, nbr_pos: np.ndarray, nbr_vel: np.ndarray,
+                       nav: navfn.NavParams, ctrl: ControlParams, nbr_valid: np.ndarray | None = None,
+                       nbr_radius_m: np.ndarray | None = None, horizon_s: float | None = None) -> np.ndarray:
+    """(N,) s in [0, 1]: prod_j S((d_ca,j - r_ij)/``yield_margin_m``), d_ca,j the smallest distance
+    to neighbour j over the next ``yield_horizon_s`` on straight-line motion (now, if receding)."""
+    if np.asarray(nbr_pos).shape[1] == 0:
+        return np.ones(len(q))
+    h = ctrl.yield_horizon_s if horizon_s is None else horizon_s
+    d_ca, _ = closest_approach(q, vel_ned, nbr_pos, nbr_vel, h)
+    return np.prod(_clearance_factors(d_ca, nav, ctrl, nbr_valid, nbr_radius_m), axis=-1)
+
+
+def tiebreak_side(q: np.ndarray, vel_ned: np.ndarray, lateral_ned: np.ndarray, nbr_pos: np.ndarray,
+                  nbr_vel: np.ndarray, nav: navfn.NavParams, ctrl: ControlParams, nbr_valid: np.ndarray | None = None,
+                  nbr_radius_m: np.ndarray | None = None) -> np.ndarray:
+    """(N,) g in [-1, 1], the side of the keep-right tie-break: +1 keeps right; -1 keeps left
+    when the most critical approaching neighbour (smallest clearance factor over
+    ``tiebreak_horizon_s``) will pass clearly on the agent's right (module docstring)."""
+    if np.asarray(nbr_pos).shape[1] == 0:
+        return np.ones(len(q))
+    d_ca, closing = closest_approach(q, vel_ned, nbr_pos, nbr_vel, ctrl.tiebreak_horizon_s)
+    sig = _clearance_factors(d_ca, nav, ctrl, nbr_valid, nbr_radius_m)
+    k = np.argmin(sig, axis=-1)
+    rows = np.arange(len(q))
+    miss = -np.sum(d_ca[rows, k] * lateral_ned, axis=-1)  # > 0: the neighbour passes on the left
+    g_raw = np.clip((miss + ctrl.tiebreak_side_bias_m) / ctrl.tiebreak_side_bias_m, -1.0, 1.0)
+    w = _smoothstep(closing[rows, k] / ctrl.tiebreak_side_closing_m_s)
+    return 1.0 - w * (1.0 - g_raw)
+
+
 def _scale_to_budget(a: np.ndarray, g: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
     """Largest s in [0, 1] with |s a + g| <= limit (|g| < limit), applied to a."""
     aa = np.sum(a * a, axis=-1)
@@ -214,6 +314,7 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     v = np.asarray(v, dtype=float)
     q = np.asarray(q, dtype=float)
     q_d = np.asarray(q_d, dtype=float)
+    q_ref = q_d
     if ref_vel_ned is not None:
         e = q_d - q
         ne = np.linalg.norm(e, axis=-1, keepdims=True)
@@ -225,7 +326,8 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     m = ctrl.mass_kg
     xi = np.concatenate([omega, v], axis=-1)
     x = kinetic(omega, v, ctrl)
-    theta = -ctrl.theta_c * np.abs(psi_t) / np.maximum(np.tanh(x), ctrl.theta_floor)
+    rise = np.maximum(psi_t, 0.0) if ctrl.theta_one_sided else np.abs(psi_t)
+    theta = -ctrl.theta_c * rise / np.maximum(np.tanh(x), ctrl.theta_floor)
     xth = theta[:, None] * xi
     xth = np.concatenate([_sat_block(xth[:, :3], ctrl.theta_max_rad_s2), _sat_block(xth[:, 3:], ctrl.theta_max_m_s2)], axis=-1)
     inertia6 = 1.0 / ctrl.inv_inertia_6
@@ -234,13 +336,25 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     Rt = np.swapaxes(R, -1, -2)
     xi_ref = np.zeros_like(xi)
     ff = np.zeros_like(xi)
+    s_tb = None
     if ref_vel_ned is not None:
-        G_rel = np.exp(ev.log_G_rel)
-        s = _smoothstep((G_rel - nav.x_threshold) / (1.0 - nav.x_threshold))[:, None]
-        vb = np.einsum("nij,nj->ni", Rt, ref_vel_ned)
+        v_ned = np.einsum("nij,nj->ni", R, v)
+        s = approach_clearance(q, v_ned, nbr_pos, nbr_vel, nav, ctrl, nbr_valid, nbr_radius_m)[:, None]
+        s_tb = approach_clearance(q, v_ned, nbr_pos, nbr_vel, nav, ctrl, nbr_valid, nbr_radius_m,
+                                  ctrl.tiebreak_horizon_s)
+        v_cmd = np.asarray(ref_vel_ned, dtype=float)
+        if ctrl.catchup_gain_1_s > 0:
+            v_cmd = _sat_block(v_cmd + _sat_block(ctrl.catchup_gain_1_s * (q_ref - q), ctrl.catchup_max_m_s),
+                               max(ctrl.max_speed_m_s, float(np.max(np.linalg.norm(v_cmd, axis=-1)))))
+        if ctrl.ground_ned_z_m is not None:
+            height = np.maximum(ctrl.ground_ned_z_m - q[:, 2], 0.0)
+            v_cmd = v_cmd.copy()
+            v_cmd[:, 2] = np.minimum(v_cmd[:, 2], ctrl.land_speed_m_s + ctrl.descent_slope_1_s * height)
+        vb = np.einsum("nij,nj->ni", Rt, v_cmd)
+        vb_ref = np.einsum("nij,nj->ni", Rt, ref_vel_ned)
         xi_ref[:, 3:] = s * vb
         acc = np.zeros_like(vb) if ref_acc_ned is None else np.einsum("nij,nj->ni", Rt, ref_acc_ned)
-        ff[:, 3:] = s * (acc - se3.cross(omega, vb))
+        ff[:, 3:] = s * (acc - se3.cross(omega, vb_ref))
     D = np.array([ctrl.damping_rot_1_s] * 3 + [ctrl.damping_lin_1_s] * 3)
     a = a - D * (xi - xi_ref) + ff - coriolis(omega, v, ctrl)
     tb_power = np.zeros(len(a))
@@ -248,9 +362,15 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
         e = q_d - q
         ne = np.linalg.norm(e, axis=-1, keepdims=True)
         fade = _smoothstep((ne - ctrl.tiebreak_inner_m) / (ctrl.tiebreak_outer_m - ctrl.tiebreak_inner_m))
-        w_tb = np.clip(1.0 - np.exp(ev.log_G_rel), 0.0, 1.0)[:, None] * fade
+        w_rel = np.clip(1.0 - np.exp(ev.log_G_rel), 0.0, 1.0)
+        if s_tb is not None:
+            w_rel = np.maximum(w_rel, 1.0 - s_tb)
+        w_tb = w_rel[:, None] * fade
         n = e / np.maximum(ne, 1e-9)
         lateral = np.stack([-n[:, 1], n[:, 0], np.zeros(len(n))], axis=-1)  # e_down x n
+        if s_tb is not None:
+            lateral = lateral * tiebreak_side(q, v_ned, lateral, nbr_pos, nbr_vel, nav, ctrl, nbr_valid,
+                                              nbr_radius_m)[:, None]
         a_tb = ctrl.tiebreak_m_s2 * w_tb * np.einsum("nij,nj->ni", Rt, lateral)
         a[:, 3:] += a_tb
         tb_power = m * np.sum(a_tb * v, axis=-1)

@@ -114,14 +114,14 @@ class QuadParams:
 
     max_tilt_rad: float = math.radians(35.0)  # below PX4's MPC_TILTMAX_AIR (45 deg default)
     min_thrust_frac: float = 0.12  # of the model weight; PX4 MPC_THR_MIN 0.12 keeps the rotors spinning
-    max_yaw_rate_rad_s: float = 1.5  # below PX4 MC_YAWRATE_MAX (200 deg/s); a camera wants smooth pans
+    yaw_lead_time_s: float = 0.15  # heading setpoint = measured + rate x this (docstring of law_to_quad)
     max_yaw_lead_rad: float = 0.5  # the yaw setpoint stays this close to the measured heading
 
     def __post_init__(self) -> None:
         if not 0.0 < self.max_tilt_rad < math.pi / 2:
             raise ValueError("max_tilt_rad must be in (0, pi/2)")
-        if not 0.0 <= self.min_thrust_frac < 1.0 or self.max_yaw_rate_rad_s <= 0 or self.max_yaw_lead_rad <= 0:
-            raise ValueError("need 0 <= min_thrust_frac < 1, max_yaw_rate_rad_s > 0, max_yaw_lead_rad > 0")
+        if not 0.0 <= self.min_thrust_frac < 1.0 or self.yaw_lead_time_s <= 0 or self.max_yaw_lead_rad <= 0:
+            raise ValueError("need 0 <= min_thrust_frac < 1, yaw_lead_time_s > 0, max_yaw_lead_rad > 0")
 
 
 @dataclass(frozen=True)
@@ -131,7 +131,7 @@ class QuadSetpoint:
     quat_wxyz: np.ndarray  # attitude setpoint, body -> NED
     thrust_n: float  # collective thrust [N] (model)
     yaw_sp_rad: float  # heading of the setpoint
-    yaw_rate_rad_s: float  # world yaw-rate feed-forward
+    yaw_rate_rad_s: float  # the gradient flow's rate -yaw_gain (dpsi_rot . R^T e3) (not sent: the lead carries it)
     force_ned_n: np.ndarray  # force after the tilt and thrust limits [N]
     tilt_limited: bool
     accel_cmd_ned_m_s2: np.ndarray  # what the rotors are asked to deliver, per unit model mass (thrust axis)
@@ -142,8 +142,8 @@ def wrap_pi(angle_rad: float) -> float:
     return float(math.atan2(math.sin(angle_rad), math.cos(angle_rad)))
 
 
-def law_to_quad(R_ned_frd: np.ndarray, u_lin_frd_m_s2: np.ndarray, dpsi_rot: np.ndarray, yaw_sp_prev_rad: float,
-                dt_s: float, mass_kg: float, yaw_gain_1_s: float, p: QuadParams) -> QuadSetpoint:
+def law_to_quad(R_ned_frd: np.ndarray, u_lin_frd_m_s2: np.ndarray, dpsi_rot: np.ndarray, mass_kg: float,
+                yaw_gain_1_s: float, p: QuadParams) -> QuadSetpoint:
     """Map the fully actuated law's output onto a quadrotor's attitude + thrust setpoint.
 
     Translation: the law's translational block u_lin (body acceleration the actuators must
@@ -157,9 +157,21 @@ def law_to_quad(R_ned_frd: np.ndarray, u_lin_frd_m_s2: np.ndarray, dpsi_rot: np.
     (the attitude distance and the camera term) as a damped gradient flow about the NED
     down axis: yaw_rate = -yaw_gain (dpsi_rot . R^T e3), yaw_gain = K/(J_z d_rot) (the
     overdamped limit of the law's own attitude dynamics J w_dot = -K dpsi - J d_rot w), so
-    psi never increases through the heading. The yaw setpoint integrates that rate on
-    vehicle time, bounded in rate and held within ``max_yaw_lead_rad`` of the measured
-    heading so that a slow yaw loop never winds it up.
+    psi never increases through the heading. The setpoint leads the MEASURED heading by
+    that rate times ``yaw_lead_time_s`` (at most ``max_yaw_lead_rad``), and the vehicle's
+    yaw loop (MC_YAW_P = 2.8/s on PX4) turns it: yaw_dot ~ MC_YAW_P T yaw_rate, at rest
+    exactly where dpsi/dyaw = 0. No integrator: an earlier form integrated the rate into
+    the setpoint, and against PX4's slow yaw loop it wound up and cycled +-20 deg at
+    1.6 s round the camera's band edge (the paper's mission, measured). T sets how hard the
+    gradient drives the yaw loop: where the camera cost is stiffest (psi'' <= 0.197 per
+    neighbour in the band, camera module docstring) the setpoint leads by yaw_gain T psi''
+    = 133 x 0.15 x 0.197 ~ 3.9 times the heading error, so the heading is held ~5x
+    stiffer than by MC_YAW_P alone; in free space (psi'' = w_R (g_a + g_b) ~ 0.013) it
+    returns with a time constant of 1/(2.8 x 133 x 0.15 x 0.013) ~ 1.4 s. Measured on the
+    paper's mission in the harness (7 UAVs, the first 78 s of mission time, seed 1):
+    camera occupancy summed over the run 13-33 s per UAV with T = 0.04 s, 6-13 s with 0.15 s
+    and 7-13 s with 0.3 s (camera.CameraParams.target_margin 0.2); with 0.6 as now, 2.3-6.3 s
+    at 0.15 s and 3.5-7.8 s at 0.25 s.
     """
     R = np.asarray(R_ned_frd, float)
     F = mass_kg * (R @ np.asarray(u_lin_frd_m_s2, float))
@@ -173,13 +185,9 @@ def law_to_quad(R_ned_frd: np.ndarray, u_lin_frd_m_s2: np.ndarray, dpsi_rot: np.
     F = np.array([horiz[0], horiz[1], -up])
     b3 = R[2, :]  # R^T e3: the NED down axis in body coordinates
     rate = -yaw_gain_1_s * float(np.dot(dpsi_rot, b3))
-    rate = float(np.clip(rate, -p.max_yaw_rate_rad_s, p.max_yaw_rate_rad_s))
     yaw_meas = float(np.arctan2(R[1, 0], R[0, 0]))
-    yaw_sp = yaw_sp_prev_rad + rate * max(dt_s, 0.0)
-    lead = wrap_pi(yaw_sp - yaw_meas)
-    if abs(lead) > p.max_yaw_lead_rad:
-        yaw_sp = yaw_meas + math.copysign(p.max_yaw_lead_rad, lead)
-    yaw_sp = wrap_pi(yaw_sp)
+    lead = float(np.clip(rate * p.yaw_lead_time_s, -p.max_yaw_lead_rad, p.max_yaw_lead_rad))
+    yaw_sp = wrap_pi(yaw_meas + lead)
     quat, thrust = attitude_from_force(F, yaw_sp)
     return QuadSetpoint(quat_wxyz=quat, thrust_n=thrust, yaw_sp_rad=yaw_sp, yaw_rate_rad_s=rate, force_ned_n=F,
                         tilt_limited=limited, accel_cmd_ned_m_s2=F / mass_kg)

@@ -32,7 +32,7 @@ def test_thrust_along_body_minus_z_lifts():
     z = np.zeros((1, 3))
     out = control.control_law(I, z, z, z, I, np.array([[0.0, 0.0, -5.0]]), np.zeros((1, 0, 3)), np.zeros((1, 0, 3)),
                               nav, ctrl)
-    sp = law_to_quad(np.eye(3), out.u[0, 3:], out.nav.dpsi[0, :3], 0.0, 0.02, ctrl.mass_kg, 1.0, QuadParams())
+    sp = law_to_quad(np.eye(3), out.u[0, 3:], out.nav.dpsi[0, :3], ctrl.mass_kg, 1.0, QuadParams())
     R = matrix_from_quat_wxyz(sp.quat_wxyz)
     assert sp.thrust_n > ctrl.mass_kg * G0_M_S2
     assert_allclose(R @ [0, 0, 1], [0, 0, 1], atol=1e-12)  # level, body z down

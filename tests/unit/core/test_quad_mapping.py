@@ -60,17 +60,17 @@ def test_law_force_is_m_R_u_and_tilt_limit():
     m = 1.3
     R = Rotation.from_euler("zyx", [0.7, 0.05, -0.03]).as_matrix()
     u = R.T @ np.array([1.0, -0.5, -G0_M_S2])  # small horizontal demand, hover
-    sp = law_to_quad(R, u, np.zeros(3), 0.7, 0.02, m, 10.0, p)
+    sp = law_to_quad(R, u, np.zeros(3), m, 10.0, p)
     np.testing.assert_allclose(sp.force_ned_n, m * (R @ u), atol=1e-12)
     assert not sp.tilt_limited
     u_big = R.T @ np.array([20.0, 0.0, -G0_M_S2])
-    sp = law_to_quad(R, u_big, np.zeros(3), 0.7, 0.02, m, 10.0, p)
+    sp = law_to_quad(R, u_big, np.zeros(3), m, 10.0, p)
     assert sp.tilt_limited
     F = sp.force_ned_n
     assert -F[2] == pytest.approx(m * G0_M_S2)
     assert math.atan2(np.hypot(F[0], F[1]), -F[2]) == pytest.approx(math.radians(30), abs=1e-12)
     # a downward demand still leaves the minimum thrust upward
-    sp = law_to_quad(R, R.T @ np.array([0.0, 0.0, 5.0]), np.zeros(3), 0.7, 0.02, m, 10.0, p)
+    sp = law_to_quad(R, R.T @ np.array([0.0, 0.0, 5.0]), np.zeros(3), m, 10.0, p)
     assert -sp.force_ned_n[2] == pytest.approx(p.min_thrust_frac * m * G0_M_S2)
 
 
@@ -86,7 +86,7 @@ def test_heading_flow_decreases_psi():
         h = 1e-6
         fd = (navfn.potential(Rotation.from_euler("z", yaw + h).as_matrix(), q, R_d, q, np.zeros((0, 3)), nav)
               - navfn.potential(Rotation.from_euler("z", yaw - h).as_matrix(), q, R_d, q, np.zeros((0, 3)), nav)) / (2 * h)
-        sp = law_to_quad(R, R.T @ np.array([0, 0, -G0_M_S2]), dpsi[:3], yaw, 0.02, 1.3, 50.0, QuadParams())
+        sp = law_to_quad(R, R.T @ np.array([0, 0, -G0_M_S2]), dpsi[:3], 1.3, 50.0, QuadParams())
         assert np.sign(sp.yaw_rate_rad_s) == -np.sign(fd)
         assert psi > 0
 
@@ -94,10 +94,26 @@ def test_heading_flow_decreases_psi():
 def test_yaw_setpoint_stays_near_measured_heading():
     p = QuadParams(max_yaw_lead_rad=0.2)
     R = np.eye(3)
-    sp = law_to_quad(R, np.array([0, 0, -G0_M_S2]), np.array([0, 0, -1.0]), 1.0, 0.02, 1.3, 50.0, p)
+    sp = law_to_quad(R, np.array([0, 0, -G0_M_S2]), np.array([0, 0, -1.0]), 1.3, 50.0, p)
     assert sp.yaw_sp_rad == pytest.approx(0.2)
 
 
 def test_thrust_normalization_through_hover_throttle():
     # Closed form: hover thrust m g maps to MPC_THR_HOVER exactly.
     assert thrust_to_normalized(1.3 * G0_M_S2, 1.3, 0.42) == pytest.approx(0.42)
+
+
+def test_yaw_setpoint_is_proportional_to_the_gradient_without_memory():
+    """Heading setpoint = measured + T x (-yaw_gain dpsi . R^T e3), written out here: no
+    integrator (the same inputs give the same setpoint whatever came before; the integrating
+    form wound up against PX4's slow yaw loop), and the lead is the rate times T."""
+    p = QuadParams()
+    R = Rotation.from_euler("z", 0.3).as_matrix()
+    dpsi = np.array([0.0, 0.0, 0.01])
+    sp1 = law_to_quad(R, R.T @ np.array([0, 0, -G0_M_S2]), dpsi, 1.3, 50.0, p)
+    sp2 = law_to_quad(R, R.T @ np.array([0, 0, -G0_M_S2]), dpsi, 1.3, 50.0, p)
+    rate = -50.0 * float(dpsi @ R[2, :])
+    assert sp1.yaw_rate_rad_s == pytest.approx(rate)
+    assert sp1.yaw_sp_rad == pytest.approx(0.3 + rate * p.yaw_lead_time_s) == sp2.yaw_sp_rad
+    w, x, y, z = sp1.quat_wxyz
+    assert Rotation.from_quat([x, y, z, w]).as_euler("ZYX")[0] == pytest.approx(sp1.yaw_sp_rad, abs=1e-9)

@@ -114,9 +114,10 @@ def write_run(d: Path, text: str, truth: dict[int, State], t0: dict[int, float],
             for s in sorted(truth):
                 st = truth[s](t)
                 p, q = st["pos"], st["q"]
-                fo, tq = st.get("f", (0, 0, 0)), st.get("tau", (0, 0, 0))
+                fo, tq, vel = st.get("f", (0, 0, 0)), st.get("tau", (0, 0, 0)), st.get("v", (0, 0, 0))
                 f.write(f"{t:.3f},{s},{p[0]:.6f},{p[1]:.6f},{p[2]:.6f},{q[0]:.8f},{q[1]:.8f},{q[2]:.8f},{q[3]:.8f},"
-                        f"0,0,0,0,0,0,1,0,{fo[0]:.6f},{fo[1]:.6f},{fo[2]:.6f},{tq[0]:.6f},{tq[1]:.6f},{tq[2]:.6f}\n")
+                        f"{vel[0]:.6f},{vel[1]:.6f},{vel[2]:.6f},0,0,0,1,0,{fo[0]:.6f},{fo[1]:.6f},{fo[2]:.6f},"
+                        f"{tq[0]:.6f},{tq[1]:.6f},{tq[2]:.6f}\n")
     for s in sorted(truth):
         v = mission.vehicle(s)
         with (d / f"companion_{s}.csv").open("w", newline="") as f:
@@ -222,6 +223,34 @@ def test_hops_on_time_from_truth(pass_report):
     h1 = pass_report["hops"]["1"][0]
     assert h1["on_time"] and h1["reached_s"] == pytest.approx(1.0 + 19.0 / U_M_S, abs=ROW_S)
     assert pass_report["hops"]["2"][0]["min_dist_m"] == pytest.approx(10.0, abs=1e-5)
+
+
+def test_touchdowns_with_their_speed(tmp_path):
+    """UAV 1 glides into the ground at (1.5, 0, 2.0) m/s (2.5 m/s: hard), UAV 2 settles at
+    0.5 m/s: one touchdown each, at the row where the height reaches the 0.1 m tolerance,
+    with the truth speed of that row (closed form: 2.5 and 0.5 m/s)."""
+    def glide(v: tuple[float, float, float], x0: float) -> State:
+        def st(t: float) -> dict:
+            tm = max(t - 1.0, 0.0)
+            z = min(-10.0 + v[2] * tm, 0.0)
+            moving = z < 0.0
+            return {"pos": (x0 + v[0] * tm if moving else x0 + v[0] * 10.0 / v[2], 0.0, z), "q": yaw_quat(0),
+                    "v": v if moving else (0.0, 0.0, 0.0)}
+        return st
+
+    vehicles = """
+  - {sysid: 1, airframe: quad, start: {ned_m: [0, 0, -10], yaw_deg: 0}, route: [{ned_m: [7.5, 0, 0], yaw_deg: 0}]}
+  - {sysid: 2, airframe: quad, start: {ned_m: [0, 30, -10], yaw_deg: 0}, route: [{ned_m: [0, 30, 0], yaw_deg: 0}]}"""
+    d = write_run(tmp_path, mission_text(vehicles, end_s=25.0), {1: glide((1.5, 0.0, 2.0), 0.0),
+                                                                 2: glide((0.0, 0.0, 0.5), 0.0)},
+                  {1: 1.0, 2: 1.0}, end_sim_s=24.0)
+    rep = compute_report(load_run(d, load_mission(d / "mission.yaml")))
+    assert [len(rep["touchdowns"][s]) for s in ("1", "2")] == [1, 1]
+    assert_allclose(rep["touchdowns"]["1"][0]["speed_m_s"], 2.5, atol=1e-5)
+    assert_allclose(rep["touchdowns"]["2"][0]["speed_m_s"], 0.5, atol=1e-5)
+    assert_allclose(rep["touchdowns"]["1"][0]["t_s"], (10.0 - 0.1) / 2.0, atol=ROW_S)
+    assert rep["hard_touchdowns"] == 1
+    assert_allclose(rep["max_touchdown_speed_m_s"], 2.5, atol=1e-5)
 
 
 def test_contacts_are_counted_per_entry(tmp_path):
