@@ -335,7 +335,7 @@ def fig_attitude(logs: RunLogs, report: dict[str, Any], path: Path, uav: int) ->
         if eul_sp is not None:
             ys = _break_wraps(eul_sp[:, k] % 360.0) if k == 2 else eul_sp[:, k]
             ax.plot(tc, ys, color="tab:blue", lw=0.7, ls="--", label=f"setpoint q*_{suffix}")
-        _shade(ax, tc, _camera_active(c), "tab:orange", 0.3, "camera relation active (log G_camera < 0)")
+        _shade(ax, tc, _camera_active(c), "tab:orange", 0.3, "camera cost active (camera_cost > 0)")
         _shade(ax, t, seen & fly, "tab:red", 0.25, "a neighbour inside the camera cone (truth)")
         _hop_lines(ax, logs, uav)
         _event_lines(ax, report, uav)

@@ -47,7 +47,7 @@ _FIGURE_CAPTIONS = {
               "distribution of UAVs').",
     "trajectories_3d": "Truth trajectories of all UAVs; black segments join a pair at its closest approaches "
                        "(paper: 'the vehicles evade each other during landing and takeoff').",
-    "attitude": "Attitude of one UAV (truth) with the law's setpoint; shaded: the camera relation active in its "
+    "attitude": "Attitude of one UAV (truth) with the law's setpoint; shaded: the camera cost active in its "
                 "potential, and a neighbour inside its cone (paper Fig. 'UAV attitude, avoiding filming other "
                 "vehicles').",
     "position": "Position of the same UAV (truth) and its reference; shaded: avoidance (paper Fig. 'UAV position "

@@ -141,6 +141,9 @@ def run_hover(altitude_m: float, hold_s: float, noise: str, out_dir: Path, seed:
             "--connect", f"udpin:127.0.0.1:{api}", "--altitude-m", f"{altitude_m:g}",
             "--hold-s", f"{hold_s + 5:g}", "--log-csv", str(out_dir / "companion.csv"),
             "--tlog", str(out_dir / "companion.tlog"),
+            # a first start of the mock compiles its numba kernels (tens of seconds on a loaded
+            # machine, cached afterwards): wait for its heartbeat longer than the field default
+            "--heartbeat-timeout-s", "120",
         ], "companion", sink)
         deadline = time.monotonic() + wall_limit_s
         while time.monotonic() < deadline and mock.poll() is None:

@@ -77,6 +77,7 @@ def test_hostile_datagrams_mid_hover(procs, free_udp_ports, tmp_path):
     )
     comp = procs.start(
         "companion", "--connect", f"udpin:127.0.0.1:{api}", "--altitude-m", str(ALT_M),
+        "--heartbeat-timeout-s", "120",  # a fresh clone's first mock start compiles its numba kernels
         "--hold-s", "30", "--log-csv", str(tmp_path / "companion.csv"),
     )
     comp_out = tmp_path / "1-companion.stdout"

@@ -50,6 +50,7 @@ def fly_hover(procs, free_udp_ports, tmp_path: Path, noise: str) -> dict[str, np
     )
     comp = procs.start(
         "companion", "--connect", f"udpin:127.0.0.1:{api}", "--altitude-m", str(ALT_M),
+        "--heartbeat-timeout-s", "120",  # a fresh clone's first mock start compiles its numba kernels
         "--hold-s", str(HOLD_S + 8.0), "--log-csv", str(tmp_path / "companion.csv"),
         "--tlog", str(tmp_path / "companion.tlog"),
     )
