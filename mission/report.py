@@ -85,6 +85,8 @@ DEFINITIONS = {
                              "disturbance start and the mission file's gp.switch_on_s, schedule end], whatever "
                              "the run's GP mode: the window in which ablations compare GP on with GP off",
     "rms_att_err_deg_compare": "the attitude RMS over rms_compare_window_s",
+    "median_pos_err_m_compare": "median over the same rows of |truth position - ref_*|: the typical error, "
+                                "which the few metres of an evasion do not dominate as they do the RMS",
     "phases": "undisturbed: [0, disturbance start); disturbed_no_gp: [disturbance start, GP on); disturbed_gp: "
               "from GP on. Disturbance start: the earlier of the mission's schedule and the first non-zero "
               "wrench in truth; GP on: each vehicle's first row with gp_on = 1",
@@ -513,10 +515,12 @@ def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str
     w0 = None if d is None else max(d, gp.switch_on_s) if gp.switch_on_s is not None else d
     cmp_pos: list[np.ndarray] = []
     cmp_att: list[np.ndarray] = []
+    cmp_abs: list[np.ndarray] = []
     if w0 is not None:
         for s in logs.companions:
             tm, rows, e_pos, e_att, _ = tracking_series(logs, s)
             sel = rows & (tm >= w0)
+            cmp_abs.append(e_pos[sel][np.isfinite(e_pos[sel])])
             cmp_pos.append(e_pos[sel][np.isfinite(e_pos[sel])] ** 2)
             cmp_att.append(e_att[sel][np.isfinite(e_att[sel])] ** 2)
     return {"rms_pos_err_m": {p: _rms(np.concatenate(pos_sq[p])) for p in PHASES},
@@ -524,6 +528,8 @@ def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str
             "rms_compare_window_s": None if w0 is None else [w0, logs.mission.end_s],
             "rms_pos_err_m_compare": _rms(np.concatenate(cmp_pos)) if cmp_pos else None,
             "rms_att_err_deg_compare": _rms(np.concatenate(cmp_att)) if cmp_att else None,
+            "median_pos_err_m_compare": (float(np.median(np.concatenate(cmp_abs)))
+                                         if cmp_abs and np.concatenate(cmp_abs).size else None),
             "rms_pos_err_m_per_uav": per_uav,
             "rms_att_err_reference": "q*_law (before GP compensation)" if reference == "law" else
             "q*_sp (the attitude sent, GP compensation included: a companion log has no q*_law columns)"}
@@ -785,6 +791,8 @@ def ablation_effects(runs: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any
                            "gp_off", "gp_on"),
         "gp_attitude": eff(f"RMS attitude error [deg] over {span}, GP on vs off", "rms_att_err_deg_compare",
                            "gp_off", "gp_on"),
+        "gp_position_median": eff(f"median position error [m] over {span}, GP on vs off", "median_pos_err_m_compare",
+                                  "gp_off", "gp_on"),
         "gp_mission_position": eff(f"RMS position error [m] over {span}, GP from the mission's switch-on vs off",
                                    "rms_pos_err_m_compare", "gp_off", "gp_mission"),
         "gp_mission_attitude": eff(f"RMS attitude error [deg] over {span}, GP from the mission's switch-on vs off",

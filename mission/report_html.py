@@ -427,6 +427,7 @@ def comparison_rows(reports: Sequence[dict[str, Any]]) -> list[list[Any]]:
         ("gp_coverage_2sigma, mean of the outputs", cov),
         ("rms_pos_err_m_compare", lambda r: r.get("rms_pos_err_m_compare")),
         ("rms_att_err_deg_compare", lambda r: r.get("rms_att_err_deg_compare")),
+        ("median_pos_err_m_compare", lambda r: r.get("median_pos_err_m_compare")),
         ("wall_time_s", lambda r: r["wall_time_s"]),
     ]
     return [[_e(name), *(get(r) for r in reports)] for name, get in spec]

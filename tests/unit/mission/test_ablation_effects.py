@@ -13,7 +13,7 @@ from mission.report import ablation_effects
 
 def _rep(pos: float, att: float, occ: dict[str, float]) -> dict:
     return {"rms_pos_err_m_compare": pos, "rms_att_err_deg_compare": att, "rms_compare_window_s": [80.0, 168.0],
-            "camera_occupancy_max_cycle_s": occ}
+            "camera_occupancy_max_cycle_s": occ, "median_pos_err_m_compare": pos / 2}
 
 
 def test_cuts_compare_the_right_runs():
@@ -23,6 +23,7 @@ def test_cuts_compare_the_right_runs():
     e = ablation_effects(runs)
     assert e["gp_position"]["cut"] == pytest.approx(1 - 0.2 / 0.8)
     assert e["gp_attitude"]["cut"] == pytest.approx(1 - 6.0 / 10.0)
+    assert e["gp_position_median"]["cut"] == pytest.approx(1 - 0.1 / 0.4)
     assert e["gp_mission_position"]["cut"] == pytest.approx(1 - 0.4 / 0.8)
     assert e["camera_term"]["without"] == 20.0 and e["camera_term"]["with"] == 1.5
     assert e["camera_term"]["cut"] == pytest.approx(1 - 1.5 / 20.0)

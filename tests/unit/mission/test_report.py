@@ -348,6 +348,11 @@ def test_rms_errors_per_phase(disturbed_run):
         assert_allclose(rep["rms_pos_err_m"][p], OFFSETS_M[p], atol=1e-4)      # CSV: 4 decimals
         assert_allclose(rep["rms_att_err_deg"][p], TILTS_DEG[p], atol=0.01)    # quaternion: 5 decimals
     assert rep["rms_att_err_reference"].startswith("q*_law")
+    # the ablations' window: from the later of disturbance start and the file's GP switch-on, the
+    # GP phase here, with its constant offset as RMS and median alike
+    assert rep["rms_compare_window_s"] == [pytest.approx(max(DIST_S, GP_S)), 12.0]
+    assert_allclose(rep["rms_pos_err_m_compare"], OFFSETS_M["disturbed_gp"], atol=1e-4)
+    assert_allclose(rep["median_pos_err_m_compare"], OFFSETS_M["disturbed_gp"], atol=1e-4)
 
 
 def test_gp_coverage_against_the_true_wrench_in_body_units(disturbed_run):
