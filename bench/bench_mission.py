@@ -10,10 +10,10 @@ companion process per vehicle, lockstep, the paper's noise) and prints:
 - CPU time per process kind, sampled from /proc/<pid>/stat once per 0.5 s while the run
   lasts (the last sample of each process, so at most 0.5 s of its CPU is missed): the
   mock, the companions (all of them, and per vehicle), and the runner itself;
-- inside the companions: the time their agents spend in ``Agent.step`` (the law, EKF, GP,
-  quadrotor mapping), from the companions' own per-tick timing in their CSV (the
-  ``step_ms`` column); the rest of a companion's CPU is the pump (MAVLink decode and
-  encode, the swarm bus, logs) and the GP refit thread.
+- inside the companions: the CPU time their agents spend in ``Agent.step`` (the law, EKF,
+  GP, quadrotor mapping), from the companions' own per-tick timing in their CSV (the
+  ``step_cpu_ms`` column: CPU time of the pump's thread); the rest of a companion's CPU is
+  the pump (MAVLink decode and encode, the swarm bus, logs) and the GP refit thread.
 On a 2-core machine the wall time is at best the total CPU time / 2.
 """
 
@@ -94,12 +94,12 @@ class Sampler(threading.Thread):
             self.stop.wait(self.period_s)
 
 
-def _step_ms(csv_path: Path) -> list[float]:
+def _step_cpu_ms(csv_path: Path) -> list[float]:
     with csv_path.open() as f:
         r = csv.DictReader(f)
-        if "step_ms" not in (r.fieldnames or []):
+        if "step_cpu_ms" not in (r.fieldnames or []):
             return []
-        return [float(row["step_ms"]) for row in r if row["step_ms"] not in ("", "nan")]
+        return [float(row["step_cpu_ms"]) for row in r if row["step_cpu_ms"] not in ("", "nan")]
 
 
 def main() -> int:
@@ -139,12 +139,12 @@ def main() -> int:
           f"({100 * mock / total:.0f} %); companions {sum(comps.values()):.1f} s ({100 * sum(comps.values()) / total:.0f} %, "
           f"per vehicle {', '.join(f'{s}: {c:.0f}' for s, c in sorted(comps.items(), key=lambda x: x[0] or 0))}); "
           f"runner {runner_cpu:.1f} s")
-    steps = {s: _step_ms(out / f"companion_{s}.csv") for s in comps if s is not None}
+    steps = {s: _step_cpu_ms(out / f"companion_{s}.csv") for s in comps if s is not None}
     in_step = sum(sum(v) for v in steps.values()) / 1e3
     n_steps = sum(len(v) for v in steps.values())
     if n_steps:
         per = sorted(x for v in steps.values() for x in v)
-        print(f"Agent.step: {in_step:.1f} s over {n_steps} ticks (median {per[len(per) // 2]:.2f} ms, "
+        print(f"Agent.step (CPU): {in_step:.1f} s over {n_steps} ticks (median {per[len(per) // 2]:.2f} ms, "
               f"p99 {per[int(0.99 * (len(per) - 1))]:.2f} ms), {100 * in_step / max(sum(comps.values()), 1e-9):.0f} % of "
               f"the companions' CPU; the rest is the pump (decode, encode, swarm bus, logs) and the GP refit thread")
     return 0

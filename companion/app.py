@@ -142,12 +142,13 @@ CSV_COLUMNS = (
     "qw_sp", "qx_sp", "qy_sp", "qz_sp", "qw_law", "qx_law", "qy_law", "qz_law", "yaw_sp_deg", "tilt_limited", "gp_on", "gp_points",
     *(f"gp_mu_{k}" for k in ("wx", "wy", "wz", "ax", "ay", "az")),
     *(f"gp_sigma_{k}" for k in ("wx", "wy", "wz", "ax", "ay", "az")), "gp_bound_cg",
-    "rejected_input", "rejected_measurements", "step_ms",
+    "rejected_input", "rejected_measurements", "step_cpu_ms",
 )
 
 
-def csv_row(s: Status, step_ms: float = math.nan) -> list[str]:
-    """One internals row; ``step_ms`` the wall time of the agent step that produced it (the pump times it)."""
+def csv_row(s: Status, step_cpu_ms: float = math.nan) -> list[str]:
+    """One internals row; ``step_cpu_ms`` the CPU time of the agent step that produced it (the pump's
+    thread, so neither the GP refit thread nor time the process waited for a core counts)."""
     def f(v: float, n: int = 4) -> str:
         return "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{n}f}"
     return [f(s.t_s, 3), f(s.t_mission_s, 3), s.phase, s.vehicle_mode, str(int(s.armed)),
@@ -157,7 +158,7 @@ def csv_row(s: Status, step_ms: float = math.nan) -> list[str]:
             f(s.nearest_m if math.isfinite(s.nearest_m) else math.nan, 3), str(s.stale_neighbours),
             f(s.thrust_norm), *(f(v, 5) for v in s.quat_sp), *(f(v, 5) for v in s.quat_law), f(s.yaw_sp_deg, 2), str(int(s.tilt_limited)),
             str(int(s.gp_on)), str(s.gp_points), *(f(v, 5) for v in s.gp_mean), *(f(v, 5) for v in s.gp_std),
-            f(s.gp_bound_cg, 4), str(s.rejected_input), str(s.rejected_measurements), f(step_ms, 3)]
+            f(s.gp_bound_cg, 4), str(s.rejected_input), str(s.rejected_measurements), f(step_cpu_ms, 3)]
 
 
 def decode_into(o: Observations, msg, gate: InputGate | None = None) -> bool:  # type: ignore[no-untyped-def]
@@ -384,9 +385,9 @@ class Pump:
             keep = self.obs
             self.obs = Observations(home=keep.home, system_time=keep.system_time, status=keep.status)
             return None
-        t_step = time.perf_counter()
+        t_step = time.thread_time()
         res = agent.step(self.obs, t_s)
-        step_ms = (time.perf_counter() - t_step) * 1e3
+        step_cpu_ms = (time.thread_time() - t_step) * 1e3
         self.obs = Observations()
         for cmd in res.commands:
             self.link.send_command(cmd)
@@ -399,7 +400,7 @@ class Pump:
                 self.bus.propose_start(res.bus.proposal_utc_s, time_boot_ms)
         s = replace(res.status, rejected_input=self.link.counters.bad_frames + self.gate.rejected)
         if writer is not None:
-            writer.writerow(csv_row(s, step_ms))
+            writer.writerow(csv_row(s, step_cpu_ms))
         self._report(s)
         if res.done:
             self.comp.report(f"t={t_s:7.2f}s {s.phase}" + (f": {s.note}" if s.note else ""))
