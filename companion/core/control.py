@@ -274,18 +274,14 @@ def approach_clearance(q: np.ndarray, vel_ned: np.ndarray, nbr_pos: np.ndarray, 
     return np.prod(_clearance_factors(d_ca, nav, ctrl, nbr_valid, nbr_radius_m), axis=-1)
 
 
-def tiebreak_side(q: np.ndarray, vel_ned: np.ndarray, lateral_ned: np.ndarray, nbr_pos: np.ndarray,
-                  nbr_vel: np.ndarray, nav: navfn.NavParams, ctrl: ControlParams, nbr_valid: np.ndarray | None = None,
-                  nbr_radius_m: np.ndarray | None = None) -> np.ndarray:
+def tiebreak_side(lateral_ned: np.ndarray, d_ca: np.ndarray, closing: np.ndarray, clearance: np.ndarray,
+                  ctrl: ControlParams) -> np.ndarray:
     """(N,) g in [-1, 1], the side of the keep-right tie-break: +1 keeps right; -1 keeps left
-    when the most critical approaching neighbour (smallest clearance factor over
-    ``tiebreak_horizon_s``) will pass clearly on the agent's right (module docstring)."""
-    if np.asarray(nbr_pos).shape[1] == 0:
-        return np.ones(len(q))
-    d_ca, closing = closest_approach(q, vel_ned, nbr_pos, nbr_vel, ctrl.tiebreak_horizon_s)
-    sig = _clearance_factors(d_ca, nav, ctrl, nbr_valid, nbr_radius_m)
-    k = np.argmin(sig, axis=-1)
-    rows = np.arange(len(q))
+    when the most critical approaching neighbour (smallest clearance factor) will pass clearly
+    on the agent's right (module docstring). ``d_ca``, ``closing`` from :func:`closest_approach`
+    over ``tiebreak_horizon_s``, ``clearance`` their factors S((|d_ca| - r_ij)/margin) (N, n)."""
+    k = np.argmin(clearance, axis=-1)
+    rows = np.arange(len(lateral_ned))
     miss = -np.sum(d_ca[rows, k] * lateral_ned, axis=-1)  # > 0: the neighbour passes on the left
     g_raw = np.clip((miss + ctrl.tiebreak_side_bias_m) / ctrl.tiebreak_side_bias_m, -1.0, 1.0)
     w = _smoothstep(closing[rows, k] / ctrl.tiebreak_side_closing_m_s)
@@ -336,12 +332,13 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
     Rt = np.swapaxes(R, -1, -2)
     xi_ref = np.zeros_like(xi)
     ff = np.zeros_like(xi)
-    s_tb = None
+    look = None  # (d_ca, closing, clearance factors) over tiebreak_horizon_s: the tie-break's look-ahead
     if ref_vel_ned is not None:
         v_ned = np.einsum("nij,nj->ni", R, v)
         s = approach_clearance(q, v_ned, nbr_pos, nbr_vel, nav, ctrl, nbr_valid, nbr_radius_m)[:, None]
-        s_tb = approach_clearance(q, v_ned, nbr_pos, nbr_vel, nav, ctrl, nbr_valid, nbr_radius_m,
-                                  ctrl.tiebreak_horizon_s)
+        if np.asarray(nbr_pos).shape[1] > 0:
+            d3, closing3 = closest_approach(q, v_ned, nbr_pos, nbr_vel, ctrl.tiebreak_horizon_s)
+            look = (d3, closing3, _clearance_factors(d3, nav, ctrl, nbr_valid, nbr_radius_m))
         v_cmd = np.asarray(ref_vel_ned, dtype=float)
         if ctrl.catchup_gain_1_s > 0:
             v_cmd = _sat_block(v_cmd + _sat_block(ctrl.catchup_gain_1_s * (q_ref - q), ctrl.catchup_max_m_s),
@@ -363,14 +360,13 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
         ne = np.linalg.norm(e, axis=-1, keepdims=True)
         fade = _smoothstep((ne - ctrl.tiebreak_inner_m) / (ctrl.tiebreak_outer_m - ctrl.tiebreak_inner_m))
         w_rel = np.clip(1.0 - np.exp(ev.log_G_rel), 0.0, 1.0)
-        if s_tb is not None:
-            w_rel = np.maximum(w_rel, 1.0 - s_tb)
+        if look is not None:
+            w_rel = np.maximum(w_rel, 1.0 - np.prod(look[2], axis=-1))
         w_tb = w_rel[:, None] * fade
         n = e / np.maximum(ne, 1e-9)
         lateral = np.stack([-n[:, 1], n[:, 0], np.zeros(len(n))], axis=-1)  # e_down x n
-        if s_tb is not None:
-            lateral = lateral * tiebreak_side(q, v_ned, lateral, nbr_pos, nbr_vel, nav, ctrl, nbr_valid,
-                                              nbr_radius_m)[:, None]
+        if look is not None:
+            lateral = lateral * tiebreak_side(lateral, *look, ctrl)[:, None]
         a_tb = ctrl.tiebreak_m_s2 * w_tb * np.einsum("nij,nj->ni", Rt, lateral)
         a[:, 3:] += a_tb
         tb_power = m * np.sum(a_tb * v, axis=-1)
