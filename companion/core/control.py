@@ -34,7 +34,11 @@ Law, per agent i (Theorem 2 with our regularizations):
     first form, s = S((G_rel - X)/(1 - X)), yielded for any neighbour inside d_c; on the
     paper's mission the seven hop side by side 7-10 m apart (G_rel ~ 0.2-0.7) and lost
     their feed-forward on every hop, and the UAV landing at q7 fell 15-21 m behind its
-    8 s hop (63 % of hops on time, mission fly seed 1).
+    8 s hop (63 % of hops on time, mission fly seed 1). Horizon 1 s and margin 2 m: with
+    1 s and 1.5 m eight agents crossing through one point came within 1.39 m of each other
+    (test_crowd_crossings, seeds 2-4; 1.99 m now); a 2 s horizon yielded so early at the
+    q7 head-on that the landing UAV caught up late and met the ground at up to 6.8 m/s
+    sideways (mission fly seed 1, report.json touchdowns; now at most 1.9 m/s).
     v_cmd = sat(v_ref + sat(k_c (q_d - q), ``catchup_max_m_s``), max(``max_speed_m_s``, |v_ref|)):
     the damping pulls towards the reference POINT as well as its velocity (k_c =
     ``catchup_gain_1_s``). Without it an agent that fell behind (an evasion) closes the gap
