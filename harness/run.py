@@ -160,13 +160,17 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
                 camera: bool = True, duration_s: float | None = None, noise: bool = True, *,
                 out_dir: str | Path | None = None, utc_epoch_s: int = DEFAULT_UTC_EPOCH_S,
                 start: str = "operator", wire_float32: bool = True, bus_latency_ticks: int = 2,
-                progress: Callable[[float], None] | None = None) -> HarnessResult:
+                progress: Callable[[float], None] | None = None,
+                agent_factory: Callable[..., Agent] = Agent) -> HarnessResult:
     """Fly the mission in process (module docstring); write a SITL-shaped run directory to ``out_dir``.
 
     ``gp_mode``: 'off', 'on', 'at=SECONDS' or None (the mission's); ``camera`` False flies
     without the camera term; ``duration_s`` limits sim time (default: fly_sitl's);
     ``noise`` False publishes exact sensors; ``bus_latency_ticks`` (>= 1) is how many ticks a
     swarm-bus message takes; ``progress(sim_s)`` is called once per sim second.
+    ``agent_factory`` builds each companion's agent with ``Agent``'s arguments (default
+    ``Agent``, our law); ``harness.methods`` gives agents that fly other methods through the
+    same estimator, reference and quadrotor mapping.
     """
     if start not in START_MODES:
         raise HarnessError(f"start {start!r}: expected one of {START_MODES}")
@@ -192,8 +196,8 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
         fc = from_mission(mission, sid, camera=camera, gp_mode=gp_mode)
         fc = replace(fc, mission=replace(fc.mission, start_utc_s=start_utc), learner=replace(fc.learner, sync_refit=True))
         schedule = items_to_schedule(mission_items(mission, sid), mission.origin)  # what the companion downloads
-        agents.append(Agent(sid, schedule, sysids, (o.lat_deg, o.lon_deg, o.alt_m), vehicles[i].hover_param(), fc,
-                            sequence=SequenceConfig()))
+        agents.append(agent_factory(sid, schedule, sysids, (o.lat_deg, o.lon_deg, o.alt_m), vehicles[i].hover_param(), fc,
+                                    sequence=SequenceConfig()))
     logs = RunDir(Path(out_dir), sysids) if out_dir is not None else None
     end_us = int(round(timing.duration_s * 1e6))
     done = [False] * n
