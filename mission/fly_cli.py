@@ -1,14 +1,18 @@
-"""``mission fly FILE --sitl --out DIR``: fly a mission end to end in SITL and report it.
+"""``mission fly FILE --sitl|--harness --out DIR``: fly a mission end to end and report it.
 
 Before anything starts, the file is validated (``mission validate``'s checks): a mission
 that cannot be flown safely is refused with its reasons and exit 2, before take-off.
-Then for each seed: ``mission.fly.fly_sitl`` (sitl-mock + one companion per vehicle as
-real processes), a progress bar in sim time (vehicles in the air, minimum separation so
+Then for each seed: ``mission.fly.fly_sitl`` (``--sitl``: sitl-mock + one companion per
+vehicle as real processes) or ``harness.run_mission`` (``--harness``: the same mock models
+and companion agents stepped in one process, no MAVLink; ``harness/run.py`` lists how it
+differs from SITL), a progress bar in sim time (vehicles in the air, minimum separation so
 far, wall and sim time), and the report from the logs (``mission.report``) into DIR (with
 ``--seeds N``, into DIR/seed_S with a summary over seeds in DIR/summary.json and
 summary.html; with ``--ablations``, into DIR/<variant> for the variants of ABLATIONS, with
 DIR/comparison.json and comparison.html side by side and the GP's effect over the same
-mission-time window in each run).
+mission-time window in each run). ``--jobs J`` flies J runs at once, each in its own
+process (one status line per finished run instead of the progress bar); the summary is
+rewritten after each run, so an interrupted sweep keeps the seeds it finished.
 
 Exit codes: 0 every run completed (a safety violation is reported, not hidden: it is in
 the report and the summary line, and the exit stays 0 only if no contact happened);
@@ -22,6 +26,7 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 EXIT_OK, EXIT_RUN, EXIT_INVALID, EXIT_CONTACT = 0, 1, 2, 3
@@ -30,7 +35,10 @@ EXIT_OK, EXIT_RUN, EXIT_INVALID, EXIT_CONTACT = 0, 1, 2, 3
 def add_fly_parser(sub) -> None:  # type: ignore[no-untyped-def]
     f = sub.add_parser("fly", help="fly a mission end to end in SITL (sitl-mock + companions) and report it")
     f.add_argument("file")
-    f.add_argument("--sitl", action="store_true", required=True, help="fly against sitl-mock (the only target so far)")
+    target = f.add_mutually_exclusive_group(required=True)
+    target.add_argument("--sitl", action="store_true", help="fly against sitl-mock and companions as real processes")
+    target.add_argument("--harness", action="store_true",
+                        help="fly in one process on the mock's models with the companions' agents (no MAVLink)")
     f.add_argument("--out", required=True, help="directory for logs, report.json and report.html")
     f.add_argument("--seed", type=int, default=1, help="seed of sensor noise and turbulence (default 1)")
     f.add_argument("--seeds", type=int, default=None, help="fly seeds SEED .. SEED+N-1 and summarize")
@@ -40,6 +48,7 @@ def add_fly_parser(sub) -> None:  # type: ignore[no-untyped-def]
     f.add_argument("--duration-s", type=float, default=None, help="sim time limit (default: schedule end + 60 s)")
     f.add_argument("--noise", choices=("on", "off"), default="on", help="the paper's sensor noise (default on)")
     f.add_argument("--wall-limit-s", type=float, default=3600.0, help="give up after this much wall time per run")
+    f.add_argument("--jobs", type=int, default=1, help="runs flown at once, each in its own process (default 1)")
     f.add_argument("--ablations", action="store_true",
                    help="fly the ablations side by side (GP off / on / the mission's switch-on; camera term off) "
                         "into DIR/<variant>, with DIR/comparison.json and comparison.html")
@@ -71,7 +80,6 @@ def _separation_line(rep: dict, safety_m: float) -> str:
 def cmd_fly(args: argparse.Namespace) -> int:
     from companion.config import ConfigError, parse_gp_mode
     from mission.cli import _err, _load_valid, _out
-    from mission.fly import FlyError, FlyOptions, fly_sitl
 
     mission, _ = _load_valid(args.file, notes=True)  # MissionError -> exit 2 with the issues, before anything flies
     if args.gp is not None:
@@ -87,45 +95,64 @@ def cmd_fly(args: argparse.Namespace) -> int:
     if args.ablations and (args.seeds or 1) > 1:
         _err("mission fly: --ablations flies one seed; give --seed, not --seeds")
         return EXIT_INVALID
+    if args.jobs < 1:
+        _err("mission fly: --jobs must be >= 1")
+        return EXIT_INVALID
+    if args.harness and args.clock != "lockstep":
+        _err("mission fly: --harness steps the world itself (lockstep); --clock realtime needs --sitl")
+        return EXIT_INVALID
     out = Path(args.out)
-    reports = []
-    worst = EXIT_OK
     if args.ablations:
         runs = [(name, seeds[0], gp, camera) for name, gp, camera in ABLATIONS]
     else:
         runs = [(None if len(seeds) == 1 else f"seed_{seed}", seed, args.gp, not args.no_camera_term) for seed in seeds]
-    labelled = []
-    for name, seed, gp, camera in runs:
-        run_dir = out if name is None else out / name
-        if args.ablations:
-            gp_text = gp or "the mission's switch-on"
-            _out(f"ablation {name}: gp {gp_text}, camera term {'on' if camera else 'off'}")
-        opt = FlyOptions(Path(args.file), run_dir, seed=seed, noise=args.noise, gp=gp, camera=camera,
-                         duration_s=args.duration_s, wall_limit_s=args.wall_limit_s, clock=args.clock)
-        total = args.duration_s or (mission.end_s + 60.0)
-        prog, update = _progress_bar(total)
-        try:
-            with prog:
-                res = fly_sitl(opt, progress=update)
-        except FlyError as exc:
-            _err(f"mission fly: seed {seed}: {exc}")
-            return EXIT_RUN
-        if res.died:
-            _err(f"mission fly: seed {seed}: run did not complete: {', '.join(res.died)}")
+    total = args.duration_s or (mission.end_s + 60.0)
+    jobs = [RunJob("harness" if args.harness else "sitl", Path(args.file), out if name is None else out / name,
+                   seed, args.noise, gp, camera, args.duration_s, args.wall_limit_s, args.clock)
+            for name, seed, gp, camera in runs]
+    done: dict[int, tuple[str, dict, str]] = {}  # job index -> (label, report, link): listed in the runs' order
+    worst = EXIT_OK
+
+    def finished(k: int, name: str | None, job: RunJob, outcome: RunOutcome) -> None:
+        nonlocal worst
+        if outcome.error is not None:
+            _err(f"mission fly: seed {job.seed}: {outcome.error}")
             worst = max(worst, EXIT_RUN)
-            continue
-        from mission.report import write_report
-        rep = write_report(run_dir, Path(args.file), seed=seed, wall_time_s=res.wall_time_s)
-        reports.append(rep)
-        labelled.append((name or f"seed {seed}", rep, f"{name}/report.html" if name else "report.html"))
-        _out(f"seed {seed}: {_separation_line(rep, mission.controller.safety_distance_m)}, "
+            return
+        rep = outcome.report
+        done[k] = (name or f"seed {job.seed}", rep, f"{name}/report.html" if name else "report.html")
+        _out(f"{name + ' ' if args.ablations else ''}seed {job.seed}: "
+             f"{_separation_line(rep, mission.controller.safety_distance_m)}, "
              f"hops on time {rep['hops_on_time']}/{rep['hops_total']}, "
              f"touchdowns above 2 m/s {rep['hard_touchdowns']} (fastest {rep['max_touchdown_speed_m_s']:.1f} m/s), "
-             f"wall {res.wall_time_s:.0f} s; "
-             f"report {run_dir / 'report.html'}")
+             f"wall {outcome.wall_time_s:.0f} s; "
+             f"report {job.run_dir / 'report.html'}")
         if rep["contacts"]:
             worst = max(worst, EXIT_CONTACT)
-    from mission.report_html import write_comparison_html, write_summary_html
+        if len(seeds) > 1 and not args.ablations:
+            _write_summary(out, [done[i] for i in sorted(done)])
+
+    if args.jobs == 1:
+        for k, ((name, *_), job) in enumerate(zip(runs, jobs)):
+            if args.ablations:
+                _out(f"ablation {name}: gp {job.gp or 'the mission' + chr(39) + 's switch-on'}, "
+                     f"camera term {'on' if job.camera else 'off'}")
+            prog, update = _progress_bar(total)
+            with prog:
+                outcome = fly_one(job, progress=update)
+            if outcome.fatal:
+                _err(f"mission fly: seed {job.seed}: {outcome.error}")
+                return EXIT_RUN
+            finished(k, name, job, outcome)
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            futures = {pool.submit(fly_one, job): (k, name, job) for k, ((name, *_), job) in enumerate(zip(runs, jobs))}
+            for fut in as_completed(futures):
+                finished(*futures[fut], fut.result())
+    labelled = [done[i] for i in sorted(done)]
+    reports = [rep for _, rep, _ in labelled]
+    from mission.report_html import write_comparison_html
     if args.ablations and reports:
         from mission.report import ablation_effects
         effects = ablation_effects({label: rep for label, rep, _ in labelled})
@@ -136,12 +163,73 @@ def cmd_fly(args: argparse.Namespace) -> int:
             _out(line)
         _out(f"ablations side by side: {out / 'comparison.html'}")
     elif len(seeds) > 1 and reports:
-        from mission.report import summarize
-        summary = summarize(reports)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        write_summary_html(summary, out / "summary.html", [link for _, _, link in labelled])
         _out(f"summary of {len(reports)} seeds: {out / 'summary.json'}, {out / 'summary.html'}")
     return worst
+
+
+def _write_summary(out: Path, labelled: list[tuple[str, dict, str]]) -> None:
+    from mission.report import summarize
+    from mission.report_html import write_summary_html
+
+    summary = summarize([rep for _, rep, _ in labelled])
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary_html(summary, out / "summary.html", [link for _, _, link in labelled])
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One run of ``mission fly``: which engine, where, and the mission's variant."""
+
+    engine: str  # "sitl" | "harness"
+    mission_file: Path
+    run_dir: Path
+    seed: int
+    noise: str
+    gp: str | None
+    camera: bool
+    duration_s: float | None
+    wall_limit_s: float
+    clock: str
+
+
+@dataclass
+class RunOutcome:
+    report: dict | None = None
+    wall_time_s: float | None = None
+    error: str | None = None
+    fatal: bool = False  # the runner itself failed (not the flight): stop the sweep
+
+
+def fly_one(job: RunJob, progress=None) -> RunOutcome:  # type: ignore[no-untyped-def]
+    """Fly one run and write its report (a top-level function: ``--jobs`` runs it in worker processes)."""
+    from mission.report import write_report
+
+    if job.engine == "harness":
+        from harness.run import HarnessError, run_mission
+
+        total = job.duration_s
+        tick = None if progress is None else (
+            lambda sim_s: progress({"sim_t": sim_s, "duration_s": total or sim_s, "in_air": "-", "min_sep_m": math.inf}))
+        try:
+            res = run_mission(job.mission_file, job.seed, gp_mode=job.gp, camera=job.camera, duration_s=job.duration_s,
+                              noise=job.noise == "on", out_dir=job.run_dir, progress=tick)
+        except HarnessError as exc:
+            return RunOutcome(error=str(exc), fatal=True)
+        wall = res.wall_time_s
+    else:
+        from mission.fly import FlyError, FlyOptions, fly_sitl
+
+        opt = FlyOptions(job.mission_file, job.run_dir, seed=job.seed, noise=job.noise, gp=job.gp, camera=job.camera,
+                         duration_s=job.duration_s, wall_limit_s=job.wall_limit_s, clock=job.clock)
+        try:
+            res = fly_sitl(opt, progress=progress)
+        except FlyError as exc:
+            return RunOutcome(error=str(exc), fatal=True)
+        if res.died:
+            return RunOutcome(error=f"run did not complete: {', '.join(res.died)}", wall_time_s=res.wall_time_s)
+        wall = res.wall_time_s
+    rep = write_report(job.run_dir, job.mission_file, seed=job.seed, wall_time_s=wall)
+    return RunOutcome(report=rep, wall_time_s=wall)
 
 
 ABLATIONS = (("gp_off", "off", True), ("gp_on", "on", True), ("gp_mission", None, True),
