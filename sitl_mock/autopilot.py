@@ -7,13 +7,23 @@ I/O, no wall clock: tests drive it with a fake clock.
 Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
 - COMMAND_LONG / COMMAND_INT answered with COMMAND_ACK from compid 1 to the sender;
   every handler is idempotent (MAVSDK resends each command up to 4 times); NaN
-  params mean "unset" and are never int()-cast blindly.
+  params mean "unset" and are never int()-cast blindly. A command for another system
+  or component, or broadcast to system 0 (but AUTOPILOT_CAPABILITIES), is answered
+  FAILED (mavlink_receiver.cpp evaluate_target_ok).
+- Boot in Hold (AUTO.LOITER). Modes (UserModeIntention::change): any mode may be
+  selected while disarmed; armed, only one that can run (OFFBOARD a setpoint within
+  COM_OF_LOSS_T, AUTO.MISSION a mission, the stick modes manual control, which the mock
+  never has); refusals are TEMPORARILY_REJECTED with "Switching to <mode> is currently
+  not available".
 - Arming: refused with TEMPORARILY_REJECTED (PX4's result for a denied arming
-  transition) unless landed, upright, not terminated, and the mode is armable
-  (OFFBOARD needs a live setpoint stream, AUTO.MISSION a mission). param2 = 21196
-  forces arming and disarming, as PX4.
-- Offboard: accepted only after setpoints streamed for > 1 s at >= 2 Hz; attitude
-  setpoints without thrust are not proof of life (PX4 PR 27627). SET_ATTITUDE_TARGET
+  transition) unless landed, upright, not terminated, and the mode can run and is not
+  Land or Return; the refusal says why in STATUSTEXT ("Preflight Fail: <why>", then
+  "Arming denied: Resolve system health failures first"). param2 = 21196 forces only
+  disarming: a MAVLink arm still runs the checks (Commander.cpp). MISSION_START
+  selects AUTO.MISSION and arms.
+- Offboard: accepted with one setpoint received within COM_OF_LOSS_T (PX4
+  offboardCheck.cpp; no hysteresis on gaining the signal); attitude setpoints without
+  thrust are not proof of life (PX4 PR 27627). SET_ATTITUDE_TARGET
   (attitude or body rates + thrust) and SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED
   position and/or velocity, yaw) are flown. In OFFBOARD, no
   setpoint for COM_OF_LOSS_T s triggers COM_OBL_RC_ACT at once (PX4's mode fallback has
@@ -41,9 +51,11 @@ from typing import Any, Callable
 import numpy as np
 
 from companion.link.wire import (
+    COMPID_MISSIONPLANNER,
     MODE_ALTCTL,
     MODE_LAND,
     MODE_LOITER,
+    MODE_MANUAL,
     MODE_MISSION,
     MODE_OFFBOARD,
     MODE_POSCTL,
@@ -56,7 +68,7 @@ from companion.link.wire import (
 )
 from sitl_mock.link import MAV
 from sitl_mock.navigator import Navigator, NavSetpoint
-from sitl_mock.offboard_input import ControlCommand, ControlKind, OffboardInput
+from sitl_mock.offboard_input import ControlCommand, ControlKind, OffboardInput, yaw_of
 
 __all__ = ["Autopilot", "ControlCommand", "ControlKind", "LandedState", "VehicleView"]
 
@@ -82,6 +94,43 @@ ALT_MAX_AMSL_M = 10000.0
 """Highest [m AMSL]: above Everest (8849 m); no multirotor flies there."""
 MSGID_MAX = (1 << 24) - 1
 """Largest MAVLink 2 message id (24 bits)."""
+
+MODE_ACRO = Px4Mode(Px4MainMode.ACRO)
+
+MODE_NAMES = {
+    MODE_MANUAL: "Manual", MODE_ALTCTL: "Altitude", MODE_POSCTL: "Position", MODE_MISSION: "Mission",
+    MODE_LOITER: "Hold", MODE_RTL: "Return", MODE_ACRO: "Acro", MODE_OFFBOARD: "Offboard",
+    MODE_STABILIZED: "Stabilized", MODE_TAKEOFF: "Takeoff", MODE_LAND: "Land",
+}
+"""PX4's display name of each mode (commander ModeUtil ``nav_state_names``), as it appears in
+its STATUSTEXT ("Switching to Offboard is currently not available")."""
+
+STICK_MODES = (MODE_MANUAL, MODE_ALTCTL, MODE_POSCTL, MODE_STABILIZED, MODE_ACRO)
+"""Modes flown from the sticks: they need manual control input, which the mock never has
+(PX4 mode requirements mode_req_manual_control; rcAndDataLinkCheck.cpp "No manual control
+input")."""
+
+BOOT_MODE = MODE_LOITER
+"""PX4 boots in Hold (commander UserModeIntention: the initial user intention is
+AUTO_LOITER)."""
+
+PREVENTS_ARMING = (MODE_LAND, MODE_RTL)
+"""Modes PX4 will not arm in ("Mode not suitable for arming", modeCheck.cpp
+checkArmingRequirement; its mode requirements set prevent_arming for Land and Return)."""
+
+MODE_REJECT_REPEAT_S = 1.0
+"""PX4 prints "Switching to ... is currently not available" at most once a second
+(Commander::printRejectMode)."""
+
+STATUSTEXT_QUEUE_MAX = 64
+"""STATUSTEXT lines kept for the shell at most (PX4's mavlink_log queue is bounded too)."""
+
+SEVERITY_CRITICAL = MAV.MAV_SEVERITY_CRITICAL
+SEVERITY_INFO = MAV.MAV_SEVERITY_INFO
+
+ARM_DENIED_TEXT = "Arming denied: Resolve system health failures first"
+"""The line PX4's commander sends after a failed preflight check (the check's own line,
+"Preflight Fail: <why>", comes first)."""
 
 _NEEDS_STICKS = (OffboardLossAction.POSITION, OffboardLossAction.ALTITUDE, OffboardLossAction.MANUAL)
 """COM_OBL_RC_ACT choices that are manual (stick) modes in PX4."""
@@ -116,6 +165,24 @@ class VehicleView:
     ground_z_m: float = 0.0
 
 
+COMMAND_TYPES = ("COMMAND_LONG", "COMMAND_INT")
+
+BROADCAST_TARGET_COMMANDS = frozenset({MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                                       MAV.MAV_CMD_REQUEST_PROTOCOL_VERSION})
+"""Commands PX4 takes with target_system 0 and any component (mavlink_receiver.cpp
+evaluate_target_ok); every other command must name the vehicle's sysid exactly and its
+compid or 0."""
+
+
+def command_target_ok(msg: Any, sysid: int, compid: int) -> bool:
+    """True when PX4 would execute this COMMAND_LONG / COMMAND_INT (evaluate_target_ok);
+    otherwise it answers MAV_RESULT_FAILED to the sender (handle_message_command_both).
+    So an arm command broadcast to target_system 0 is refused."""
+    if msg.command in BROADCAST_TARGET_COMMANDS:
+        return msg.target_system in (0, sysid)
+    return msg.target_system == sysid and msg.target_component in (0, compid)
+
+
 def _finite(x: float) -> bool:
     return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
 
@@ -125,15 +192,13 @@ def _in(x: float, lo: float, hi: float) -> bool:
     return _finite(x) and lo <= x <= hi
 
 
-def _yaw_of(q: np.ndarray) -> float:
-    w, x, y, z = (float(v) for v in q)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
-
-def _tilt_deg(q: np.ndarray) -> float:
+def _roll_pitch_deg(q: np.ndarray) -> tuple[float, float]:
+    """Roll and pitch [deg] of a body->NED quaternion (ZYX Euler angles)."""
     w, x, y, z = (float(v) for v in q)
-    cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # R[2,2]: body z vs NED down
-    return math.degrees(math.acos(max(-1.0, min(1.0, cos_tilt))))
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return math.degrees(roll), math.degrees(pitch)
 
 
 class Autopilot:
@@ -147,7 +212,7 @@ class Autopilot:
         self.nav = navigator
         self.armed = False
         self.terminated = False
-        self.mode: Px4Mode = MODE_POSCTL
+        self.mode: Px4Mode = BOOT_MODE
         self.landed = True
         self.landed_state = LandedState.ON_GROUND
         self._contact_since: float | None = 0.0
@@ -156,16 +221,23 @@ class Autopilot:
         self._landed_at: float | None = None
         self.offboard = OffboardInput(sysid, compid)
         self.failsafe_events: list[tuple[float, str]] = []
+        self.statustexts: list[tuple[int, str]] = []
+        """(MAV_SEVERITY, text) STATUSTEXT lines to send on every link, drained by the shell
+        (PX4's mavlink_log goes to all links)."""
+        self._last_mode_reject_s = -math.inf
+        self._last_setpoint_refusal: tuple[str, float] = ("", -math.inf)
         self.requests: list[tuple[int, Any]] = []
         """(message id, requesting message) pairs from REQUEST_MESSAGE, drained by the shell."""
-        self.intervals: list[tuple[int, float]] = []
-        """(message id, interval_us) pairs from SET_MESSAGE_INTERVAL, drained by the shell."""
+        self.intervals: list[tuple[int, float, Any]] = []
+        """(message id, interval_us, requesting message) from SET_MESSAGE_INTERVAL, drained
+        (and acked) by the shell."""
         self._view: VehicleView | None = None
 
     # ------------------------------------------------------------------ queries
     def offboard_signal(self, t_s: float) -> bool:
-        """True when the setpoint stream would let PX4 enter (or stay in) offboard."""
-        return self.offboard.signal(t_s)
+        """True when a setpoint arrived within COM_OF_LOSS_T: PX4 then lets the vehicle
+        enter, arm in or stay in offboard (offboardCheck.cpp)."""
+        return self.offboard.signal(t_s, self._param("COM_OF_LOSS_T", 1.0))
 
     @property
     def base_mode(self) -> int:
@@ -188,22 +260,43 @@ class Autopilot:
             return MAV.MAV_STATE_FLIGHT_TERMINATION
         return MAV.MAV_STATE_ACTIVE if self.armed else MAV.MAV_STATE_STANDBY
 
+    def can_run(self, mode: Px4Mode, t_s: float) -> str | None:
+        """Why ``mode`` cannot run now (PX4 modeCheck.cpp's wording), or None when it can."""
+        if mode == MODE_OFFBOARD and not self.offboard_signal(t_s):
+            return "No offboard signal"
+        if mode == MODE_MISSION and not self.nav.has_mission():
+            return "No mission available"
+        if mode in STICK_MODES:
+            return "No manual control input"
+        return None
+
     def arming_check(self, t_s: float, mode: Px4Mode | None = None) -> str | None:
-        """Reason arming is refused now, or None when the vehicle may arm."""
+        """Why arming is refused now (PX4's preflight-check wording), or None when the
+        vehicle may arm."""
         mode = mode or self.mode
         if self.terminated:
-            return "flight terminated"
+            return "Flight termination active"
         if not self.landed:
-            return "not landed"
-        if self._view is not None and _tilt_deg(self._view.q_wxyz) > MAX_ARM_TILT_DEG:
-            return "attitude not level"
-        if mode == MODE_OFFBOARD and not self.offboard_signal(t_s):
-            return "no offboard signal"
-        if mode == MODE_MISSION and not self.nav.has_mission():
-            return "no valid mission"
-        if mode in (MODE_LAND, MODE_RTL):
-            return "mode not armable"
-        return None
+            return "Vehicle not landed"
+        if self._view is not None:
+            roll_deg, pitch_deg = _roll_pitch_deg(self._view.q_wxyz)
+            if abs(roll_deg) > MAX_ARM_TILT_DEG:
+                return "Attitude failure (roll)"
+            if abs(pitch_deg) > MAX_ARM_TILT_DEG:
+                return "Attitude failure (pitch)"
+        if mode in PREVENTS_ARMING:
+            return "Mode not suitable for arming"
+        return self.can_run(mode, t_s)
+
+    def prearm_ok(self, t_s: float) -> bool:
+        """SYS_STATUS's PREARM_CHECK health bit: the arming checks pass in the current mode
+        (PX4's SYS_STATUS stream sets it from the health report's can_arm)."""
+        return self.armed or self.arming_check(t_s) is None
+
+    def _say(self, severity: int, text: str) -> None:
+        if len(self.statustexts) >= STATUSTEXT_QUEUE_MAX:  # nobody drains it: keep the newest
+            del self.statustexts[0]
+        self.statustexts.append((severity, text))
 
     # ------------------------------------------------------------------ input
     def handle(self, msg: Any, t_s: float) -> list[Any]:
@@ -213,27 +306,44 @@ class Autopilot:
             self.offboard.on_attitude_target(msg, t_s)
             return []
         if mtype == "SET_POSITION_TARGET_LOCAL_NED":
-            yaw = _yaw_of(self._view.q_wxyz) if self._view is not None else 0.0
-            self.offboard.on_position_target(msg, t_s, yaw)
+            self._refused_setpoint(self.offboard.on_position_target(msg, t_s, self._attitude()), t_s)
             return []
-        if mtype == "COMMAND_LONG":
-            if msg.target_component not in (0, self.compid):
-                return []
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-            return self._on_command(msg, msg.command, params, t_s)
-        if mtype == "COMMAND_INT":
-            if msg.target_component not in (0, self.compid):
-                return []
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        if mtype == "SET_POSITION_TARGET_GLOBAL_INT":
+            why = self.offboard.on_position_target_global(msg, t_s, self._attitude(), self.nav.lla_to_ned,
+                                                         self.nav.home_lla()[2])
+            self._refused_setpoint(why, t_s)
+            return []
+        if mtype in COMMAND_TYPES:
+            if not command_target_ok(msg, self.sysid, self.compid):
+                return [self._ack(msg, msg.command, MAV.MAV_RESULT_FAILED)]
+            if mtype == "COMMAND_LONG":
+                params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            else:
+                params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
             return self._on_command(msg, msg.command, params, t_s)
         if mtype == "SET_MODE":
             if msg.base_mode & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 try:
-                    self._request_mode(Px4Mode.from_custom_mode(msg.custom_mode), t_s)
+                    self._request_mode(Px4Mode.from_custom_mode(msg.custom_mode), t_s,
+                                       msg.get_srcComponent())
                 except ValueError:
                     pass
             return []
         return []
+
+    def _attitude(self) -> tuple[float, float, float, float]:
+        if self._view is None:
+            return (1.0, 0.0, 0.0, 0.0)
+        return tuple(float(v) for v in self._view.q_wxyz)  # type: ignore[return-value]
+
+    def _refused_setpoint(self, why: str | None, t_s: float) -> None:
+        """A setpoint PX4 would refuse: its STATUSTEXT, at most once a second per reason (a
+        client streams at 20 Hz or more)."""
+        if why is None:
+            return
+        if why != self._last_setpoint_refusal[0] or t_s - self._last_setpoint_refusal[1] > MODE_REJECT_REPEAT_S:
+            self._say(SEVERITY_CRITICAL, why)
+            self._last_setpoint_refusal = (why, t_s)
 
     def _ack(self, msg: Any, command: int, result: int) -> Any:
         src = msg.get_srcSystem(), msg.get_srcComponent()
@@ -246,7 +356,9 @@ class Autopilot:
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
             forced = _finite(p[1]) and round(p[1]) == FORCE_MAGIC
             if round(p[0]) == 1:
-                result = ok if self.arm(t_s, forced) else rej
+                # MAVLink is an external source: PX4 runs the preflight checks even when the
+                # arming is forced (Commander.cpp: arm(reason, cmd.from_external || !forced)).
+                result = ok if self.arm(t_s) else rej
             elif round(p[0]) == 0:
                 result = ok if self.disarm(t_s, forced) else rej
             else:
@@ -262,7 +374,8 @@ class Autopilot:
                 mode = Px4Mode.from_custom_mode((int(p[1]) << 16) | (sub << 24))
             except ValueError:
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            return [self._ack(msg, command, ok if self._request_mode(mode, t_s) else rej)]
+            accepted = self._request_mode(mode, t_s, msg.get_srcComponent())
+            return [self._ack(msg, command, ok if accepted else rej)]
         if command == MAV.MAV_CMD_NAV_TAKEOFF:
             if not (math.isnan(p[6]) or _in(p[6], ALT_MIN_AMSL_M, ALT_MAX_AMSL_M)):
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
@@ -280,13 +393,7 @@ class Autopilot:
         if command == MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return [self._ack(msg, command, ok if self._request_mode(MODE_RTL, t_s) else rej)]
         if command == MAV.MAV_CMD_MISSION_START:
-            if not self.nav.has_mission():
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            if not (math.isnan(p[0]) or _in(p[0], 0, 2**31)):
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            if _finite(p[0]) and self.mode != MODE_MISSION and not self.nav.set_current(int(p[0])):
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            return [self._ack(msg, command, ok if self._request_mode(MODE_MISSION, t_s) else rej)]
+            return [self._ack(msg, command, self._mission_start(p[0], t_s))]
         if command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT:
             if not _in(p[0], 0, 2**31) or not self.nav.set_current(int(p[0])):
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
@@ -302,8 +409,8 @@ class Autopilot:
         if command == MAV.MAV_CMD_SET_MESSAGE_INTERVAL:
             if not (_in(p[0], 0, MSGID_MAX) and _finite(p[1]) and p[1] >= -1.0):
                 return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            self.intervals.append((int(p[0]), float(p[1])))
-            return [self._ack(msg, command, ok)]
+            self.intervals.append((int(p[0]), float(p[1]), msg))
+            return []  # the shell acks once it knows whether the link can send the message
         if command == MAV.MAV_CMD_DO_FLIGHTTERMINATION:
             if _finite(p[0]) and p[0] > 0.5:
                 if not self.armed:
@@ -311,6 +418,24 @@ class Autopilot:
                 self._terminate(t_s, "flight termination command")
             return [self._ack(msg, command, ok)]
         return [self._ack(msg, command, MAV.MAV_RESULT_UNSUPPORTED)]
+
+    def _mission_start(self, first: float, t_s: float) -> int:
+        """MISSION_START (Commander.cpp): DENIED without a mission ("Mission start denied! No
+        valid mission") or with param1 (first item) not finite or outside [-1, items);
+        otherwise switch to AUTO.MISSION and arm, running the preflight checks;
+        TEMPORARILY_REJECTED with "Switching to Mission ..." when either fails. param1 -1
+        keeps the current item."""
+        if not self.nav.has_mission():
+            self._say(SEVERITY_CRITICAL, "Mission start denied! No valid mission")
+            return MAV.MAV_RESULT_DENIED
+        if not _in(first, -1, self.nav.mission_count() - 1):
+            return MAV.MAV_RESULT_DENIED
+        if round(first) >= 0 and self.mode != MODE_MISSION:
+            self.nav.set_current(int(round(first)))
+        if self._request_mode(MODE_MISSION, t_s, quiet=True) and self.arm(t_s):
+            return MAV.MAV_RESULT_ACCEPTED
+        self._reject_mode(MODE_MISSION, t_s)
+        return MAV.MAV_RESULT_TEMPORARILY_REJECTED
 
     def _reposition(self, msg: Any, p: tuple, t_s: float) -> int:
         """DO_REPOSITION (QGC "fly here", MAVSDK goto_location): fly to the point and hold
@@ -331,18 +456,23 @@ class Autopilot:
         return MAV.MAV_RESULT_ACCEPTED
 
     # ------------------------------------------------------------------ transitions
-    def arm(self, t_s: float, forced: bool = False) -> bool:
-        """Arm if the checks pass (or ``forced``); True when armed afterwards."""
+    def arm(self, t_s: float) -> bool:
+        """Arm if the preflight checks pass; True when armed afterwards. A refusal says why
+        in STATUSTEXT, as PX4's commander: the failing check, then "Arming denied: ..."."""
         if self.armed:
             return True
-        if not forced and self.arming_check(t_s) is not None:
+        why = self.arming_check(t_s)
+        if why is not None:
+            self._say(SEVERITY_CRITICAL, f"Preflight Fail: {why}")
+            self._say(SEVERITY_CRITICAL, ARM_DENIED_TEXT)
             return False
         self.armed = True
         self._armed_at = t_s
         self._took_off = False
         self._landed_at = None
+        self._say(SEVERITY_INFO, "Armed by external command")
         if self._view is not None:
-            self.nav.set_home(self._view.pos_ned, _yaw_of(self._view.q_wxyz))
+            self.nav.set_home(self._view.pos_ned, yaw_of(self._view.q_wxyz))
             self._enter(self.mode, t_s)  # start the mode's navigation from here
         return True
 
@@ -351,8 +481,10 @@ class Autopilot:
         if not self.armed:
             return True
         if not self.landed and not forced:
+            self._say(SEVERITY_CRITICAL, "Disarming denied: not landed")
             return False
         self.armed = False
+        self._say(SEVERITY_INFO, "Disarmed by external command")
         return True
 
     def _terminate(self, t_s: float, why: str) -> None:
@@ -360,22 +492,34 @@ class Autopilot:
         self.armed = False
         self.failsafe_events.append((t_s, why))
 
-    def _request_mode(self, mode: Px4Mode, t_s: float) -> bool:
+    def _reject_mode(self, mode: Px4Mode, t_s: float) -> None:
+        """Commander::printRejectMode: one line a second at most."""
+        if t_s - self._last_mode_reject_s > MODE_REJECT_REPEAT_S:
+            name = MODE_NAMES.get(mode, mode.name)
+            self._say(SEVERITY_CRITICAL, f"Switching to {name} is currently not available")
+            self._last_mode_reject_s = t_s
+
+    def _request_mode(self, mode: Px4Mode, t_s: float, source_compid: int | None = None,
+                      quiet: bool = False) -> bool:
+        """PX4's UserModeIntention::change: any mode while disarmed (arming then checks it);
+        armed, only a mode that can run now. Never out of flight termination. A refused
+        DO_SET_MODE / SET_MODE (``source_compid`` given) is reported only when it came from
+        a GCS (compid 190), as Commander.cpp does; other commands always report."""
         if mode == self.mode:
             return True
-        if mode == MODE_OFFBOARD and not self.offboard_signal(t_s):
+        if self.terminated:
             return False
-        if mode == MODE_MISSION and not self.nav.has_mission():
+        if self.armed and self.can_run(mode, t_s) is not None:
+            if not quiet and (source_compid is None or source_compid == COMPID_MISSIONPLANNER):
+                self._reject_mode(mode, t_s)
             return False
-        if mode.main in (Px4MainMode.ACRO, Px4MainMode.MANUAL):
-            return False  # need RC sticks, which the mock has not
         self._enter(mode, t_s)
         return True
 
     def _enter(self, mode: Px4Mode, t_s: float) -> None:
         self.mode = mode
         if self._view is not None:
-            self.nav.enter(mode, self._view.pos_ned, _yaw_of(self._view.q_wxyz), t_s)
+            self.nav.enter(mode, self._view.pos_ned, yaw_of(self._view.q_wxyz), t_s)
 
     # ------------------------------------------------------------------ tick
     def update(self, t_s: float, view: VehicleView) -> ControlCommand:
@@ -383,14 +527,16 @@ class Autopilot:
         first = self._view is None
         self._view = view
         if first:
-            self.nav.set_home(view.pos_ned, _yaw_of(view.q_wxyz))
-            self.nav.enter(self.mode, view.pos_ned, _yaw_of(view.q_wxyz), t_s)
+            self.nav.set_home(view.pos_ned, yaw_of(view.q_wxyz))
+            self.nav.enter(self.mode, view.pos_ned, yaw_of(view.q_wxyz), t_s)
         self._detect_landed(t_s, view)
         if self.mode == MODE_TAKEOFF and self.armed and self.nav.takeoff_done(t_s, view.pos_ned):
             self.mode = MODE_LOITER
             self.nav.hold_at_target(t_s)
         last_sp = self.offboard.last_s
-        if self.mode == MODE_OFFBOARD and last_sp is not None:
+        # A disarmed vehicle takes no failsafe action (failsafe/framework.cpp
+        # getSelectedAction: not armed -> Action::None); it stays in the mode it was given.
+        if self.armed and self.mode == MODE_OFFBOARD and last_sp is not None:
             loss_s = self._param("COM_OF_LOSS_T", 1.0)
             if t_s - last_sp > loss_s:
                 self._offboard_lost(t_s)
@@ -433,23 +579,20 @@ class Autopilot:
             rcl = int(self._param("NAV_RCL_ACT", 2.0))
             action = _RCL_TO_OBL.get(rcl, OffboardLossAction.HOLD)
             why += f", no manual control: NAV_RCL_ACT {rcl}"
+        self._say(SEVERITY_CRITICAL, "Failsafe activated")  # failsafe/framework.cpp notifyUser
         if action == OffboardLossAction.DISARM:
             self.failsafe_events.append((t_s, f"{why}: disarm"))
             self.armed = False
-            self._enter(MODE_POSCTL, t_s)
+            self._enter(MODE_LOITER, t_s)
             return
         if action == OffboardLossAction.TERMINATE:
             self._terminate(t_s, f"{why}: terminate")
-            self._enter(MODE_POSCTL, t_s)
+            self._enter(MODE_LOITER, t_s)
             return
         target = {
-            OffboardLossAction.POSITION: MODE_POSCTL,
-            OffboardLossAction.ALTITUDE: MODE_ALTCTL,
-            OffboardLossAction.MANUAL: MODE_STABILIZED,
             OffboardLossAction.RETURN: MODE_RTL,
             OffboardLossAction.LAND: MODE_LAND,
-            OffboardLossAction.HOLD: MODE_LOITER,
-        }.get(action, MODE_POSCTL)
+        }.get(action, MODE_LOITER)
         if self.landed and target in (MODE_LAND, MODE_RTL):
             target = MODE_LOITER
         self.failsafe_events.append((t_s, f"{why}: {target.name}"))
@@ -463,11 +606,13 @@ class Autopilot:
             if delay > 0 and t_s - self._landed_at >= delay:
                 self.armed = False
                 self.failsafe_events.append((t_s, "auto-disarm after landing"))
+                self._say(SEVERITY_INFO, "Disarmed by landing")
         elif self.landed and not self._took_off:
             delay = self._param("COM_DISARM_PRFLT", 10.0)
             if delay > 0 and t_s - self._armed_at >= delay:
                 self.armed = False
                 self.failsafe_events.append((t_s, "auto-disarm: no takeoff"))
+                self._say(SEVERITY_INFO, "Disarmed by auto preflight disarming")
         if not self.armed and self.mode in (MODE_LAND, MODE_RTL, MODE_TAKEOFF, MODE_MISSION):
             self._enter(MODE_LOITER, t_s)
 
@@ -475,16 +620,10 @@ class Autopilot:
         if not self.armed:
             return ControlCommand(ControlKind.OFF)
         if self.mode == MODE_OFFBOARD:
-            return self.offboard.command(self.landed, float(view.pos_ned[2]))
+            return self.offboard.command(self.landed, float(view.pos_ned[2]), t_s)
         sp: NavSetpoint | None = self.nav.setpoint(self.mode, t_s, view.pos_ned, view.vel_ned,
                                                    self.landed)
         if sp is None:
             return ControlCommand(ControlKind.IDLE)
-        if self.mode == MODE_STABILIZED:
-            # No RC: level attitude at the hover throttle; altitude is not held.
-            yaw = sp.yaw_rad
-            q = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-            return ControlCommand(ControlKind.ATTITUDE, q_wxyz=q,
-                                  thrust_norm=self._param("MPC_THR_HOVER", 0.5))
         return ControlCommand(ControlKind.POSITION, pos_ned=sp.pos_ned, vel_ned=sp.vel_ned,
                               yaw_rad=sp.yaw_rad)

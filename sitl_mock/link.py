@@ -7,8 +7,9 @@ last valid packet, as PX4's mavlink module does, so a client on another port tha
 talks first is answered.
 
 Parsing is per datagram and never raises: garbage bytes, truncated frames, bad CRCs,
-bad signatures, unknown message ids and messages addressed to another system are
-counted per reason in :class:`LinkStats` and dropped.
+bad signatures, unknown message ids and messages addressed to another system (but
+commands, which the commander answers FAILED) are counted per reason in
+:class:`LinkStats` and dropped.
 
 Signing seam: :class:`Codec` accepts ``signing_key``; when given, outgoing frames
 are signed and incoming frames must carry a valid signature (pymavlink's MAVLink 2
@@ -43,6 +44,10 @@ _SIGNATURE_LEN = 13
 _IFLAG_SIGNED = 0x01
 _RECV_BYTES = 65535
 
+
+_ANSWERED_FOR_OTHERS = frozenset({mavlink2.MAVLINK_MSG_ID_COMMAND_LONG, mavlink2.MAVLINK_MSG_ID_COMMAND_INT})
+"""Messages for another system that still reach the vehicle: PX4 answers a command it will
+not execute with COMMAND_ACK FAILED (mavlink_receiver.cpp handle_message_command_both)."""
 
 _REV8 = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
 """Each byte with its bit order reversed."""
@@ -260,7 +265,7 @@ class Codec:
                 stats.drop("unknown_id")
                 continue
             target = getattr(msg, "target_system", 0)
-            if target not in (0, self.sysid):
+            if target not in (0, self.sysid) and msg.id not in _ANSWERED_FOR_OTHERS:
                 stats.drop("other_system")
                 continue
             stats.received += 1

@@ -121,6 +121,11 @@ class Navigator:
                                            lat0, lon0, h0)
         return float(lat), float(lon), float(h)
 
+    def lla_to_ned(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> tuple[float, float, float]:
+        """Geodetic (WGS-84, AMSL) -> local NED about the world's origin, through pymap3d."""
+        n, e, d = pymap3d.geodetic2ned(lat_deg, lon_deg, alt_amsl_m, *self.origin_lla)
+        return float(n), float(e), float(d)
+
     def set_takeoff_altitude_amsl(self, alt_amsl_m: float | None) -> None:
         """NAV_TAKEOFF param7 (AMSL); None = MIS_TAKEOFF_ALT above home."""
         self._takeoff_amsl = alt_amsl_m
@@ -135,6 +140,10 @@ class Navigator:
     def has_mission(self) -> bool:
         """True when a non-empty mission is loaded."""
         return len(self._mission()) > 0
+
+    def mission_count(self) -> int:
+        """Number of items of the loaded mission."""
+        return len(self._mission())
 
     def set_current(self, seq: int) -> bool:
         """Make ``seq`` the current mission item (DO_SET_MISSION_CURRENT)."""

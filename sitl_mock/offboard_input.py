@@ -9,9 +9,15 @@ PX4 rules (PX4_NOTES "Offboard", "SET_ATTITUDE_TARGET"):
   an attitude without thrust (THROTTLE_IGNORE) or thrust_body (absent from pymavlink's
   common dialect) is not proof of life (PX4 PR 27627) and is ignored; thrust is clipped
   to [0, 1]; a non-finite or non-unit quaternion is ignored;
-- SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED: position and/or velocity (+ yaw);
-- the stream restarts after a gap > STREAM_MAX_GAP_S (slower than 2 Hz); it is a valid
-  offboard signal once it has lasted more than STREAM_MIN_AGE_S.
+- SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED (position, velocity per axis) and
+  MAV_FRAME_BODY_NED (velocity in body axes), SET_POSITION_TARGET_GLOBAL_INT in the
+  global frames, with yaw or yaw rate; what PX4 refuses is refused with its STATUSTEXT
+  (other frames, the force flag, nothing set), and so is an acceleration-only target,
+  which PX4 flies and the mock cannot;
+- the offboard signal is present while the last setpoint taken is at most COM_OF_LOSS_T
+  old (PX4 commander, HealthAndArmingChecks/checks/offboardCheck.cpp: ``data_is_recent``
+  on the offboard_control_mode timestamp): one fresh setpoint is enough, there is no
+  hysteresis on gaining the signal, only the timeout on losing it.
 """
 
 from __future__ import annotations
@@ -19,22 +25,47 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable, Sequence
 
 from companion.link.wire import AttitudeTargetTypeMask
 from sitl_mock.link import MAV
 
-STREAM_MAX_GAP_S = 0.5
-"""A setpoint stream slower than 2 Hz (gap > 0.5 s) restarts (PX4_NOTES: >= 2 Hz)."""
-STREAM_MIN_AGE_S = 1.0
-"""Offboard accepted only after setpoints streamed for more than this (PX4_NOTES)."""
 ON_GROUND_MARGIN_M = 0.3
 """A position target less than this above a landed vehicle keeps it on the ground."""
 
-# SET_POSITION_TARGET_LOCAL_NED.type_mask bits (POSITION_TARGET_TYPEMASK, common.xml)
+# SET_POSITION_TARGET_*.type_mask bits (POSITION_TARGET_TYPEMASK, common.xml)
+_POS_BITS = (0x001, 0x002, 0x004)
+_VEL_BITS = (0x008, 0x010, 0x020)
+_ACC_BITS = (0x040, 0x080, 0x100)
 _POS_IGNORE = 0x007
-_VEL_IGNORE = 0x038
+_FORCE_SET = 0x200
 _YAW_IGNORE = 0x400
+_YAW_RATE_IGNORE = 0x800
+
+
+def _axes(values: Sequence[float], mask: int, bits: Sequence[int]) -> tuple[float | None, ...]:
+    """Each axis' value, or None where the mask ignores it or it is not finite."""
+    return tuple(None if mask & bit or not math.isfinite(v) else float(v) for v, bit in zip(values, bits))
+
+
+def _rotate_axes(q_wxyz: Sequence[float], values: Sequence[float], mask: int,
+                 bits: Sequence[int]) -> tuple[float | None, ...]:
+    """A body-axes vector rotated into NED by the attitude ``q_wxyz`` (PX4 BODY_NED: the
+    ignored or non-finite axes count as 0); all None when every axis is ignored."""
+    axes = _axes(values, mask, bits)
+    if all(v is None for v in axes):
+        return (None, None, None)
+    x, y, z = (0.0 if v is None else v for v in axes)
+    w, qx, qy, qz = (float(v) for v in q_wxyz)
+    # v_ned = q v q*, expanded (Hamilton, body -> NED)
+    tx, ty, tz = 2.0 * (qy * z - qz * y), 2.0 * (qz * x - qx * z), 2.0 * (qx * y - qy * x)
+    return (x + w * tx + qy * tz - qz * ty, y + w * ty + qz * tx - qx * tz, z + w * tz + qx * ty - qy * tx)
+
+
+def yaw_of(q_wxyz: Sequence[float]) -> float:
+    """Heading [rad] of a body->NED quaternion [w, x, y, z] (ZYX yaw)."""
+    w, x, y, z = (float(v) for v in q_wxyz)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 class ControlKind(enum.IntEnum):
@@ -68,8 +99,8 @@ class OffboardInput:
     def __init__(self, sysid: int, compid: int = 1) -> None:
         self.sysid = sysid
         self.compid = compid
-        self.first_s: float | None = None
         self.last_s: float | None = None
+        """Sim time of the last setpoint taken [s], None before the first."""
         self.kind = ControlKind.ATTITUDE
         self.q_wxyz = (1.0, 0.0, 0.0, 0.0)
         self.rates_frd = (0.0, 0.0, 0.0)
@@ -78,19 +109,20 @@ class OffboardInput:
         self.vel_ned = (0.0, 0.0, 0.0)
         self.pos_weight = (1.0, 1.0, 1.0)
         self.yaw_rad = 0.0
+        self.yaw_rate_rad_s = 0.0
+        self._yaw_at_s = 0.0
 
-    def signal(self, t_s: float) -> bool:
-        """True when the stream would let PX4 enter (or arm in) offboard now."""
-        if self.last_s is None or self.first_s is None:
+    def signal(self, t_s: float, loss_timeout_s: float) -> bool:
+        """True when a setpoint was taken within ``loss_timeout_s`` (COM_OF_LOSS_T) of
+        ``t_s``: PX4 then lets the vehicle enter, arm in or stay in offboard."""
+        if self.last_s is None:
             return False
-        return (t_s - self.last_s) <= STREAM_MAX_GAP_S and (t_s - self.first_s) > STREAM_MIN_AGE_S
+        return t_s - self.last_s <= loss_timeout_s
 
     def _for_us(self, msg: Any) -> bool:
         return msg.target_system in (0, self.sysid) and msg.target_component in (0, self.compid)
 
     def _alive(self, t_s: float) -> None:
-        if self.last_s is None or t_s - self.last_s > STREAM_MAX_GAP_S:
-            self.first_s = t_s
         self.last_s = t_s
 
     def on_attitude_target(self, msg: Any, t_s: float) -> bool:
@@ -121,36 +153,98 @@ class OffboardInput:
         self._alive(t_s)
         return True
 
-    def on_position_target(self, msg: Any, t_s: float, current_yaw_rad: float) -> bool:
-        """SET_POSITION_TARGET_LOCAL_NED; True when taken (and counted as proof of life)."""
-        if not self._for_us(msg) or msg.coordinate_frame != MAV.MAV_FRAME_LOCAL_NED:
-            return False
-        mask = int(msg.type_mask)
-        pos_ignored = (mask & _POS_IGNORE) == _POS_IGNORE
-        vel_ignored = (mask & _VEL_IGNORE) == _VEL_IGNORE
-        if pos_ignored and vel_ignored:
-            return False
-        pos = (msg.x, msg.y, msg.z)
-        vel = (msg.vx, msg.vy, msg.vz)
-        if (not pos_ignored and not all(math.isfinite(v) for v in pos)) or \
-                (not vel_ignored and not all(math.isfinite(v) for v in vel)):
-            return False
-        use_yaw = not mask & _YAW_IGNORE and math.isfinite(msg.yaw)
-        self.kind = ControlKind.POSITION
-        self.pos_ned = tuple(0.0 if pos_ignored else float(v) for v in pos)  # type: ignore[assignment]
-        self.vel_ned = tuple(0.0 if vel_ignored else float(v) for v in vel)  # type: ignore[assignment]
-        self.pos_weight = (0.0, 0.0, 0.0) if pos_ignored else (1.0, 1.0, 1.0)
-        self.yaw_rad = float(msg.yaw) if use_yaw else current_yaw_rad
-        self._alive(t_s)
-        return True
+    def on_position_target(self, msg: Any, t_s: float, q_wxyz: Sequence[float]) -> str | None:
+        """SET_POSITION_TARGET_LOCAL_NED as PX4's mavlink_receiver takes it; returns None when
+        taken (and counted as proof of life), else PX4's STATUSTEXT saying why it was not.
 
-    def command(self, landed: bool, z_ned_m: float) -> ControlCommand:
-        """The setpoint to fly in OFFBOARD (a position target on the ground keeps a landed
-        vehicle at idle instead of pressing it into the ground)."""
+        MAV_FRAME_LOCAL_NED: position, velocity per axis. MAV_FRAME_BODY_NED: velocity (and
+        acceleration) in body axes, rotated by the vehicle's attitude ``q_wxyz`` into NED;
+        position is not used. Any other frame is refused ("... coordinate frame N
+        unsupported"). A field set to NaN counts as ignored (PX4 tests each with
+        PX4_ISFINITE)."""
+        if not self._for_us(msg):
+            return None
+        frame = int(msg.coordinate_frame)
+        mask = int(msg.type_mask)
+        if frame == MAV.MAV_FRAME_LOCAL_NED:
+            pos = _axes((msg.x, msg.y, msg.z), mask, _POS_BITS)
+            vel = _axes((msg.vx, msg.vy, msg.vz), mask, _VEL_BITS)
+            acc = _axes((msg.afx, msg.afy, msg.afz), mask, _ACC_BITS)
+        elif frame == MAV.MAV_FRAME_BODY_NED:
+            pos = (None, None, None)
+            vel = _rotate_axes(q_wxyz, (msg.vx, msg.vy, msg.vz), mask, _VEL_BITS)
+            acc = _rotate_axes(q_wxyz, (msg.afx, msg.afy, msg.afz), mask, _ACC_BITS)
+        else:
+            return f"SET_POSITION_TARGET_LOCAL_NED coordinate frame {frame} unsupported"
+        return self._take_position_target("SET_POSITION_TARGET_LOCAL_NED", msg, mask, pos, vel, acc,
+                                          t_s, q_wxyz)
+
+    def on_position_target_global(self, msg: Any, t_s: float, q_wxyz: Sequence[float],
+                                  to_ned: Callable[[float, float, float], tuple[float, float, float]],
+                                  home_alt_amsl_m: float) -> str | None:
+        """SET_POSITION_TARGET_GLOBAL_INT as PX4 takes it (mavlink_receiver.cpp): a position
+        needs all three of x, y, z; lat/lon [degE7] and alt go through ``to_ned`` (geodetic
+        AMSL -> the vehicle's local NED) in MAV_FRAME_GLOBAL_INT (alt AMSL) and
+        GLOBAL_RELATIVE_ALT_INT (alt above home); velocity is NED. Other frames are refused
+        ("... invalid coordinate frame N"); the mock has no terrain estimate, so
+        GLOBAL_TERRAIN_ALT_INT is refused too, where PX4 would drop it without a word."""
+        if not self._for_us(msg):
+            return None
+        mask = int(msg.type_mask)
+        frame = int(msg.coordinate_frame)
+        pos: tuple[float | None, float | None, float | None] = (None, None, None)
+        if not mask & _POS_IGNORE:
+            if frame == MAV.MAV_FRAME_GLOBAL_INT:
+                alt_amsl = float(msg.alt)
+            elif frame == MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
+                alt_amsl = home_alt_amsl_m + float(msg.alt)
+            else:
+                return f"SET_POSITION_TARGET_GLOBAL_INT invalid coordinate frame {frame}"
+            lat, lon = msg.lat_int / 1e7, msg.lon_int / 1e7
+            if not (math.isfinite(alt_amsl) and abs(lat) <= 90.0 and abs(lon) <= 180.0):
+                return "SET_POSITION_TARGET_GLOBAL_INT invalid"
+            pos = to_ned(lat, lon, alt_amsl)
+        vel = _axes((msg.vx, msg.vy, msg.vz), mask, _VEL_BITS)
+        acc = _axes((msg.afx, msg.afy, msg.afz), mask, _ACC_BITS)
+        return self._take_position_target("SET_POSITION_TARGET_GLOBAL_INT", msg, mask, pos, vel, acc,
+                                          t_s, q_wxyz)
+
+    def _take_position_target(self, name: str, msg: Any, mask: int, pos: tuple, vel: tuple,
+                              acc: tuple, t_s: float, q_wxyz: Sequence[float]) -> str | None:
+        has_pos = any(v is not None for v in pos)
+        has_vel = any(v is not None for v in vel)
+        has_acc = any(v is not None for v in acc)
+        if has_acc and mask & _FORCE_SET:
+            return f"{name} force not supported"
+        if not (has_pos or has_vel or has_acc):
+            return f"{name} invalid"
+        if not (has_pos or has_vel):
+            # PX4 flies an acceleration-only target through its acceleration controller; the
+            # mock's position loop has no acceleration input, so it says so and flies nothing.
+            return f"{name} acceleration-only target not supported by sitl-mock"
+        self.kind = ControlKind.POSITION
+        self.pos_ned = tuple(0.0 if v is None else float(v) for v in pos)  # type: ignore[assignment]
+        self.vel_ned = tuple(0.0 if v is None else float(v) for v in vel)  # type: ignore[assignment]
+        self.pos_weight = tuple(0.0 if v is None else 1.0 for v in pos)  # type: ignore[assignment]
+        current_yaw = yaw_of(q_wxyz)
+        use_yaw = not mask & _YAW_IGNORE and math.isfinite(msg.yaw)
+        self.yaw_rad = float(msg.yaw) if use_yaw else current_yaw
+        use_rate = not use_yaw and not mask & _YAW_RATE_IGNORE and math.isfinite(msg.yaw_rate)
+        self.yaw_rate_rad_s = float(msg.yaw_rate) if use_rate else 0.0
+        self._yaw_at_s = t_s
+        self._alive(t_s)
+        return None
+
+    def command(self, landed: bool, z_ned_m: float, t_s: float = 0.0) -> ControlCommand:
+        """The setpoint to fly in OFFBOARD at ``t_s`` (a position target on the ground keeps
+        a landed vehicle at idle instead of pressing it into the ground; a yaw rate turns
+        the heading from the one held when the setpoint came)."""
         if self.kind is ControlKind.POSITION:
             if landed and self.pos_weight[2] and self.pos_ned[2] > z_ned_m - ON_GROUND_MARGIN_M:
                 return ControlCommand(ControlKind.IDLE)
+            yaw = self.yaw_rad + self.yaw_rate_rad_s * max(0.0, t_s - self._yaw_at_s)
+            yaw = math.atan2(math.sin(yaw), math.cos(yaw))
             return ControlCommand(ControlKind.POSITION, pos_ned=self.pos_ned, vel_ned=self.vel_ned,
-                                  yaw_rad=self.yaw_rad, pos_weight=self.pos_weight)
+                                  yaw_rad=yaw, pos_weight=self.pos_weight)
         return ControlCommand(self.kind, q_wxyz=self.q_wxyz, rates_frd=self.rates_frd,
                               thrust_norm=self.thrust_norm)

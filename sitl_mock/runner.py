@@ -225,7 +225,7 @@ class Sim:
             home_ned=tuple(float(v) for v in nav.home_ned),  # type: ignore[arg-type]
             mission_seq=node.mission.current_seq,
             mission_total=items if items else 0xFFFF, mission_state=state,
-            mission_mode=int(ap.mode == MODE_MISSION))
+            mission_mode=int(ap.mode == MODE_MISSION), prearm_ok=ap.prearm_ok(self.world.t_us / 1e6))
 
     def _send(self, resend_at: int | None = None) -> None:
         samples = self.world.samples([ap.nav.home_lla()[2] for ap in self.autopilots])

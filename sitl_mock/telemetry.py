@@ -61,7 +61,7 @@ GCS_RATES_HZ: dict[int, float] = {
 """Reduced rates for the GCS link (PX4's "normal" mode sends position at ~5 Hz)."""
 
 STATUS_IDS = frozenset({
-    M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, M.MAVLINK_MSG_ID_SYS_STATUS,
     M.MAVLINK_MSG_ID_HOME_POSITION, M.MAVLINK_MSG_ID_MISSION_CURRENT,
 })
 """Messages filled from the commander's :class:`VehicleStatus` (the others need only the sample)."""
@@ -142,6 +142,8 @@ class VehicleStatus:
     mission_total: int = 0xFFFF
     mission_state: int = 1
     mission_mode: int = 0
+    prearm_ok: bool = True
+    """The arming checks pass in the current mode (SYS_STATUS health bit PREARM_CHECK)."""
 
 
 class Telemetry:
@@ -170,19 +172,27 @@ class Telemetry:
         """True when this link can produce ``msgid``."""
         return msgid in _FILLERS
 
-    def set_interval(self, msgid: int, interval_us: float, now_us: int) -> bool:
-        """SET_MESSAGE_INTERVAL: -1 disables, 0 restores the default; False if unknown."""
-        if msgid not in _FILLERS:
-            return False
+    def set_interval(self, msgid: int, interval_us: float, now_us: int) -> int:
+        """SET_MESSAGE_INTERVAL: -1 disables, 0 restores the default, else the interval asked.
+
+        Returns the MAV_RESULT to acknowledge: ACCEPTED only when the link will send the
+        message at that rate. FAILED for a message this link never sends (PX4's
+        set_message_interval fails for a stream it has not); DENIED, nothing changed, for an
+        interval shorter than the 20 ms control tick the mock publishes on (it cannot send
+        faster than 50 Hz, and would otherwise deliver less than it acknowledged)."""
+        if msgid not in _FILLERS or msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return M.MAV_RESULT_FAILED
+        if 0 < interval_us < TICK_US:
+            return M.MAV_RESULT_DENIED
         if interval_us < 0:
             self._interval_us[msgid] = 0
         elif interval_us == 0:
             self._interval_us[msgid] = self._default_us.get(msgid, 0)
         else:
-            self._interval_us[msgid] = max(TICK_US, int(interval_us))
+            self._interval_us[msgid] = int(round(interval_us))
         self._next_us[msgid] = now_us
         self._reorder()
-        return True
+        return M.MAV_RESULT_ACCEPTED
 
     def interval_us(self, msgid: int) -> int:
         """Current interval of ``msgid`` [us], 0 when off."""
@@ -291,7 +301,14 @@ def _f_system_time(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
 
 
 def _f_sys_status(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
-    pass  # constant: all sensors present, enabled and healthy
+    # Sensors present, enabled and healthy; PREARM_CHECK healthy only while the vehicle
+    # could arm (PX4's SYS_STATUS stream sets it from the health report's can_arm).
+    # The geofence bit is set healthy though no fence is present: PX4 leaves it clear, and
+    # MAVProxy's fence module then announces a "fence breach" that is not there.
+    health = SENSORS_PRESENT | M.MAV_SYS_STATUS_GEOFENCE
+    if not st.prearm_ok:
+        health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
+    m.onboard_control_sensors_health = health
 
 
 def _f_ext_state(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:

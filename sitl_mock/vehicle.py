@@ -1,9 +1,11 @@
 """One vehicle's MAVLink shell: its two links, message routing and telemetry sending.
 
 Routes each decoded message to the piece that owns it: PARAM_* to the parameter
-server, MISSION_* to the mission server, TIMESYNC answered here, SET_ATTITUDE_TARGET
+server, MISSION_* to the mission server, TIMESYNC answered here, MAVLink FTP refused
+with a NAK (sitl_mock.ftp_server), SET_ATTITUDE_TARGET
 to the lockstep tracker and the commander, commands to the commander; replies go back
-on the link the request came from. Once per tick it sends the streams due on each
+on the link the request came from. The commander's STATUSTEXT lines go out on both
+links with the next tick (PX4's mavlink_log reaches every link). Once per tick it sends the streams due on each
 link, one datagram per link, ATTITUDE_QUATERNION last.
 """
 
@@ -11,7 +13,8 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-from sitl_mock.autopilot import Autopilot
+from sitl_mock.autopilot import COMMAND_TYPES, Autopilot, command_target_ok
+from sitl_mock.ftp_server import ftp_reply
 from sitl_mock.link import MAV, UdpLink
 from sitl_mock.lockstep import LockstepTracker
 from sitl_mock.mission_server import MissionServer
@@ -116,8 +119,8 @@ class VehicleNode:
         mtype = msg.get_type()
         if mtype in IGNORED_TYPES:
             return
-        if (mtype in ("COMMAND_LONG", "COMMAND_INT") and msg.command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT
-                and msg.target_component in (0, self.ap.compid)):
+        if (mtype in COMMAND_TYPES and msg.command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT
+                and command_target_ok(msg, self.sysid, self.ap.compid)):
             link.send(self.mission.handle_set_current_command(msg))
             return
         if mtype in ParamServer.HANDLED_TYPES:
@@ -125,6 +128,9 @@ class VehicleNode:
             return
         if mtype in MissionServer.HANDLED_TYPES:
             link.send(self.mission.handle(msg, t_s, link_id))
+            return
+        if mtype == "FILE_TRANSFER_PROTOCOL":
+            link.send(ftp_reply(msg, self.sysid, self.ap.compid))
             return
         if mtype == "TIMESYNC":
             reply = timesync_reply(msg, t_us)
@@ -142,8 +148,10 @@ class VehicleNode:
 
     def _serve_requests(self, link_id: str, link: UdpLink, t_us: int) -> None:
         tel = self.tel[link_id]
-        for msgid, interval_us in self.ap.intervals:
-            tel.set_interval(msgid, interval_us, t_us)
+        for msgid, interval_us, req in self.ap.intervals:
+            result = tel.set_interval(msgid, interval_us, t_us)
+            link.send([MAV.MAVLink_command_ack_message(req.command, result, 0, 0, req.get_srcSystem(),
+                                                       req.get_srcComponent())])
         self.ap.intervals.clear()
         for msgid, req in self.ap.requests:
             cmd = req.command
@@ -181,6 +189,10 @@ class VehicleNode:
         """
         self.sample, self._status_fn = sample, status
         st: VehicleStatus | None = None
+        if self.ap.statustexts:
+            extra = extra + [MAV.MAVLink_statustext_message(sev, text.encode()[:50])
+                             for sev, text in self.ap.statustexts]
+            self.ap.statustexts.clear()
         for link_id, link in self.links.items():
             tel = self.tel[link_id]
             codec = link.codec

@@ -31,10 +31,11 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import pymap3d
 import pytest
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
-from mavsdk.plugins.offboard import Attitude, Offboard
+from mavsdk.plugins.offboard import Attitude, Offboard, PositionGlobalYaw, VelocityBodyYawspeed
 from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry
 from pymavlink import mavutil
@@ -119,8 +120,7 @@ def fly(procs, free_udp_ports, mavsdk_autopilot, tmp_path: Path, n_vehicles: int
 
         # --- offboard attitude + thrust: altitude follows thrust
         offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.5))
-        time.sleep(1.5)  # setpoints stream > 1 s before the switch (PX4_NOTES)
-        offboard.start()
+        offboard.start()  # at once, as MAVSDK's examples: one setpoint is enough (offboardCheck.cpp)
         wait_for(lambda: tel.flight_mode() == FlightMode.OFFBOARD, 5.0, "OFFBOARD")
         start_alt = tel.position().relative_altitude_m
         offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.6))
@@ -339,3 +339,60 @@ def test_mavsdk_mission_raw_flight(procs, free_udp_ports, mavsdk_autopilot, tmp_
     closest = np.min(np.linalg.norm(pos - wp_ned, axis=1))
     assert closest <= 1.0, f"passed the waypoint at {closest:.2f} m"
     assert np.hypot(*(pos[-1, :2] - wp_ned[:2])) <= 0.3 and pos[-1, 2] == 0.0, f"landed at {pos[-1]}"
+
+
+def test_mavsdk_offboard_start_right_after_the_first_setpoint(procs, free_udp_ports, mavsdk_autopilot, tmp_path):
+    """MAVSDK's offboard example, step for step: it arms on the ground, sets one attitude
+    setpoint (level, thrust 0) and calls ``offboard.start()`` at once; PX4 accepts
+    because a setpoint arrived within COM_OF_LOSS_T (commander
+    HealthAndArmingChecks/checks/offboardCheck.cpp: the signal is ``data_is_recent``, no
+    hysteresis on gaining it). Then thrust up and ``offboard.stop()`` (MAVSDK asks for Hold).
+
+    Tolerances: HEARTBEAT must show OFFBOARD within 3 s of ``start()`` (MAVSDK stops its
+    setpoint stream otherwise, PX4_NOTES "What MAVSDK needs"); thrust 0.7 is well above
+    the airframe's hover throttle (0.5), so 1 m in the truth log within 5 s of sim time
+    separates a climb from anything thrust 0 would give (noise off). Then the example's
+    other setpoint kinds: ``set_velocity_body`` (BODY_NED velocity, rotated by the
+    attitude, mavlink_receiver.cpp) must carry the vehicle 3 m north; ``set_position_global``
+    (GLOBAL_INT, altitude above home) must bring it within 0.5 m of the pymap3d reference
+    point (the position loop holds its truth within centimetres with noise off; 0.5 m
+    leaves room for the hold not having settled)."""
+    api, gcs = free_udp_ports(2)
+    truth = tmp_path / "truth.csv"
+    mock = procs.start("sitl-mock", "--speed", str(SPEED), "--noise", "off", "--duration-s", "120",
+                       "--api-port-base", str(api), "--api-local-port-base", "0",
+                       "--gcs-port", str(gcs), "--gcs-local-port-base", "0", "--truth-log", str(truth))
+    with mavsdk_autopilot(api, 15.0) as system:
+        tel, action, offboard = Telemetry(system), Action(system), Offboard(system)
+        wait_for(tel.health_all_ok, 10.0, "health_all_ok")
+        action.arm()
+        wait_for(tel.armed, 5.0, "armed")
+        offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.0))  # the example's initial setpoint
+        offboard.start()
+        wait_for(lambda: tel.flight_mode() == FlightMode.OFFBOARD, 3.0, "OFFBOARD after start()")
+        offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.7))
+        wait_for(lambda: tel.position().relative_altitude_m > 1.0, 5.0 / SPEED + 2.0, "climb with thrust 0.7")
+
+        # set_velocity_body: SET_POSITION_TARGET_LOCAL_NED in BODY_NED; heading north, so
+        # 2 m/s forward and 1 m/s up is north and up (PX4 rotates by the attitude)
+        offboard.set_velocity_body(VelocityBodyYawspeed(2.0, 0.0, -1.0, 0.0))
+        wait_for(lambda: tel.position_velocity_ned().position.north_m > 3.0, 6.0 / SPEED + 2.0,
+                 "3 m north with set_velocity_body")
+        # set_position_global: SET_POSITION_TARGET_GLOBAL_INT, altitude above home
+        lat, lon, _ = pymap3d.ned2geodetic(10.0, -5.0, -4.0, *DEFAULT_ORIGIN_LLA)
+        offboard.set_position_global(PositionGlobalYaw(float(lat), float(lon), 4.0, 0.0,
+                                                       PositionGlobalYaw.AltitudeType.REL_HOME))
+
+        def near_target():
+            ned = tel.position_velocity_ned().position
+            return math.dist((ned.north_m, ned.east_m, ned.down_m), (10.0, -5.0, -4.0)) < 0.5
+
+        wait_for(near_target, 15.0 / SPEED + 3.0, "the set_position_global target")
+        offboard.stop()
+        wait_for(lambda: tel.flight_mode() == FlightMode.HOLD, 5.0, "HOLD after stop()")
+    mock.send_signal(signal.SIGINT)
+    mock.wait(timeout=10)
+    assert mock.returncode == 0, procs.output(mock)
+    with truth.open() as f:
+        heights = [-float(r["z_m"]) for r in csv.DictReader(f)]
+    assert max(heights) > 1.0, f"the truth log never shows the climb (max {max(heights):.2f} m)"

@@ -1,7 +1,7 @@
 """Offboard rules of the real ``sitl-mock`` process, with pymavlink as the client.
 
-Reference: PX4_NOTES "Offboard" — offboard is accepted only after setpoints streamed for
-more than 1 s (>= 2 Hz); in OFFBOARD, no setpoint for COM_OF_LOSS_T triggers
+Reference: PX4_NOTES "Offboard" and PX4 commander's offboardCheck.cpp — offboard is
+accepted once a setpoint arrived within COM_OF_LOSS_T (one is enough); in OFFBOARD, no setpoint for COM_OF_LOSS_T triggers
 COM_OBL_RC_ACT; its default 0 (Position) is a stick mode and the mock has no RC, so PX4
 takes the manual-control-loss action NAV_RCL_ACT instead (PX4 PR 26289), set here to
 1 (Hold: AUTO.LOITER, the vehicle holds where it is). Denied mode switches are
@@ -100,18 +100,26 @@ def start(procs, free_udp_ports, tmp_path: Path, *extra: str):  # type: ignore[n
     return mock, client, truth
 
 
-def test_offboard_refused_without_prior_setpoints(procs, free_udp_ports, tmp_path):
+def test_offboard_needs_one_fresh_setpoint_and_says_why(procs, free_udp_ports, tmp_path):
+    """Disarmed, PX4 lets any mode be selected (UserModeIntention::change) and refuses to arm
+    in OFFBOARD without a setpoint within COM_OF_LOSS_T, saying why in STATUSTEXT
+    ("Preflight Fail: No offboard signal"); SYS_STATUS's PREARM_CHECK health bit is clear
+    meanwhile. One setpoint, then the arm command at once, is accepted."""
     mock, c, _ = start(procs, free_udp_ports, tmp_path)
     try:
-        assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_TEMPORARILY_REJECTED
         c.pump(1.5, lambda m: m.get_type() == "HEARTBEAT")
-        assert c.mode != MODE_OFFBOARD
-        c.stream(0.0, 0.5)  # half a second of setpoints is still not enough
-        assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_TEMPORARILY_REJECTED
-        c.stream(0.0, 2.0)  # now 2.5 s of setpoints (margin for a loaded machine)
+        assert c.mode == MODE_LOITER, f"PX4 boots in Hold, the mock in {c.mode}"
         assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_TEMPORARILY_REJECTED
+        text = c.pump(2.0, lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Preflight Fail"))
+        assert text is not None and text.text == "Preflight Fail: No offboard signal"
+        sys_status = c.pump(2.0, lambda m: m.get_type() == "SYS_STATUS")
+        assert sys_status is not None
+        assert not sys_status.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+        c.setpoint(0.0)  # one setpoint, then the arm command at once (MAVSDK's examples)
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
         c.stream(0.0, 1.2)
-        assert c.mode == MODE_OFFBOARD
+        assert c.mode == MODE_OFFBOARD and c.armed
     finally:
         c.close()
 

@@ -1,7 +1,8 @@
 """The mock's commander as a pure state machine, driven with a fake clock.
 
-Reference for every expectation: PX4_NOTES.md (offboard > 1 s of setpoints at >= 2 Hz,
-PR 27627 thrust rule, COM_OF_LOSS_T / COM_OBL_RC_ACT, COMMAND_ACK results, MAVSDK's
+Reference for every expectation: PX4_NOTES.md (offboard signal = a setpoint within
+COM_OF_LOSS_T, PX4 commander HealthAndArmingChecks/checks/offboardCheck.cpp; PR 27627
+thrust rule, COM_OF_LOSS_T / COM_OBL_RC_ACT, COMMAND_ACK results, MAVSDK's
 NaN params and 4x resends) and PX4 Commander (arming denied -> TEMPORARILY_REJECTED,
 param2 21196 forces). Times are exact multiples of the 20 ms tick, so the thresholds are
 tested one tick either side.
@@ -18,6 +19,7 @@ from companion.link.wire import (
     MODE_ALTCTL,
     MODE_LAND,
     MODE_LOITER,
+    MODE_MISSION,
     MODE_OFFBOARD,
     MODE_POSCTL,
     MODE_RTL,
@@ -25,7 +27,7 @@ from companion.link.wire import (
     MODE_TAKEOFF,
     Px4Mode,
 )
-from sitl_mock.autopilot import Autopilot, ControlKind, LandedState, VehicleView
+from sitl_mock.autopilot import ARM_DENIED_TEXT, Autopilot, ControlKind, LandedState, VehicleView
 from sitl_mock.link import MAV, Codec
 from sitl_mock.navigator import Navigator
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
@@ -92,31 +94,114 @@ def stream(ap: Autopilot, t0: float, t1: float, rate_hz: float = 50.0, view=GROU
     return t0 + (n - 1) / rate_hz
 
 
-def test_offboard_refused_without_setpoints():
-    ap = make()
-    assert result(ap.handle(set_mode(MODE_OFFBOARD), 5.0)) == REJECTED
-    assert ap.mode == MODE_POSCTL
+def texts(ap: Autopilot) -> list[str]:
+    """The STATUSTEXT lines the commander queued since the last call (drained)."""
+    out = [text for _, text in ap.statustexts]
+    ap.statustexts.clear()
+    return out
 
 
-def test_offboard_needs_more_than_one_second_of_setpoints():
+def test_boots_in_hold():
+    """PX4 boots in Hold: commander UserModeIntention starts at NAVIGATION_STATE_AUTO_LOITER."""
     ap = make()
-    last = stream(ap, 0.0, 1.0)  # 0.00 .. 0.98 s: 0.98 s of stream
-    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == REJECTED
-    last = stream(ap, 1.0, 1.04)  # 1.02 s since the first setpoint
-    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == ACCEPTED
+    assert ap.mode == MODE_LOITER and not ap.armed
+
+
+def test_offboard_without_setpoints_selected_disarmed_but_not_armable():
+    """UserModeIntention::change allows any mode while disarmed; arming then runs the mode's
+    checks (modeCheck.cpp "No offboard signal") and says why (Commander arm())."""
+    ap = make()
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), 5.0)) == ACCEPTED
+    assert ap.mode == MODE_OFFBOARD
+    texts(ap)
+    assert result(ap.handle(arm(), 5.0)) == REJECTED and not ap.armed
+    assert texts(ap) == ["Preflight Fail: No offboard signal", ARM_DENIED_TEXT]
+    assert not ap.prearm_ok(5.0)
+    ap.handle(setpoint(5.02), 5.02)
+    assert ap.prearm_ok(5.02)
+    assert result(ap.handle(arm(), 5.02)) == ACCEPTED
+
+
+def _airborne_in_hold() -> Autopilot:
+    ap = make()
+    assert result(ap.handle(arm(), 0.0)) == ACCEPTED
+    ap.handle(command(MAV.MAV_CMD_NAV_TAKEOFF), 0.0)
+    at_takeoff_alt = VehicleView(np.array([0.0, 0.0, -2.5]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+    ap.update(0.02, at_takeoff_alt)
+    ap.update(10.0, at_takeoff_alt)  # MIS_TAKEOFF_ALT 2.5 m reached: AUTO.TAKEOFF -> Hold
+    assert ap.mode == MODE_LOITER and ap.armed and not ap.landed
+    texts(ap)
+    return ap
+
+
+def test_offboard_refused_in_flight_without_a_fresh_setpoint():
+    """Armed, a mode must be able to run (UserModeIntention::change -> canRun); the refusal
+    is TEMPORARILY_REJECTED and, for a GCS (compid 190), Commander::printRejectMode's line."""
+    ap = _airborne_in_hold()
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), 10.0)) == REJECTED
+    assert ap.mode == MODE_LOITER
+    assert texts(ap) == ["Switching to Offboard is currently not available"]
+    ap.handle(setpoint(8.9), 8.9)  # 1.1 s old: beyond COM_OF_LOSS_T
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), 11.5)) == REJECTED
+    ap.handle(setpoint(11.6), 11.6)
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), 11.6)) == ACCEPTED
+
+
+def test_mode_refusal_text_only_for_a_gcs_and_once_a_second():
+    """Commander.cpp DO_SET_MODE: printRejectMode only when the source component is 190
+    (MAV_COMP_ID_MISSIONPLANNER); printRejectMode itself prints at most once a second."""
+    ap = _airborne_in_hold()
+    companion = from_client(MAV.MAVLink_command_long_message(1, 1, MAV.MAV_CMD_DO_SET_MODE, 0, 1.0,
+                                                             6.0, 0.0, NAN, NAN, NAN, NAN), compid=191)
+    assert result(ap.handle(companion, 10.0)) == REJECTED and texts(ap) == []
+    ap.handle(set_mode(MODE_OFFBOARD), 10.0)
+    ap.handle(set_mode(MODE_OFFBOARD), 10.5)
+    assert len(texts(ap)) == 1
+    ap.handle(set_mode(MODE_OFFBOARD), 11.1)
+    assert len(texts(ap)) == 1
+
+
+@pytest.mark.parametrize("mode,name", [(MODE_POSCTL, "Position"), (MODE_ALTCTL, "Altitude"),
+                                       (MODE_STABILIZED, "Stabilized")])
+def test_stick_modes_need_manual_control(mode: Px4Mode, name: str):
+    """No RC in the mock: the stick modes cannot run (mode_req_manual_control;
+    rcAndDataLinkCheck.cpp "No manual control input"). Disarmed they may be selected
+    (UserModeIntention) but not armed in; armed they are refused."""
+    ap = make()
+    assert result(ap.handle(set_mode(mode), 0.0)) == ACCEPTED
+    texts(ap)
+    assert result(ap.handle(arm(), 0.0)) == REJECTED
+    assert texts(ap) == ["Preflight Fail: No manual control input", ARM_DENIED_TEXT]
+    assert not ap.prearm_ok(0.0)
+    ap = _airborne_in_hold()
+    assert result(ap.handle(set_mode(mode), 10.0)) == REJECTED and ap.mode == MODE_LOITER
+    assert texts(ap) == [f"Switching to {name} is currently not available"]
+
+
+def test_one_fresh_setpoint_is_enough_for_offboard():
+    """offboardCheck.cpp: the signal is present when the last setpoint is at most
+    COM_OF_LOSS_T old; nothing is required of the stream before it (MAVSDK's examples
+    set one setpoint and call start() at once)."""
+    ap = make()
+    ap.handle(setpoint(0.5), 0.5)
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), 0.5)) == ACCEPTED
     assert ap.mode == MODE_OFFBOARD
 
 
-def test_setpoints_below_two_hz_are_no_stream():
-    ap = make()
-    last = stream(ap, 0.0, 5.0, rate_hz=1.0)  # 1 Hz for 5 s: every gap > 0.5 s restarts it
-    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == REJECTED
+@pytest.mark.parametrize("loss_s", [1.0, 2.5])
+def test_setpoint_older_than_com_of_loss_t_is_no_signal(loss_s: float):
+    """offboardCheck.cpp: ``data_is_recent`` = now < timestamp + COM_OF_LOSS_T; one 20 ms
+    tick either side of the limit."""
+    ap = make({"COM_OF_LOSS_T": loss_s})
+    ap.handle(setpoint(0.0), 0.0)
+    assert ap.offboard_signal(loss_s - 0.02)
+    assert not ap.offboard_signal(loss_s + 0.02)
 
 
 def test_attitude_without_thrust_is_no_proof_of_life():
     ap = make()
     last = stream(ap, 0.0, 2.0, mask=7 | 64)  # THROTTLE_IGNORE: PX4 PR 27627
-    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == REJECTED
+    assert not ap.offboard_signal(last)
 
 
 def test_rates_and_thrust_count_and_fly_rates():
@@ -130,10 +215,10 @@ def test_rates_and_thrust_count_and_fly_rates():
 def test_setpoint_for_another_component_is_ignored():
     ap = make()
     last = stream(ap, 0.0, 2.0, target=(1, 2))
-    assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == REJECTED
+    assert not ap.offboard_signal(last)
     ap2 = make()
     last = stream(ap2, 0.0, 2.0, target=(0, 0))  # 0/0 = broadcast, accepted as PX4
-    assert result(ap2.handle(set_mode(MODE_OFFBOARD), last)) == ACCEPTED
+    assert ap2.offboard_signal(last)
 
 
 def _flying_offboard(params: dict[str, float] | None = None) -> tuple[Autopilot, float]:
@@ -228,7 +313,7 @@ def test_terminate_failsafe_cuts_motors_for_good():
         ap.update(last + 2.0 + 0.02 * k, GROUND)
     assert ap.landed
     assert result(ap.handle(arm(), last + 3.3)) == REJECTED
-    assert ap.arming_check(last + 3.3) == "flight terminated" and not ap.armed
+    assert ap.arming_check(last + 3.3) == "Flight termination active" and not ap.armed
 
 
 def test_failsafe_disarm_action():
@@ -239,20 +324,40 @@ def test_failsafe_disarm_action():
 
 
 def test_arming_refused_when_not_ready():
+    """A MAVLink arm with param2 21196 still runs the preflight checks (Commander.cpp:
+    arm(reason, cmd.from_external || !forced)); only the forced disarm skips the landed
+    check ("Disarming denied: not landed" otherwise)."""
     ap = make()
     ap.update(0.02, AIR)  # in the air: not landed
     assert result(ap.handle(arm(), 0.02)) == REJECTED
     assert not ap.armed
-    assert ap.arming_check(0.02) == "not landed"
-    assert result(ap.handle(arm(1.0, 21196.0), 0.04)) == ACCEPTED  # forced, as PX4
+    assert ap.arming_check(0.02) == "Vehicle not landed"
+    assert result(ap.handle(arm(1.0, 21196.0), 0.04)) == REJECTED and not ap.armed
+    ap = _airborne_in_hold()
+    assert result(ap.handle(arm(0.0), 10.0)) == REJECTED and ap.armed
+    assert texts(ap) == ["Disarming denied: not landed"]
+    assert result(ap.handle(arm(0.0, 21196.0), 10.0)) == ACCEPTED and not ap.armed
+
+
+def test_tilted_vehicle_refuses_to_arm_and_clears_the_prearm_bit():
+    """estimatorCheck-style attitude check: beyond MAX_ARM_TILT_DEG of roll the vehicle is not
+    armable, and SYS_STATUS's PREARM_CHECK health bit (prearm_ok) says so."""
+    ap = make()
+    roll = math.radians(70.0)
+    tilted = VehicleView(np.zeros(3), np.zeros(3), np.array([math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0]))
+    ap.update(0.02, tilted)
+    assert ap.arming_check(0.02) == "Attitude failure (roll)" and not ap.prearm_ok(0.02)
+    assert result(ap.handle(arm(), 0.02)) == REJECTED
+    ap.update(0.04, GROUND)
+    assert ap.prearm_ok(0.04)
 
 
 def test_arming_in_offboard_needs_the_stream():
     ap = make()
     last = stream(ap, 0.0, 1.1)
     assert result(ap.handle(set_mode(MODE_OFFBOARD), last)) == ACCEPTED
-    ap.update(last + 0.6, GROUND)  # stream stopped 0.6 s ago (< 2 Hz)
-    assert result(ap.handle(arm(), last + 0.6)) == REJECTED
+    ap.update(last + 1.02, GROUND)  # the last setpoint is older than COM_OF_LOSS_T (1 s)
+    assert result(ap.handle(arm(), last + 1.02)) == REJECTED
 
 
 def test_commands_are_idempotent():
@@ -368,11 +473,98 @@ def test_velocity_setpoint_flies_velocity_only():
     assert cmd.vel_ned == (1.0, 0.0, -0.5)
 
 
-def test_position_setpoint_in_other_frame_is_ignored():
+@pytest.mark.parametrize("frame", [7, 9, 0, 12])  # LOCAL_OFFSET_NED, BODY_OFFSET_NED, GLOBAL, ENU
+def test_position_setpoint_in_unsupported_frame_is_refused_with_px4_text(frame: int):
+    """mavlink_receiver.cpp handle_message_set_position_target_local_ned takes LOCAL_NED and
+    BODY_NED only; any other frame gets "SET_POSITION_TARGET_LOCAL_NED coordinate frame N
+    unsupported" (mavlink_log_critical) and is no proof of life. Repeats are said once a
+    second (the stream is 50 Hz here)."""
     ap = make()
-    for k in range(60):
-        ap.handle(position_setpoint(k * 0.02, 0x9F8, frame=8), k * 0.02)  # BODY_NED
-    assert result(ap.handle(set_mode(MODE_OFFBOARD), 1.18)) == REJECTED
+    for k in range(60):  # 0 .. 1.18 s: said at 0 s and again at 1.02 s
+        ap.handle(position_setpoint(k * 0.02, 0x9F8, frame=frame), k * 0.02)
+    assert not ap.offboard_signal(1.18)
+    assert texts(ap) == [f"SET_POSITION_TARGET_LOCAL_NED coordinate frame {frame} unsupported"] * 2
+
+
+def test_body_ned_velocity_is_rotated_by_the_attitude():
+    """BODY_NED (MAVSDK set_velocity_body): the velocity is in body axes and PX4 rotates it
+    by the vehicle attitude into NED; with the vehicle heading east (yaw 90 deg), 1 m/s
+    forward is 1 m/s east. Yaw rate 0.5 rad/s with yaw ignored turns the heading
+    setpoint 0.5 rad per second from the heading held when it came."""
+    ap = make()
+    yaw = math.pi / 2
+    east = VehicleView(np.array([0.0, 0.0, -5.0]), np.zeros(3), np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]))
+    ap.update(0.02, east)
+    vel_yawrate = 0x5C7  # ignore position (0x7), acceleration (0x1C0), yaw (0x400): MAVSDK's mask
+    msg = from_client(MAV.MAVLink_set_position_target_local_ned_message(
+        20, 1, 1, MAV.MAV_FRAME_BODY_NED, vel_yawrate, 0, 0, 0, 1.0, 0.0, 0.0, 0, 0, 0, 0.0, 0.5))
+    ap.handle(msg, 0.02)
+    assert texts(ap) == [] and ap.offboard_signal(0.02)
+    assert result(ap.handle(set_mode(MODE_OFFBOARD), 0.02)) == ACCEPTED
+    ap.armed = True  # in the air (the arming checks are tested elsewhere)
+    cmd = ap.update(1.02, east)
+    assert cmd.kind is ControlKind.POSITION and cmd.pos_weight == (0.0, 0.0, 0.0)
+    assert cmd.vel_ned == pytest.approx((0.0, 1.0, 0.0), abs=1e-12)
+    assert cmd.yaw_rad == pytest.approx(yaw + 0.5, abs=1e-9)
+
+
+def test_mixed_axes_velocity_in_xy_position_in_z():
+    """Per-axis type_mask bits (POSITION_TARGET_TYPEMASK): x, y fly velocity, z holds -3 m."""
+    ap = make()
+    mask = 0x1 | 0x2 | 0x20 | 0x1C0 | 0x800  # ignore x, y position, vz, acceleration, yaw rate
+    ap.handle(position_setpoint(0.0, mask, pos=(NAN, NAN, -3.0), vel=(1.0, -1.0, NAN)), 0.0)
+    ap.handle(set_mode(MODE_OFFBOARD), 0.0)
+    ap.armed = True
+    cmd = ap.update(0.02, AIR)
+    assert cmd.pos_weight == (0.0, 0.0, 1.0) and cmd.pos_ned[2] == -3.0
+    assert cmd.vel_ned == (1.0, -1.0, 0.0)
+
+
+@pytest.mark.parametrize("mask,text", [
+    (0xC3F, "SET_POSITION_TARGET_LOCAL_NED acceleration-only target not supported by sitl-mock"),
+    (0xC3F | 0x200, "SET_POSITION_TARGET_LOCAL_NED force not supported"),
+    (0xFFF, "SET_POSITION_TARGET_LOCAL_NED invalid"),
+])
+def test_setpoints_without_position_or_velocity_are_refused_with_text(mask: int, text: str):
+    """PX4 refuses the force flag and an empty target with these lines; it flies an
+    acceleration-only target, which the mock's position loop cannot (no acceleration input),
+    so the mock refuses it aloud instead of dropping it."""
+    ap = make()
+    ap.handle(position_setpoint(0.0, mask), 0.0)
+    assert not ap.offboard_signal(0.0)
+    assert texts(ap) == [text]
+
+
+def global_setpoint(t_s: float, frame: int, lat_deg: float, lon_deg: float, alt_m: float, mask: int = 0xDF8):
+    return from_client(MAV.MAVLink_set_position_target_global_int_message(
+        int(t_s * 1000), 1, 1, frame, mask, round(lat_deg * 1e7), round(lon_deg * 1e7), alt_m,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("frame", [MAV.MAV_FRAME_GLOBAL_INT, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT])
+def test_global_position_target_is_flown_in_local_ned(frame: int):
+    """SET_POSITION_TARGET_GLOBAL_INT (MAVSDK set_position_global): lat/lon degE7, altitude
+    AMSL or above home. Reference point from pymap3d: 10 m north, 5 m up of the origin
+    (home). degE7 rounding is ~1 cm, hence abs 0.02 m."""
+    import pymap3d
+
+    lat0, lon0, h0 = DEFAULT_ORIGIN_LLA
+    lat, lon, _ = pymap3d.ned2geodetic(10.0, 0.0, -5.0, lat0, lon0, h0)
+    alt = h0 + 5.0 if frame == MAV.MAV_FRAME_GLOBAL_INT else 5.0
+    ap = make()
+    ap.handle(global_setpoint(0.0, frame, float(lat), float(lon), alt), 0.0)
+    assert texts(ap) == [] and ap.offboard_signal(0.0)
+    ap.handle(set_mode(MODE_OFFBOARD), 0.0)
+    ap.armed = True
+    cmd = ap.update(0.02, AIR)
+    assert cmd.pos_ned == pytest.approx((10.0, 0.0, -5.0), abs=0.02) and cmd.pos_weight == (1.0, 1.0, 1.0)
+
+
+def test_global_position_target_in_terrain_frame_is_refused_with_text():
+    ap = make()
+    ap.handle(global_setpoint(0.0, MAV.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, 47.0, 8.0, 5.0), 0.0)
+    assert not ap.offboard_signal(0.0)
+    assert texts(ap) == ["SET_POSITION_TARGET_GLOBAL_INT invalid coordinate frame 11"]
 
 
 def test_reposition_flies_to_the_point_and_holds():
@@ -408,7 +600,7 @@ _COMMANDS = [MAV.MAV_CMD_COMPONENT_ARM_DISARM, MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_
 def test_any_command_params_never_raise():
     """Property test (hypothesis): every command the commander knows, with any float32
     params (NaN, inf, huge, negative), is answered with exactly one COMMAND_ACK or,
-    for REQUEST_MESSAGE, queued for the shell — never an exception."""
+    for REQUEST_MESSAGE and SET_MESSAGE_INTERVAL, queued for the shell — never an exception."""
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
@@ -421,7 +613,7 @@ def test_any_command_params_never_raise():
         ap.update(0.02, AIR if airborne else GROUND)
         replies = ap.handle(command(cmd, *params), 0.04)
         acks = [m for m in replies if m.get_type() == "COMMAND_ACK"]
-        assert len(acks) == 1 or (not acks and ap.requests)
+        assert len(acks) == 1 or (not acks and (ap.requests or ap.intervals))
         ap.update(0.06, AIR if airborne else GROUND)
 
     run()
@@ -496,3 +688,67 @@ def test_navigator_flies_mission_items_in_order_with_hold():
     assert left_wp_at - reached_at[1] == pytest.approx(2.0, abs=0.05)
     assert reached_at[2] - left_wp_at == pytest.approx(5 / 0.7, abs=0.1)
     assert pos == pytest.approx([10.0, 0.0, 0.0], abs=0.02)
+
+
+def _command_to(target_system: int, target_component: int, cmd: int, *params: float):
+    p = list(params) + [NAN] * (7 - len(params))
+    return from_client(MAV.MAVLink_command_long_message(target_system, target_component, cmd, 0, *p))
+
+
+@pytest.mark.parametrize("target", [(2, 1), (1, 100), (0, 1), (0, 0)])
+def test_commands_for_others_or_broadcast_are_answered_failed(target: tuple[int, int]):
+    """mavlink_receiver.cpp evaluate_target_ok: a command must name this sysid exactly and
+    its compid or 0, else handle_message_command_both answers MAV_RESULT_FAILED to the
+    sender; so an arm broadcast to system 0 never arms a vehicle."""
+    ap = make()
+    (ack,) = ap.handle(_command_to(*target, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1.0), 0.1)
+    assert ack.result == MAV.MAV_RESULT_FAILED and not ap.armed
+    assert (ack.target_system, ack.target_component) == (245, 190)
+
+
+def test_autopilot_capabilities_may_be_broadcast():
+    """evaluate_target_ok: REQUEST_AUTOPILOT_CAPABILITIES is taken for system 0, any component."""
+    ap = make()
+    assert ap.handle(_command_to(0, 0, MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1.0), 0.1) == []
+    assert [mid for mid, _ in ap.requests] == [MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION]
+
+
+def _with_mission(n_items: int = 2) -> Autopilot:
+    from sitl_mock.mission_items import MissionItem as Item
+
+    items = tuple(Item(k, 6, 16, int(k == 0), 1, 0.0, 1.0, 0.0, NAN, 473_977_420, 85_455_940, 5.0)
+                  for k in range(n_items))
+    table = {"COM_OF_LOSS_T": 1.0, "MIS_TAKEOFF_ALT": 2.5}
+
+    def get(name: str, default: float) -> float:
+        return float(table.get(name, default))
+
+    ap = Autopilot(1, get, Navigator(get, lambda: items, DEFAULT_ORIGIN_LLA))
+    ap.update(0.0, GROUND)
+    return ap
+
+
+def test_mission_start_without_mission_is_denied_with_px4_text():
+    """Commander.cpp VEHICLE_CMD_MISSION_START: DENIED and "Mission start denied! No valid mission"."""
+    ap = make()
+    assert result(ap.handle(command(MAV.MAV_CMD_MISSION_START, 0.0, 0.0), 0.1)) == MAV.MAV_RESULT_DENIED
+    assert texts(ap) == ["Mission start denied! No valid mission"]
+
+
+def test_mission_start_arms_and_starts():
+    """Commander.cpp: MISSION_START switches to AUTO.MISSION and arms (preflight checks run);
+    param1 must be finite and in [-1, items)."""
+    ap = _with_mission(2)
+    assert result(ap.handle(command(MAV.MAV_CMD_MISSION_START, 5.0, 0.0), 0.1)) == MAV.MAV_RESULT_DENIED
+    assert result(ap.handle(command(MAV.MAV_CMD_MISSION_START), 0.1)) == MAV.MAV_RESULT_DENIED  # NaN
+    assert not ap.armed
+    assert result(ap.handle(command(MAV.MAV_CMD_MISSION_START, 1.0, 1.0), 0.1)) == ACCEPTED
+    assert ap.armed and ap.mode == MODE_MISSION and ap.nav.current_seq == 1
+
+
+def test_mission_start_refused_when_arming_fails():
+    ap = _with_mission(1)
+    ap.update(0.02, AIR)  # not landed: the preflight checks fail
+    assert result(ap.handle(command(MAV.MAV_CMD_MISSION_START, 0.0, 0.0), 0.04)) == REJECTED
+    assert not ap.armed
+    assert texts(ap)[-1] == "Switching to Mission is currently not available"

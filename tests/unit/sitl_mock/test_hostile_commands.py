@@ -41,7 +41,7 @@ def _airborne() -> Autopilot:
     ap = Autopilot(1, lambda n, d: float(get(n, d)), Navigator(lambda n, d: float(get(n, d)), lambda: (),
                                                                DEFAULT_ORIGIN_LLA))
     ap.update(0.0, GROUND)
-    ap.arm(0.0, forced=True)
+    assert ap.arm(0.0)  # on the ground, in Hold
     ap.update(0.02, AIR)
     ap.update(0.04, AIR)
     return ap

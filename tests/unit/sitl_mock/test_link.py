@@ -67,8 +67,18 @@ def test_unknown_message_id_is_counted():
 
 def test_message_for_another_system_is_counted():
     codec = Codec(1)
-    assert codec.parse_datagram(command_long(2)) == []
+    sender = MAV.MAVLink(None, srcSystem=245, srcComponent=190)
+    param_read = MAV.MAVLink_param_request_read_message(2, 1, b"MAV_SYS_ID", -1).pack(sender)
+    assert codec.parse_datagram(param_read) == []
     assert codec.stats.dropped == {"other_system": 1}
+
+
+def test_command_for_another_system_reaches_the_commander():
+    """PX4 answers a command it will not execute with COMMAND_ACK FAILED
+    (mavlink_receiver.cpp handle_message_command_both), so the codec passes it on."""
+    codec = Codec(1)
+    (msg,) = codec.parse_datagram(command_long(2))
+    assert msg.target_system == 2 and codec.stats.dropped == {}
 
 
 def test_random_bytes_never_raise():

@@ -64,17 +64,46 @@ def test_attitude_quaternion_is_last_in_every_tick():
 
 
 def test_set_message_interval_changes_and_disables():
+    ok = MAV.MAV_RESULT_ACCEPTED
     tel = Telemetry(ONBOARD_RATES_HZ)
-    assert tel.set_interval(MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 100_000, 0)  # 10 Hz
-    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ODOMETRY, -1, 0)
-    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20_000, 0)  # enable ATTITUDE at 50 Hz
-    assert not tel.set_interval(999, 100_000, 0)
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 100_000, 0) == ok  # 10 Hz
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ODOMETRY, -1, 0) == ok
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20_000, 0) == ok  # enable ATTITUDE at 50 Hz
     counts, _ = run_minute(tel)
     assert counts[MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE] == 600
     assert counts[MAV.MAVLINK_MSG_ID_ODOMETRY] == 0
     assert counts[MAV.MAVLINK_MSG_ID_ATTITUDE] == 3000
-    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ODOMETRY, 0, 0)  # back to default
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ODOMETRY, 0, 0) == ok  # back to default
     assert tel.interval_us(MAV.MAVLINK_MSG_ID_ODOMETRY) == 33_333
+
+
+@pytest.mark.parametrize("msgid", [999, MAV.MAVLINK_MSG_ID_VFR_HUD, MAV.MAVLINK_MSG_ID_ALTITUDE,
+                                   MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION])
+def test_interval_for_a_message_never_sent_fails(msgid: int):
+    """Acknowledged only for what the link sends: PX4's set_message_interval fails (ACK
+    FAILED) for a stream it has not; a stream the mock lacks is no stream either."""
+    tel = Telemetry(ONBOARD_RATES_HZ)
+    assert tel.set_interval(msgid, 100_000, 0) == MAV.MAV_RESULT_FAILED
+    counts, _ = run_minute(tel)
+    assert counts.get(msgid, 0) == 0
+
+
+def test_interval_faster_than_the_tick_is_denied_not_shortchanged():
+    """The mock publishes on 20 ms ticks: a 100 Hz ATTITUDE request would get 50 Hz, so it
+    is DENIED and nothing changes, instead of ACCEPTED and sent at half the rate asked."""
+    tel = Telemetry(ONBOARD_RATES_HZ)
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 10_000, 0) == MAV.MAV_RESULT_DENIED
+    assert tel.interval_us(MAV.MAVLINK_MSG_ID_ATTITUDE) == 0
+
+
+@pytest.mark.parametrize("interval_us,per_minute", [(40_000, 1500), (33_333, 1800), (250_000, 240)])
+def test_interval_is_the_rate_asked(interval_us: int, per_minute: int):
+    """25, 30 and 4 Hz requests give 25, 30 and 4 messages a second over a minute of 20 ms
+    ticks (a rate off the tick grid is kept on average, the gaps alternating)."""
+    tel = Telemetry(ONBOARD_RATES_HZ)
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, interval_us, 0) == MAV.MAV_RESULT_ACCEPTED
+    counts, _ = run_minute(tel)
+    assert abs(counts[MAV.MAVLINK_MSG_ID_ATTITUDE] - per_minute) <= 1
 
 
 def sample() -> tuple[TelemetrySample, VehicleStatus]:
