@@ -35,6 +35,17 @@ schedule) -> DESCENT (after the last hold: down to land_height_m above the groun
 the final target, avoidance on) -> LANDING (AUTO.LAND requested from the vehicle) -> DONE.
 A vehicle left disarmed on the ground by its land detector between hops (PX4 disarms
 after COM_DISARM_LAND) is re-armed in OFFBOARD, retried every second on vehicle time.
+
+Faults. A vehicle that leaves OFFBOARD (its offboard-loss failsafe, a GCS switching it)
+puts the agent in YIELDED: no command goes out, the estimate keeps going out on the swarm
+bus (the others avoid a vehicle they still see), and the setpoints stream on as a hold
+where the vehicle is, so that an operator who switches it back to OFFBOARD hands over a
+vehicle that holds still. Back in OFFBOARD (and armed) the agent resumes the phase it
+left (a take-off or descent leg starts again from where the vehicle is). It ends when
+the vehicle is disarmed or on a stop request, never asking for OFFBOARD by itself. No
+LOCAL_POSITION_NED for ``position_timeout_s``: the EKF dead-reckons on the IMU and the
+reference is frozen where the estimate was (a hold), until fixes return; no learning on
+a dead-reckoned or yielded tick.
 """
 
 from __future__ import annotations
@@ -193,6 +204,10 @@ class Agent:
         self._prev_R_sp: np.ndarray | None = None
         self._prev_thrust_acc_m_s2: float | None = None
         self.note = ""
+        self._last_fix_s: float | None = None
+        self._hold_ref: RefPoint | None = None  # the reference while yielded or dead-reckoning
+        self._dead_reckoning = False
+        self._before_yield: MissionPhase | None = None
 
     # ------------------------------------------------------------------ inputs
     def _ingest(self, obs: Observations) -> None:
@@ -221,6 +236,8 @@ class Agent:
         events += [(t, 1, ("att", q)) for t, q in obs.attitude]
         events += [(t, 2, ("pos", p, v)) for t, p, v in obs.position]
         events.sort(key=lambda e: (e[0], e[1]))
+        if obs.position:
+            self._last_fix_s = max(t for t, _, _ in obs.position)
         for t, _, ev in events:
             if ev[0] == "imu":
                 self.ekf.predict_imu(t, ev[1], ev[2])
@@ -250,17 +267,25 @@ class Agent:
         if self.seq.phase is Phase.FAILED:
             self.phase = MissionPhase.FAILED
         elif self.seq.phase is Phase.YIELDED:
-            self.phase = MissionPhase.YIELDED
+            if self.phase is not MissionPhase.YIELDED:
+                self._before_yield, self.phase = self.phase, MissionPhase.YIELDED
+                self.note = ""  # the sequence's reason says why
         elif self.seq.phase is Phase.DONE:
             self.phase = MissionPhase.DONE
+        elif self.phase is MissionPhase.YIELDED and est is not None and self.offset_ned_m is not None:
+            self._resume(t_s, est)
         flying = self.seq.commanding and ready_to_fly and est is not None and self.phase in (
             MissionPhase.TAKEOFF, MissionPhase.READY, MissionPhase.MISSION, MissionPhase.DESCENT, MissionPhase.LANDING)
+        holding = (self.phase is MissionPhase.YIELDED and ready_to_fly and est is not None and self.status.armed)
         if flying and self.seq.phase is Phase.FLYING and not self.status.armed and self._rearm_due(t_s):
             commands.append(arm_command(True))
         law = None
-        if flying:
+        if flying or holding:
             assert est is not None
-            target, law = self._fly(t_s, est)
+            learn = flying and not self._hold_for_dead_reckoning(t_s, est)
+            if holding:
+                self._hold_ref = self._hold_at(t_s, est)
+            target, law = self._fly(t_s, est, learn)
         else:
             yaw = 0.0 if est is None else math.atan2(est.R_ned_frd[1, 0], est.R_ned_frd[0, 0])
             q, _ = attitude_from_force(np.array([0.0, 0.0, -1.0]), yaw)
@@ -269,8 +294,47 @@ class Agent:
             self._prev_thrust_acc_m_s2 = None
         bus = self._bus(t_s, est)
         status = self._status(t_s, est, target, law)
-        done = self.phase in (MissionPhase.DONE, MissionPhase.YIELDED, MissionPhase.FAILED)
+        done = self.phase in (MissionPhase.DONE, MissionPhase.FAILED)
         return StepResult(target, commands, bus, status, done, self.phase is MissionPhase.FAILED)
+
+    def _hold_at(self, t_s: float, est) -> RefPoint:  # type: ignore[no-untyped-def]
+        """A hold where the estimate is now, heading as the reference had it."""
+        ref = self._reference(t_s) if self._hold_ref is None else self._hold_ref
+        z = np.zeros(3)
+        return RefPoint(self._pos_mission(est), z, z.copy(), ref.yaw_rad, ref.hop, ref.next_depart_s, ref.goal_ned_m)
+
+    def _hold_for_dead_reckoning(self, t_s: float, est) -> bool:  # type: ignore[no-untyped-def]
+        """True while no position fix came for position_timeout_s (the reference frozen in a hold)."""
+        lost = self._last_fix_s is not None and t_s - self._last_fix_s > self.cfg.mission.position_timeout_s
+        if lost and not self._dead_reckoning:
+            self._dead_reckoning = True
+            self._hold_ref = self._hold_at(t_s, est)
+            self.note = f"no position fix for {t_s - self._last_fix_s:.1f} s: dead reckoning, holding"
+        elif not lost and self._dead_reckoning:
+            self._dead_reckoning = False
+            self._hold_ref = None
+            self.note = "position fixes back: resuming"
+        return self._dead_reckoning
+
+    def _resume(self, t_s: float, est) -> None:  # type: ignore[no-untyped-def]
+        """Back in OFFBOARD after a yield: the phase left, its leg restarted from here."""
+        mc = self.cfg.mission
+        prev = self._before_yield or MissionPhase.PREFLIGHT
+        pos = self._pos_mission(est)
+        self._hold_ref = None
+        self._dead_reckoning = False
+        if prev in (MissionPhase.PREFLIGHT, MissionPhase.TAKEOFF):
+            self.phase = MissionPhase.TAKEOFF
+            self.leg = Leg.between(pos, self.schedule.start, t_s, mc.takeoff_speed_m_s, mc.min_leg_s,
+                                   self.schedule.start_yaw_rad)
+        elif prev in (MissionPhase.DESCENT, MissionPhase.LANDING):
+            p_end, yaw_end = self.schedule.final_pose
+            ground = np.array([p_end[0], p_end[1], -mc.land_height_m])
+            self.phase = MissionPhase.DESCENT
+            self.leg = Leg.between(pos, ground, t_s, mc.takeoff_speed_m_s, mc.min_leg_s, yaw_end)
+        else:
+            self.phase = prev
+        self.note = f"re-engaged in {self.phase.value}"
 
     def _rearm_due(self, t_s: float) -> bool:
         if self._rearm_sent is not None and t_s - self._rearm_sent < 1.0:
@@ -320,6 +384,8 @@ class Agent:
             self.seq.request_stop()
 
     def _reference(self, t_s: float) -> RefPoint:
+        if self._hold_ref is not None:
+            return self._hold_ref
         if self.phase in (MissionPhase.TAKEOFF, MissionPhase.DESCENT, MissionPhase.LANDING) and self.leg is not None:
             return self.leg.at(t_s)
         tm = self.mission_time(t_s)
@@ -329,7 +395,7 @@ class Agent:
         return RefPoint(self.schedule.start.copy(), z, z.copy(), self.schedule.start_yaw_rad, -1,
                         None if not self.schedule.hops else self.schedule.hops[0].depart_s, self.schedule.start.copy())
 
-    def _fly(self, t_s: float, est):  # type: ignore[no-untyped-def]
+    def _fly(self, t_s: float, est, learn: bool = True):  # type: ignore[no-untyped-def]
         cfg = self.cfg
         ref = self._reference(t_s)
         R = est.R_ned_frd
@@ -366,7 +432,7 @@ class Agent:
         quat = quat_wxyz_from_matrix(R_sp)
         thrust = thrust_to_normalized(sp.thrust_n, cfg.ctrl.mass_kg, self.hover)
         # learn from the previous tick's applied command (what the vehicle has been flying)
-        if self._prev_R_sp is not None and self._prev_thrust_acc_m_s2 is not None and -pos[2] > 1.0:
+        if learn and self._prev_R_sp is not None and self._prev_thrust_acc_m_s2 is not None and -pos[2] > 1.0:
             f_meas = R.T @ (est.accel_ned_m_s2 - G0_M_S2 * E3)
             E = self._prev_R_sp.T @ R - R.T @ self._prev_R_sp
             att_err = 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])

@@ -62,6 +62,9 @@ class MissionFlightConfig:
     """Within this of the start pose (estimate) a vehicle counts as ready."""
     bus_rate_hz: float = 25.0
     """ODOMETRY on the swarm bus (PX4 publishes ODOMETRY at 30 Hz on its onboard link)."""
+    position_timeout_s: float = 0.5
+    """No LOCAL_POSITION_NED for this long (15 samples of PX4's 30 Hz stream): the EKF dead-
+    reckons on the IMU and the companion holds where its estimate is until fixes return."""
     start_utc_s: float | None = None
     """Mission t = 0 as UTC [s since the Unix epoch]; None = agreed over the swarm bus."""
 

@@ -7,7 +7,10 @@ stop request switch the vehicle to AUTO.LAND. Retries run on vehicle time, so th
 logic works in real time and in lockstep.
 
 If the vehicle leaves OFFBOARD on its own (a failsafe, or a GCS taking over), the machine
-yields: it stops asking for anything and reports why.
+yields: it stops asking for anything and reports why. It never asks for OFFBOARD again by
+itself; only when the vehicle is back in OFFBOARD and armed (the operator switched it
+there) does it fly again (re-engaged). A stop request while yielded, or the vehicle
+disarmed while yielded, ends it without a command: the vehicle stays with whoever holds it.
 """
 
 from __future__ import annotations
@@ -78,7 +81,8 @@ def arm_command(arm: bool) -> SendCommand:
 
 
 class FlightSequence:
-    """STREAMING → REQUEST_OFFBOARD → ARMING → FLYING → (stop) LANDING → DONE."""
+    """STREAMING → REQUEST_OFFBOARD → ARMING → FLYING → (stop) LANDING → DONE;
+    FLYING ⇄ YIELDED (the vehicle left OFFBOARD / was switched back to it)."""
 
     def __init__(self, config: SequenceConfig) -> None:
         self._cfg = config
@@ -90,6 +94,8 @@ class FlightSequence:
         self._last_refusal: str = ""
         self.flying_since_s: float | None = None
         self._stop_requested = False
+        self.reengaged = 0
+        """Times the vehicle was handed back in OFFBOARD after a yield."""
 
     def request_stop(self) -> None:
         """Ask for a landing at the next step (Ctrl-C, end of mission)."""
@@ -119,8 +125,10 @@ class FlightSequence:
 
     def step(self, now_s: float, status: VehicleStatus) -> list[SendCommand]:
         """Advance on vehicle time ``now_s``; return the commands to send now."""
-        if self.phase in (Phase.DONE, Phase.YIELDED, Phase.FAILED):
+        if self.phase in (Phase.DONE, Phase.FAILED):
             return []
+        if self.phase is Phase.YIELDED:
+            return self._yielded(now_s, status)
         if self._stop_requested and self.phase is not Phase.LANDING:
             if status.armed:
                 self._enter(Phase.LANDING)
@@ -163,6 +171,21 @@ class FlightSequence:
             if status.mode == MODE_LAND:
                 return []
             return self._retry(now_s, set_mode_command(MODE_LAND))
+        return []
+
+    def _yielded(self, now_s: float, status: VehicleStatus) -> list[SendCommand]:
+        """Yielded: never a command. Back to FLYING only when the vehicle is in OFFBOARD and
+        armed again (someone else put it there); done on a stop request or once disarmed."""
+        if self._stop_requested:
+            self.reason = "stopped while yielded; the vehicle keeps its mode"
+            self.phase = Phase.DONE
+        elif not status.armed:
+            self.reason = "vehicle disarmed while yielded"
+            self.phase = Phase.DONE
+        elif status.mode == MODE_OFFBOARD:
+            self.reason = "vehicle back in OFFBOARD: re-engaged"
+            self.phase = Phase.FLYING
+            self.reengaged += 1
         return []
 
     @property

@@ -19,6 +19,8 @@ Transports (``--swarm URL``):
   recognised by sysid and ignored.
 - ``fanout:HOST:BASE``: unicast where a network carries no multicast; vehicle s listens on
   HOST:BASE+s and sends to BASE+j for every other sysid j of the mission.
+  ``fanout:HOST:BASE:SEND_BASE`` sends to SEND_BASE+j instead: a relay in between (a radio
+  gateway, or a fault proxy in tests) forwards SEND_BASE+j to BASE+j.
 
 Receiving never raises: undecodable datagrams are counted (``bad_frames``), frames from
 another component or an unexpected message are counted and dropped (``other``), and so
@@ -59,22 +61,25 @@ class SwarmSpec:
     kind: str  # "mcast" or "fanout"
     host: str
     port: int
+    send_port: int | None = None
+    """fanout only: send to send_port + sysid instead of port + sysid (a relay in between)."""
 
 
 def parse_swarm(text: str) -> SwarmSpec:
     parts = text.split(":")
-    if len(parts) != 3 or parts[0] not in ("mcast", "fanout"):
-        raise SwarmBusError(f"--swarm {text!r}: expected mcast:GROUP:PORT or fanout:HOST:BASE_PORT")
+    if not (len(parts) == 3 and parts[0] in ("mcast", "fanout")) and not (len(parts) == 4 and parts[0] == "fanout"):
+        raise SwarmBusError(f"--swarm {text!r}: expected mcast:GROUP:PORT or fanout:HOST:BASE_PORT[:SEND_BASE_PORT]")
     try:
-        port = int(parts[2])
+        ports = [int(v) for v in parts[2:]]
         socket.inet_aton(parts[1])
     except (ValueError, OSError):
         raise SwarmBusError(f"--swarm {text!r}: expected a dotted IPv4 address and a port number") from None
-    if not 1 <= port <= 65535 - 255:
-        raise SwarmBusError(f"--swarm {text!r}: port {port} out of range")
+    for port in ports:
+        if not 1 <= port <= 65535 - 255:
+            raise SwarmBusError(f"--swarm {text!r}: port {port} out of range")
     if parts[0] == "mcast" and not 224 <= int(parts[1].split(".")[0]) <= 239:
         raise SwarmBusError(f"--swarm {text!r}: {parts[1]} is not a multicast group (224.0.0.0/4)")
-    return SwarmSpec(parts[0], parts[1], port)
+    return SwarmSpec(parts[0], parts[1], ports[0], ports[1] if len(ports) > 1 else None)
 
 
 @dataclass
@@ -145,7 +150,8 @@ class SwarmBus:
                 self._dests = [(spec.host, spec.port)]
             else:
                 s.bind((spec.host, spec.port + sysid))
-                self._dests = [(spec.host, spec.port + p) for p in self.peers]
+                send = spec.port if spec.send_port is None else spec.send_port
+                self._dests = [(spec.host, send + p) for p in self.peers]
         except OSError as exc:
             s.close()
             raise SwarmBusError(f"swarm bus {spec.kind}:{spec.host}:{spec.port}: {exc}") from None
