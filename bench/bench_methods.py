@@ -161,18 +161,21 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [(sc, m, d, s, work) for sc in a.scenarios for d in dists for s in a.seeds for m in a.methods]
     t0 = time.perf_counter()
     runs: list[dict] = []
+    partial = a.out / "results.partial.json"
+
+    def done(r: dict) -> None:  # each run is kept as it ends, so an interrupted sweep leaves its runs
+        runs.append(r)
+        partial.write_text(json.dumps(_finite_or_none({"runs": runs}), indent=1))
+        print(f"  {r['scenario']} {r['method']} dist={r['noise_gusts']} seed {r['seed']}: "
+              f"{r['wall_s']:.0f} s wall", file=sys.stderr, flush=True)
+
     if a.jobs > 1:
         with ProcessPoolExecutor(a.jobs) as ex:
             for r in ex.map(_one, jobs):
-                runs.append(r)
-                print(f"  {r['scenario']} {r['method']} dist={r['noise_gusts']} seed {r['seed']}: "
-                      f"{r['wall_s']:.0f} s wall", file=sys.stderr, flush=True)
+                done(r)
     else:
         for j in jobs:
-            r = _one(j)
-            runs.append(r)
-            print(f"  {r['scenario']} {r['method']} dist={r['noise_gusts']} seed {r['seed']}: "
-                  f"{r['wall_s']:.0f} s wall", file=sys.stderr, flush=True)
+            done(_one(j))
     wall = time.perf_counter() - t0
     rows = aggregate(runs)
     table = markdown(rows)
@@ -182,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
             "wall_s": wall, "seeds": a.seeds}
     (a.out / "results.json").write_text(json.dumps(_finite_or_none({"meta": meta, "rows": rows, "runs": runs}), indent=1))
     plot(rows, runs, a.out / "methods.png")
+    partial.unlink(missing_ok=True)
     print(table)
     print(f"\n{len(runs)} runs, {wall:.0f} s wall ({meta['date_utc']}, {machine}); "
           f"{a.out / 'results.json'}, {a.out / 'methods.png'}")
