@@ -1,0 +1,71 @@
+"""The comparison's scenarios are the missions they claim to be.
+
+References: the geometry each scenario states (closed form: antipodal targets on the circle,
+two streams through one point, a derangement of the starts), the paper's mission file for
+the hop, and mission.validate for the paper's condition G_i > X at every target
+configuration. Positions are written to the file in mm (3 decimals): tolerance 1e-3 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness.scenarios import PAPER_MISSION, ScenarioError, crossing, default_scenarios, paper_hop, swap_circle, write_mission
+from mission.model import load_mission
+from mission.validate import validate
+
+
+def _loaded(sc, tmp_path, dist=False):  # type: ignore[no-untyped-def]
+    m = load_mission(write_mission(sc, dist, tmp_path))
+    starts = np.array([v.start_ned for v in m.vehicles])
+    goals = np.array([v.hops[-1].target.pos_ned_m for v in m.vehicles])
+    return m, starts, goals
+
+
+@pytest.mark.parametrize("name", list(default_scenarios().keys()))
+def test_every_scenario_is_a_valid_one_hop_mission(name: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    sc = default_scenarios(3)[name]
+    for dist in (False, True):
+        m, _, _ = _loaded(sc, tmp_path, dist)
+        assert validate(m).ok
+        assert all(len(v.hops) == 1 and v.hops[0].depart_s == 0.0 for v in m.vehicles)
+        assert m.end_s == pytest.approx(sc.window_s)
+        gusts = m.disturbances.wind.gusts if m.disturbances.wind is not None else ()
+        assert (len(gusts) > 0) == dist
+
+
+def test_paper_hop_is_hop_zero_of_the_paper(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    full = load_mission(PAPER_MISSION)
+    hop, _, _ = _loaded(paper_hop(), tmp_path)
+    for a, b in zip(full.vehicles, hop.vehicles):
+        np.testing.assert_allclose(a.hops[0].target.pos_ned_m, b.hops[0].target.pos_ned_m, atol=1e-3)
+        assert a.hops[0].arrive_s == b.hops[0].arrive_s == 8.0
+
+
+def test_swap_targets_are_antipodal_and_offsets_small(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    _, s, g = _loaded(swap_circle(7, offset_m=0.5), tmp_path)
+    np.testing.assert_allclose(g[:, :2], -s[:, :2], atol=2e-3)
+    np.testing.assert_allclose(np.linalg.norm(s[:, :2], axis=1), 10.0, atol=2e-3)
+    assert np.ptp(s[:, 2]) == pytest.approx(1.0, abs=1e-3) and np.allclose(g[:, 2], s[:, 2])
+
+
+def test_crossing_streams_pass_one_point(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    _, s, g = _loaded(crossing(6), tmp_path)
+    for a, b in zip(s, g):  # the segment from start to goal passes the origin (horizontally)
+        d = b[:2] - a[:2]
+        t = -a[:2] @ d / (d @ d)
+        assert 0 < t < 1 and np.linalg.norm(a[:2] + t * d) < 1e-3
+    with pytest.raises(ScenarioError):
+        crossing(5)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_swap_is_a_derangement_inside_sensing_radius(seed: int, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    sc = default_scenarios(seed)["random6"]
+    _, s, g = _loaded(sc, tmp_path)
+    d = np.linalg.norm(s[:, None] - s[None], axis=2)
+    assert d[np.triu_indices(len(s), 1)].min() >= 6.0 - 1e-3
+    match = np.argmin(np.linalg.norm(g[:, None] - s[None], axis=2), axis=1)
+    assert sorted(match) == list(range(len(s))) and np.all(match != np.arange(len(s)))
+    assert (d[np.triu_indices(len(s), 1)] < 8.0).any()  # some targets within d_c of each other
