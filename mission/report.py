@@ -87,6 +87,12 @@ DEFINITIONS = {
     "rms_att_err_deg_compare": "the attitude RMS over rms_compare_window_s",
     "median_pos_err_m_compare": "median over the same rows of |truth position - ref_*|: the typical error, "
                                 "which the few metres of an evasion do not dominate as they do the RMS",
+    "rms_pos_err_m_compare_by_hop": "the compare window's position RMS split by the kind of hop in force: cruise "
+                                    "(origin and target in the air), takeoff (origin on the ground), landing "
+                                    "(target on the ground). On the paper's mission the take-off and landing hops "
+                                    "fly the collinear head-on q7-q1-q6 and the descent funnel: the deliberate "
+                                    "deviations of an evasion, which no disturbance model removes",
+    "rms_att_err_deg_compare_by_hop": "the attitude RMS over the same rows, split the same way",
     "phases": "undisturbed: [0, disturbance start); disturbed_no_gp: [disturbance start, GP on); disturbed_gp: "
               "from GP on. Disturbance start: the earlier of the mission's schedule and the first non-zero "
               "wrench in truth; GP on: each vehicle's first row with gp_on = 1",
@@ -491,6 +497,19 @@ def tracking_series(logs: RunLogs, sysid: int) -> tuple[np.ndarray, np.ndarray, 
     return tm, rows, e_pos, e_att, suffix
 
 
+HOP_KINDS = ("cruise", "takeoff", "landing")
+
+
+def hop_kinds(mission: Mission, sysid: int, hop_index: np.ndarray) -> np.ndarray:
+    """Per companion row, the kind of the hop in force: 'landing' (its target on the ground), 'takeoff'
+    (its origin on the ground), 'cruise' (both in the air); '' before hop 0 or for an unknown index."""
+    hops = next(v for v in mission.vehicles if v.sysid == sysid).hops
+    table = np.array(["landing" if mission.on_ground(h.target) else "takeoff" if mission.on_ground(h.origin)
+                      else "cruise" for h in hops] + [""])
+    idx = np.where(np.isfinite(hop_index), hop_index, -1).astype(int)
+    return table[np.where((idx >= 0) & (idx < len(hops)), idx, len(hops))]
+
+
 def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str, Any]) -> dict[str, Any]:
     """RMS position (truth vs ref_*) and attitude (truth vs q*_law) errors per phase, pooled over vehicles."""
     truth = logs.truth
@@ -516,13 +535,20 @@ def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str
     cmp_pos: list[np.ndarray] = []
     cmp_att: list[np.ndarray] = []
     cmp_abs: list[np.ndarray] = []
+    kind_pos: dict[str, list[np.ndarray]] = {k: [] for k in HOP_KINDS}
+    kind_att: dict[str, list[np.ndarray]] = {k: [] for k in HOP_KINDS}
     if w0 is not None:
-        for s in logs.companions:
+        for s, c in logs.companions.items():
             tm, rows, e_pos, e_att, _ = tracking_series(logs, s)
             sel = rows & (tm >= w0)
             cmp_abs.append(e_pos[sel][np.isfinite(e_pos[sel])])
             cmp_pos.append(e_pos[sel][np.isfinite(e_pos[sel])] ** 2)
             cmp_att.append(e_att[sel][np.isfinite(e_att[sel])] ** 2)
+            kinds = hop_kinds(logs.mission, s, c.col("hop"))
+            for k in HOP_KINDS:
+                ep, ea = e_pos[sel & (kinds == k)], e_att[sel & (kinds == k)]
+                kind_pos[k].append(ep[np.isfinite(ep)] ** 2)
+                kind_att[k].append(ea[np.isfinite(ea)] ** 2)
     return {"rms_pos_err_m": {p: _rms(np.concatenate(pos_sq[p])) for p in PHASES},
             "rms_att_err_deg": {p: _rms(np.concatenate(att_sq[p])) for p in PHASES},
             "rms_compare_window_s": None if w0 is None else [w0, logs.mission.end_s],
@@ -530,6 +556,8 @@ def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str
             "rms_att_err_deg_compare": _rms(np.concatenate(cmp_att)) if cmp_att else None,
             "median_pos_err_m_compare": (float(np.median(np.concatenate(cmp_abs)))
                                          if cmp_abs and np.concatenate(cmp_abs).size else None),
+            "rms_pos_err_m_compare_by_hop": {k: _rms(np.concatenate(v)) if v else None for k, v in kind_pos.items()},
+            "rms_att_err_deg_compare_by_hop": {k: _rms(np.concatenate(v)) if v else None for k, v in kind_att.items()},
             "rms_pos_err_m_per_uav": per_uav,
             "rms_att_err_reference": "q*_law (before GP compensation)" if reference == "law" else
             "q*_sp (the attitude sent, GP compensation included: a companion log has no q*_law columns)"}
@@ -793,6 +821,12 @@ def ablation_effects(runs: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any
                            "gp_off", "gp_on"),
         "gp_position_median": eff(f"median position error [m] over {span}, GP on vs off", "median_pos_err_m_compare",
                                   "gp_off", "gp_on"),
+        "gp_position_cruise": eff(f"RMS position error [m] on cruise hops (neither take-off nor landing) over {span}, "
+                                  "GP on vs off", "", "gp_off", "gp_on",
+                                  lambda r: (r.get("rms_pos_err_m_compare_by_hop") or {}).get("cruise")),
+        "gp_attitude_cruise": eff(f"RMS attitude error [deg] on cruise hops over {span}, GP on vs off", "",
+                                  "gp_off", "gp_on",
+                                  lambda r: (r.get("rms_att_err_deg_compare_by_hop") or {}).get("cruise")),
         "gp_mission_position": eff(f"RMS position error [m] over {span}, GP from the mission's switch-on vs off",
                                    "rms_pos_err_m_compare", "gp_off", "gp_mission"),
         "gp_mission_attitude": eff(f"RMS attitude error [deg] over {span}, GP from the mission's switch-on vs off",

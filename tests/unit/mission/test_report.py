@@ -23,7 +23,7 @@ from numpy.testing import assert_allclose
 
 from mission.model import load_mission
 from mission.report import (
-    ReportError, angle_between_quats_deg, compute_report, load_run, quat_to_euler_deg, quat_to_matrix, summarize,
+    ReportError, angle_between_quats_deg, compute_report, hop_kinds, load_run, quat_to_euler_deg, quat_to_matrix, summarize,
     write_report,
 )
 
@@ -353,6 +353,19 @@ def test_rms_errors_per_phase(disturbed_run):
     assert rep["rms_compare_window_s"] == [pytest.approx(max(DIST_S, GP_S)), 12.0]
     assert_allclose(rep["rms_pos_err_m_compare"], OFFSETS_M["disturbed_gp"], atol=1e-4)
     assert_allclose(rep["median_pos_err_m_compare"], OFFSETS_M["disturbed_gp"], atol=1e-4)
+    # its one hop is in the air: all the window's rows are cruise
+    assert_allclose(rep["rms_pos_err_m_compare_by_hop"]["cruise"], OFFSETS_M["disturbed_gp"], atol=1e-4)
+    assert_allclose(rep["rms_att_err_deg_compare_by_hop"]["cruise"], TILTS_DEG["disturbed_gp"], atol=0.01)
+    assert rep["rms_pos_err_m_compare_by_hop"]["takeoff"] is None and rep["rms_pos_err_m_compare_by_hop"]["landing"] is None
+
+
+def test_hop_kinds_of_the_paper_mission():
+    # missions/aerial_filming.yaml: q7 is on the ground. UAV 6 starts at q6, route q7, q1, ..., q6:
+    # hop 0 lands at q7, hop 1 takes off from it, the other five are in the air.
+    mission = load_mission(Path(__file__).resolve().parents[3] / "missions" / "aerial_filming.yaml")
+    idx = np.array([-1.0, 0, 1, 2, 6, 7, 8, 13, np.nan, 99])
+    assert hop_kinds(mission, 6, idx).tolist() == ["", "landing", "takeoff", "cruise", "cruise", "landing",
+                                                    "takeoff", "cruise", "", ""]
 
 
 def test_gp_coverage_against_the_true_wrench_in_body_units(disturbed_run):
