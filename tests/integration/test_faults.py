@@ -133,9 +133,14 @@ class Gcs:
         self.conn.mav.command_long_send(self.sysid, 1, 176, 0, 1.0, float(int(mode.main)), float(int(mode.sub)),
                                         math.nan, math.nan, math.nan, math.nan)
 
-    def mode_at(self, t_s: float) -> str | None:
-        before = [m for t, m, _ in self.modes if t <= t_s]
-        return before[-1] if before else None
+    def acked_at(self, command: int, after_s: float) -> float:
+        """Vehicle time of the first ACCEPTED ack of ``command`` at or after ``after_s``: when
+        the vehicle acted on it (the truth log a test follows lags the sim by up to its
+        0.5 s wall flush, so the sim time an action was sent at is only a lower bound)."""
+        for t, cmd, result in self.acks:
+            if cmd == command and result == 0 and t >= after_s - TICK_S:
+                return t
+        raise AssertionError(f"no accepted ack of command {command} after t={after_s:.2f} s: {self.acks[-5:]}")
 
     def close(self) -> None:
         self._stop.set()
@@ -289,7 +294,9 @@ def test_killed_companion_vehicle_fails_safe_and_stays_avoided(tmp_path):
                    duration_s=mission_t0_sim_s() + 42.0 + 12.0)
     dropped, lost = run.event_s("lockstep client of sysid 2 dropped"), run.event_s("sysid 2: offboard lost")
     assert dropped is not None and lost is not None, run.log[-2000:]
-    assert run.t0_sim_s + kill_tm <= dropped <= run.t0_sim_s + kill_tm + 1.0  # the kill came within one progress poll
+    # the kill is sent once the truth log, as flushed (0.5 s wall) and polled (0.2 s wall), shows
+    # the kill time: some sim seconds late at ~3x real time, never early
+    assert run.t0_sim_s + kill_tm <= dropped <= run.t0_sim_s + kill_tm + 4.0
     assert 0.0 <= lost - dropped <= COM_OF_LOSS_T_S + TICK_S
     # the vehicle says so: AUTO.LOITER (Hold) on its GCS link from then on, never OFFBOARD again
     g = gcs[2]
@@ -427,8 +434,8 @@ def test_vehicle_link_lost_3_s_failsafe_then_reengages_only_when_told(procs, tmp
     # the last setpoint arrived before t_from (one tick), loss declared COM_OF_LOSS_T later
     assert t_from - TICK_S <= lost <= t_from + COM_OF_LOSS_T_S + 2 * TICK_S
     g = gcs[2]
-    told_at = actions[0].done_at_sim_s
-    assert told_at is not None
+    assert actions[0].done_at_sim_s is not None
+    told_at = g.acked_at(176, actions[0].done_at_sim_s)
     between = [m for t, m, _ in g.modes if lost + 0.5 < t < told_at - 0.1]
     assert between and set(between) == {MODE_LOITER.name}, f"modes between loss and the GCS's switch: {set(between)}"
     # the link was back for (told_at - t_to) s of that: the companion had every chance to fight
@@ -440,7 +447,7 @@ def test_vehicle_link_lost_3_s_failsafe_then_reengages_only_when_told(procs, tmp
     assert "yielded" in phases and phases.index("yielded") < len(phases) - 1
     t = c2["t_s"]
     yielded_t = t[[p == "yielded" for p in phases]]
-    assert yielded_t.max() < told_at + 1.5  # re-engaged once told (HEARTBEAT at 1 Hz)
+    assert yielded_t.max() <= told_at + 1.0 + 2 * TICK_S  # re-engaged at the next HEARTBEAT (1 Hz)
     sep = assert_safe(run)
     bad = [b for b in flight.check_hops_at_rest(run.out, MISSION) if "hop 1" in b]
     assert not bad, bad
@@ -458,8 +465,9 @@ def test_gcs_switches_a_vehicle_out_of_offboard(tmp_path):
     actions = [Action(5.0, lambda gcs: gcs[2].set_mode(MODE_LOITER)), Action(30.0, lambda gcs: gcs[2].set_mode(MODE_LAND))]
     run, gcs = fly(tmp_path, gcs_for=(2,), actions=actions)
     g = gcs[2]
-    t_hold, t_land = actions[0].done_at_sim_s, actions[1].done_at_sim_s
-    assert t_hold is not None and t_land is not None
+    assert actions[0].done_at_sim_s is not None and actions[1].done_at_sim_s is not None
+    t_hold = g.acked_at(176, actions[0].done_at_sim_s)
+    t_land = g.acked_at(176, actions[1].done_at_sim_s)
     held = [m for t, m, _ in g.modes if t_hold + 1.5 < t < t_land]
     assert held and set(held) == {MODE_LOITER.name}, f"modes while the GCS held it: {set(held)}"
     landing = [m for t, m, _ in g.modes if t > t_land + 1.5]
