@@ -154,7 +154,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="the paper's sensor noise and gusts: on, off or both (default)")
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
     ap.add_argument("--out", type=Path, default=Path("out/bench_methods"))
+    ap.add_argument("--render", type=Path, metavar="JSON", nargs="+",
+                    help="fly nothing: the table and plot of the runs in these results(.partial).json files")
     a = ap.parse_args(argv)
+    if a.render:
+        runs_in = [r for f in a.render for r in json.loads(f.read_text())["runs"]]
+        rows = aggregate(runs_in)
+        a.out.mkdir(parents=True, exist_ok=True)
+        plot(rows, runs_in, a.out / "methods.png")
+        print(markdown(rows))
+        print(f"\n{len(runs_in)} runs from {', '.join(map(str, a.render))}; {a.out / 'methods.png'}")
+        return 0
     dists = {"on": [True], "off": [False], "both": [False, True]}[a.noise]
     a.out.mkdir(parents=True, exist_ok=True)
     work = tempfile.mkdtemp(prefix="scenarios_", dir=a.out)
