@@ -486,3 +486,30 @@ def test_real_run_min_separation_matches_brute_force(tmp_path):
     assert rep["min_separation_m"] == pytest.approx(best[0], abs=1e-9)   # same rows, same arithmetic up to rounding
     assert rep["min_separation_t_s"] == pytest.approx(float(best[1]), abs=1e-9)
     assert tuple(rep["min_separation_pair"]) == best[2]
+    # Camera occupancy (headon_2 flies with the camera term off, so each films the other on the way in):
+    # scipy's Rotation for the boresight (body +x), mission time from companion 1's first mission row,
+    # each row counting its interval to the next, as the report defines it.
+    from scipy.spatial.transform import Rotation
+    with (tmp_path / "companion_1.csv").open() as f:
+        row = next(r for r in csv.DictReader(f) if r["t_mission_s"])
+    t0 = float(row["t_s"]) - float(row["t_mission_s"])
+    mission = load_mission(mission_file)
+    cam = mission.controller.camera
+    times = sorted(by_t, key=float)
+    quat: dict[str, dict[int, list[float]]] = {}
+    with (tmp_path / "truth.csv").open() as f:
+        for r in csv.DictReader(f):
+            quat.setdefault(r["t_s"], {})[int(r["sysid"])] = [float(r[k]) for k in ("qx", "qy", "qz", "qw")]
+    for obs, other in ((1, 2), (2, 1)):
+        seen = 0.0
+        for t, t_next in zip(times, times[1:]):
+            tm = float(t) - t0
+            if not 0.0 <= tm <= mission.end_s:
+                continue
+            d = np.subtract(by_t[t][other], by_t[t][obs])
+            dist = float(np.linalg.norm(d))
+            bore = Rotation.from_quat(quat[t][obs]).apply([1.0, 0.0, 0.0])
+            if 0 < dist <= cam.range_m and math.degrees(math.acos(np.clip(bore @ d / dist, -1, 1))) <= cam.half_angle_deg:
+                seen += float(t_next) - float(t)
+        assert seen > 1.0                                               # a head-on: each sees the other
+        assert rep["camera_occupancy_s"][str(obs)] == pytest.approx(seen, abs=1e-6)
