@@ -5,7 +5,8 @@
     companion --connect udpin:0.0.0.0:14540 [--altitude-m 5] [--hold-s 30]      (hover job, no mission)
 
 On a terminal it shows one live status screen (rich); otherwise plain lines. Ctrl-C hands
-the vehicle to AUTO.LAND. Exit codes: 0 done/stopped, 1 flight sequence failed, 2 bad
+the vehicle to AUTO.LAND (unless the vehicle left OFFBOARD for its failsafe or a GCS: the
+companion then leaves it in that mode, as it never takes a vehicle back by itself). Exit codes: 0 done/stopped, 1 flight sequence failed, 2 bad
 arguments, 3 no vehicle or link lost. Errors are one line on stderr, never a traceback.
 """
 
@@ -20,6 +21,7 @@ from pathlib import Path
 from companion.app import EXIT_FAILED, EXIT_NO_VEHICLE, EXIT_USAGE, Companion, CompanionConfig, MissionFetchError
 from companion.config import ConfigError, parse_gp_mode
 from companion.link.connection import LinkError, parse_connection
+from companion.link.signing import SigningKeyError, parse_signing_key
 from companion.link.swarm_bus import DEFAULT_SWARM, SwarmBusError, parse_swarm
 
 
@@ -58,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-csv", type=Path, default=None, help="write controller internals to this CSV")
     p.add_argument("--tlog", type=Path, default=None, help="write the MAVLink traffic (both ways) to this .tlog")
     p.add_argument("--plain", action="store_true", help="plain status lines even on a terminal")
+    p.add_argument("--signing-key", default=None, metavar="FILE|HEX",
+                   help="MAVLink 2 signing of the vehicle link and the swarm bus: a file holding the 32-byte "
+                        "key (raw or 64 hex digits; prefer a file: a HEX argument shows in process listings) "
+                        "or 64 hex digits")
     return p
 
 
@@ -69,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
         parse_swarm(args.swarm)
         if args.gp is not None:
             parse_gp_mode(args.gp)
-    except (LinkError, SwarmBusError, ConfigError) as exc:
+        signing_key = parse_signing_key(args.signing_key) if args.signing_key is not None else None
+    except (LinkError, SwarmBusError, ConfigError, SigningKeyError) as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return EXIT_USAGE
     if args.hover_throttle is not None and not 0.0 < args.hover_throttle < 1.0:
@@ -92,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         gp_mode=args.gp, camera=not args.no_camera_term, model_mass_kg=args.model_mass_kg,
         start_utc_s=args.start_utc, sync_refit=args.gp_sync_refit, altitude_m=args.altitude_m,
         hold_s=args.hold_s, hover_throttle=args.hover_throttle, heartbeat_timeout_s=args.heartbeat_timeout_s,
-        log_csv=log_csv, tlog=tlog, live=live,
+        log_csv=log_csv, tlog=tlog, live=live, signing_key=signing_key,
     )
     screen = None
     if live:
