@@ -16,7 +16,7 @@ Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
   never has); refusals are TEMPORARILY_REJECTED with "Switching to <mode> is currently
   not available".
 - Arming: refused with TEMPORARILY_REJECTED (PX4's result for a denied arming
-  transition) unless landed, upright, not terminated, and the mode can run and is not
+  transition) unless upright, not terminated, and the mode can run and is not
   Land or Return; the refusal says why in STATUSTEXT ("Preflight Fail: <why>", then
   "Arming denied: Resolve system health failures first"). param2 = 21196 forces only
   disarming: a MAVLink arm still runs the checks (Commander.cpp). MISSION_START
@@ -30,8 +30,11 @@ Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
   no COM_FAIL_ACT_T hold). The mock has no RC, so the stick modes 0 Position,
   1 Altitude, 2 Stabilized become the manual-control-loss action NAV_RCL_ACT (default
   Return), as PX4 does without manual control; 6 Terminate cuts the motors for good.
-- Landed detection with hysteresis; auto-disarm COM_DISARM_LAND s after landing and
-  COM_DISARM_PRFLT s after arming without takeoff.
+- Landed state from PX4's multicopter land detector (sitl_mock.land_detector: thrust,
+  commanded descent, motion, staged hysteresis; disarmed counts as landed); with ground
+  contact a position-controlled vehicle cuts its thrust, as PX4's position controller
+  does; auto-disarm COM_DISARM_LAND s after landing and COM_DISARM_PRFLT s after arming
+  without takeoff.
 - AUTO modes are flown by :class:`sitl_mock.navigator.Navigator`.
 - Parameters out of their range, or infinite where a number is needed, are refused with
   MAV_RESULT_DENIED ("supported but invalid parameters; retrying will not work") and
@@ -66,6 +69,7 @@ from companion.link.wire import (
     Px4MainMode,
     Px4Mode,
 )
+from sitl_mock.land_detector import LandInput, MulticopterLandDetector
 from sitl_mock.link import MAV
 from sitl_mock.navigator import Navigator, NavSetpoint
 from sitl_mock.offboard_input import ControlCommand, ControlKind, OffboardInput, yaw_of
@@ -78,14 +82,9 @@ ParamGetter = Callable[[str, float], float]
 FORCE_MAGIC = 21196
 """COMPONENT_ARM_DISARM param2 that skips the checks (PX4 Commander)."""
 
-LANDED_CONFIRM_S = 0.5
-"""Ground contact must persist this long before landed is reported (PX4 land detector ~ s)."""
-IN_AIR_HEIGHT_M = 0.3
-"""Height above ground that counts as airborne at once."""
-GROUND_HEIGHT_M = 0.08
-"""Height above ground that counts as contact (vehicle CG sits near z = 0 when landed)."""
-GROUND_SPEED_M_S = 0.3
-"""Speed below which a vehicle in ground contact may be landed."""
+UNKNOWN_THRUST_AIRBORNE_M = 0.3
+"""Without the commanded thrust (a caller that does not know it), a vehicle this far above
+the ground is taken to be held up by its rotors (hover thrust)."""
 MAX_ARM_TILT_DEG = 60.0
 """Arming refused beyond this tilt (PX4 COM_ARM_IMU / attitude check, rounded)."""
 ALT_MIN_AMSL_M = -1000.0
@@ -163,6 +162,11 @@ class VehicleView:
     vel_ned: np.ndarray
     q_wxyz: np.ndarray
     ground_z_m: float = 0.0
+    rates_frd: np.ndarray | None = None
+    """Body rates [rad/s] (the land detector's rotation check); None counts as still."""
+    thrust_norm: float | None = None
+    """Collective thrust the flight controller commanded on the last tick (0..1); None
+    when the caller does not know it (the commander then judges from its own setpoint)."""
 
 
 COMMAND_TYPES = ("COMMAND_LONG", "COMMAND_INT")
@@ -212,10 +216,13 @@ class Autopilot:
         self.nav = navigator
         self.armed = False
         self.terminated = False
+        self.damaged = False
+        """Damaged in a collision: motors stopped for good (see :meth:`collide`)."""
         self.mode: Px4Mode = BOOT_MODE
         self.landed = True
         self.landed_state = LandedState.ON_GROUND
-        self._contact_since: float | None = 0.0
+        self.land_detector = MulticopterLandDetector(params)
+        self._last_cmd = ControlCommand(ControlKind.OFF)
         self._armed_at = 0.0
         self._took_off = False
         self._landed_at: float | None = None
@@ -274,10 +281,10 @@ class Autopilot:
         """Why arming is refused now (PX4's preflight-check wording), or None when the
         vehicle may arm."""
         mode = mode or self.mode
+        if self.damaged:
+            return "Vehicle damaged in a collision"
         if self.terminated:
             return "Flight termination active"
-        if not self.landed:
-            return "Vehicle not landed"
         if self._view is not None:
             roll_deg, pitch_deg = _roll_pitch_deg(self._view.q_wxyz)
             if abs(roll_deg) > MAX_ARM_TILT_DEG:
@@ -492,6 +499,14 @@ class Autopilot:
         self.armed = False
         self.failsafe_events.append((t_s, why))
 
+    def collide(self, t_s: float, other_sysid: int) -> None:
+        """A physical collision with vehicle ``other_sysid``: the vehicle is damaged as a crash
+        leaves a multirotor, motors stopped for good (it falls), arming refused from then on,
+        and it says so (STATUSTEXT EMERGENCY, HEARTBEAT MAV_STATE_FLIGHT_TERMINATION)."""
+        self.damaged = True
+        self._terminate(t_s, f"collision with sysid {other_sysid}: motors stopped")
+        self._say(MAV.MAV_SEVERITY_EMERGENCY, f"Collision with vehicle {other_sysid}: motors stopped")
+
     def _reject_mode(self, mode: Px4Mode, t_s: float) -> None:
         """Commander::printRejectMode: one line a second at most."""
         if t_s - self._last_mode_reject_s > MODE_REJECT_REPEAT_S:
@@ -543,23 +558,41 @@ class Autopilot:
         self._auto_disarm(t_s)
         return self._setpoint(t_s, view)
 
+    def _descent_commanded(self, cmd: ControlCommand) -> bool:
+        """The flown setpoint asks to go down: an auto landing, or a downward velocity
+        beyond LNDMC_Z_VEL_MAX (PX4 MulticopterLandDetector ``_in_descend``)."""
+        if cmd.kind is not ControlKind.POSITION:
+            return False
+        if self.mode == MODE_LAND or self.nav.descending():
+            return True
+        return cmd.vel_ned[2] > self._param("LNDMC_Z_VEL_MAX", 0.25)
+
     def _detect_landed(self, t_s: float, view: VehicleView) -> None:
+        cmd = self._last_cmd
+        climb_controlled = cmd.kind is ControlKind.POSITION
+        descent = self._descent_commanded(cmd)
         height = view.ground_z_m - float(view.pos_ned[2])
-        speed = float(np.linalg.norm(view.vel_ned))
-        if height > IN_AIR_HEIGHT_M:
-            self._contact_since = None
-            if self.landed:
-                self.landed = False
-                if self.armed:
-                    self._took_off = True
-        elif height < GROUND_HEIGHT_M and speed < GROUND_SPEED_M_S:
-            if self._contact_since is None:
-                self._contact_since = t_s
-            if not self.landed and (t_s - self._contact_since >= LANDED_CONFIRM_S or not self.armed):
-                self.landed = True
-                self._landed_at = t_s
+        if view.thrust_norm is not None:
+            thrust = float(view.thrust_norm)
+        elif height > UNKNOWN_THRUST_AIRBORNE_M:
+            thrust = self._param("MPC_THR_HOVER", 0.5)  # clear of the ground: held up by its rotors
+        elif cmd.kind in (ControlKind.ATTITUDE, ControlKind.RATES):
+            thrust = cmd.thrust_norm
+        elif climb_controlled:
+            # Thrust unknown to the caller: a position loop asked to descend and not moving
+            # has cut its thrust (which is what the land detector looks for); else hover.
+            thrust = 0.0 if descent else self._param("MPC_THR_HOVER", 0.5)
         else:
-            self._contact_since = None
+            thrust = 0.0  # motors off or at idle
+        rates = (0.0, 0.0, 0.0) if view.rates_frd is None else tuple(float(r) for r in view.rates_frd)
+        was_landed = self.landed
+        self.landed = self.land_detector.update(t_s, LandInput(
+            self.armed, thrust, climb_controlled, descent,
+            tuple(float(v) for v in view.vel_ned), rates))  # type: ignore[arg-type]
+        if was_landed and not self.landed and self.armed:
+            self._took_off = True
+        if self.landed and not was_landed:
+            self._landed_at = t_s
         if self.landed:
             self.landed_state = LandedState.ON_GROUND
         elif self.mode == MODE_LAND or (self.mode == MODE_RTL and self.nav.descending()):
@@ -617,6 +650,16 @@ class Autopilot:
             self._enter(MODE_LOITER, t_s)
 
     def _setpoint(self, t_s: float, view: VehicleView) -> ControlCommand:
+        cmd = self._flown_setpoint(t_s, view)
+        self._last_cmd = cmd
+        if (cmd.kind is ControlKind.POSITION and self.land_detector.ground_contact.state
+                and self._descent_commanded(cmd)):
+            # PX4 mc_pos_control limit_thrust_during_landing: landing with ground contact (or
+            # maybe landed), the thrust goes to zero, which lets the detector confirm it.
+            return ControlCommand(ControlKind.IDLE)
+        return cmd
+
+    def _flown_setpoint(self, t_s: float, view: VehicleView) -> ControlCommand:
         if not self.armed:
             return ControlCommand(ControlKind.OFF)
         if self.mode == MODE_OFFBOARD:

@@ -6,7 +6,8 @@ Per control tick (20 ms of sim time):
    deadline at --speed. Incoming datagrams are handled meanwhile (select over every
    vehicle socket), stamped with the current sim time;
 2. every commander updates (failsafes, landed state) and returns its setpoint;
-3. the world advances one tick (physics substeps);
+3. the world advances one tick (physics substeps); both vehicles of a new contact are
+   damaged (their commanders stop the motors for good);
 4. truth rows are logged; each vehicle sends its due streams (ATTITUDE_QUATERNION last).
 """
 
@@ -242,17 +243,22 @@ class Sim:
         t_s = self.world.t_us / 1e6
         hover = self._hover()
         self.world.hover_thrust = hover
+        thrust = self.world.commanded_thrust_norm()
         cmds = []
         for i, ap in enumerate(self.autopilots):
             view = VehicleView(s.pos_ned_m[i], s.vel_ned_m_s[i], s.quat_wxyz[i],
-                               float(self.world.ground_z[i]))
+                               float(self.world.ground_z[i]), s.omega_frd_rad_s[i], float(thrust[i]))
             cmds.append(ap.update(t_s, view))
         return cmds
 
     def _log_truth(self) -> None:
         if self.truth is not None:
-            self.truth.write(self.world.truth_rows([a.armed for a in self.autopilots],
-                                                   [a.landed for a in self.autopilots]))
+            # landed: the commander's land detector while armed; disarmed, PX4's detector
+            # reports landed whatever the height, so the truth log takes physical contact.
+            on_ground = self.world.states.on_ground
+            self.truth.write(self.world.truth_rows(
+                [a.armed for a in self.autopilots],
+                [a.landed if a.armed else bool(on_ground[i]) for i, a in enumerate(self.autopilots)]))
 
     def run(self, stop: Callable[[], bool], on_event: Callable[[str], None] | None = None) -> None:
         """Run until ``stop()`` or --duration-s of sim time.
@@ -295,12 +301,20 @@ class Sim:
             cmds = self._update_autopilots()
             n_contacts = len(self.world.contacts)
             self.world.tick(cmds, np.array([a.landed for a in self.autopilots]))
+            self._damage(n_contacts)
             self.ticks += 1
             if on_event is not None:
                 self._report(on_event, n_contacts)
             self._log_truth()
             self._send()
         self.wall_end = time.monotonic()
+
+    def _damage(self, n_contacts: int) -> None:
+        """Both vehicles of each new contact are damaged (motors stop, they fall, they say so)."""
+        t_s = self.world.t_us / 1e6
+        for ev in self.world.contacts[n_contacts:]:
+            self.autopilots[ev.i].collide(t_s, ev.j + 1)
+            self.autopilots[ev.j].collide(t_s, ev.i + 1)
 
     def _report(self, on_event: Callable[[str], None], n_contacts: int) -> None:
         t_s = self.world.t_us / 1e6

@@ -41,6 +41,11 @@ from sitl_mock.telemetry import TelemetrySample
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
 """PX4 SITL's default home (Zurich, lat deg, lon deg, alt m AMSL), used without a mission."""
 
+TAKEOFF_INTEGRATOR_HOLD_M = 0.3
+"""A position-controlled vehicle climbing away within this height of the ground keeps its
+position integrators reset, as PX4's position controller does until its takeoff ramp is
+done (mc_pos_control: reset while not taken off); the land detector has already called it
+airborne on its thrust by then."""
 GRID_SPACING_M = 2.0
 """Default start grid spacing on the ground [m] (> 0.5 m contact distance, PX4 multi-vehicle
 SITL spreads instances a few metres apart)."""
@@ -282,6 +287,10 @@ class World:
                 utc))
         return out
 
+    def commanded_thrust_norm(self) -> np.ndarray:
+        """(N,) collective thrust the flight controller commanded on the last tick (0..1)."""
+        return self.control.commanded_thrust_norm()
+
     def truth_rows(self, armed: Sequence[bool], landed: Sequence[bool]) -> list[list[float]]:
         """Truth log rows (DESIGN §7 column order) for this tick, one per vehicle."""
         s = self.states
@@ -365,7 +374,9 @@ class _FlightControl:
         self.rates_mode = kind == _KIND_RATES
         self.off = kind == _KIND_OFF
         self.idle = kind == _KIND_IDLE
-        reset_pos = (kind != _KIND_POSITION) | landed
+        taking_off = ((-s.pos_ned_m[:, 2] < TAKEOFF_INTEGRATOR_HOLD_M) & (self._vel_ff[:, 2] < 0.0)
+                      & (kind == _KIND_POSITION))
+        reset_pos = (kind != _KIND_POSITION) | landed | taking_off
         if reset_pos.any():  # zeroing nowhere would leave the integral as it is
             self.pos_state = fcl.reset_position_integral(self.pos_state, reset_pos)
         grounded = self.off | self.idle | landed
@@ -378,6 +389,11 @@ class _FlightControl:
                 self.tick_dt_s)
             self.q_sp[pos_idx] = q[pos_idx]
             self.thrust_norm[pos_idx] = thrust[pos_idx]
+
+    def commanded_thrust_norm(self) -> np.ndarray:
+        """(N,) collective thrust commanded on the last tick, normalized (0 with the motors
+        off or at idle)."""
+        return np.where(self.off | self.idle, 0.0, self.thrust_norm)
 
     def inner_command(self) -> inner_loop.InnerLoopCommand:
         """This tick's setpoints for the compiled inner loop (attitude -> rate -> mixer)."""

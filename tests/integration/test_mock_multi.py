@@ -59,7 +59,10 @@ def test_one_gcs_port_each_vehicle_answers_only_its_own(procs, free_udp_ports):
 def test_truth_contact_between_vehicles_is_reported(procs, free_udp_ports):
     """Vehicle 2 is flown (offboard position setpoints, pymavlink) to 0.3 m above vehicle 1,
     which sits on the ground: closer than the 0.5 m contact distance (issue 3 default), so
-    the world must report exactly one contact between sysid 1 and 2."""
+    the world must report exactly one contact between sysid 1 and 2. The contact is a
+    crash: both vehicles are damaged (motors stop for good, vehicle 2 falls), each says so
+    (STATUSTEXT EMERGENCY, HEARTBEAT MAV_STATE_FLIGHT_TERMINATION, disarmed) and refuses to
+    arm again; the mock's console reports it per vehicle."""
     api, gcs = free_udp_ports(2)
     mock = procs.start("sitl-mock", "--vehicles", "2", "--start-ned", "0,0,0", "--start-ned", "4,0,0",
                        "--noise", "off", "--speed", "4", "--duration-s", "120",
@@ -82,14 +85,30 @@ def test_truth_contact_between_vehicles_is_reported(procs, free_udp_ports):
                 for _ in range(10_000):  # drain telemetry until the next slot
                     if time.monotonic() >= slot_end:
                         break
-                    conn.recv_match(blocking=True, timeout=max(0.0, slot_end - time.monotonic()))
+                    m = conn.recv_match(blocking=True, timeout=max(0.0, slot_end - time.monotonic()))
+                    if m is not None and m.get_type() == "STATUSTEXT" and m.text.startswith("Collision"):
+                        said.append(m)
 
+        said: list = []
         stream(4.0, -2.0, 1.0)
         conn.mav.command_long_send(2, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
         conn.mav.command_long_send(2, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
         stream(4.0, -2.0, 2.0)   # climb to 2 m beside vehicle 1
         stream(0.0, -2.0, 2.0)   # fly over it
         stream(0.0, -0.3, 3.0)   # and down to 0.3 m above it
+        # the crash, as vehicle 2 reports it: motors stopped for good, disarmed, terminated
+        assert [(m.text, m.severity) for m in said] == \
+            [("Collision with vehicle 1: motors stopped", M.MAV_SEVERITY_EMERGENCY)]
+        hb = None
+        for _ in range(20):  # HEARTBEAT at 1 Hz (sim), 4 Hz wall at --speed 4
+            hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=2)
+            if hb is not None and hb.get_srcSystem() == 2 and hb.get_srcComponent() == 1:
+                break
+        assert hb is not None and hb.system_status == M.MAV_STATE_FLIGHT_TERMINATION
+        assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        conn.mav.command_long_send(2, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack is not None and ack.result == M.MAV_RESULT_TEMPORARILY_REJECTED  # damaged
     finally:
         conn.close()
     mock.send_signal(signal.SIGINT)
@@ -97,3 +116,5 @@ def test_truth_contact_between_vehicles_is_reported(procs, free_udp_ports):
     out, _ = procs.output(mock)
     assert "contact at t=" in out and "between sysid 1 and 2" in out, out
     assert "contacts 1," in out.strip().splitlines()[-1]
+    assert "sysid 1: collision with sysid 2: motors stopped" in out, out
+    assert "sysid 2: collision with sysid 1: motors stopped" in out, out

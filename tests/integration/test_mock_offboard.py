@@ -245,3 +245,56 @@ def test_timesync_version_home_and_landed_state(procs, free_udp_ports, tmp_path)
                           M.MAV_LANDED_STATE_ON_GROUND], f"landed states {states}"
     finally:
         c.close()
+
+
+def test_attitude_offboard_landing_is_judged_by_thrust(procs, free_udp_ports, tmp_path):
+    """PX4's multicopter land detector (MulticopterLandDetector.cpp) judges from thrust and
+    motion, not height: a vehicle put down in attitude offboard on thrust 0.35 (below hover
+    0.5, above the ground-contact limit MPC_THR_MIN + 30 % of the way to hover = 0.234) is
+    not landed though it sits on the ground; on thrust 0.05 (below MPC_MANTHR_MIN + 0.01)
+    EXTENDED_SYS_STATE turns ON_GROUND after the three LNDMC_TRIG_TIME / 3 stages (1 s) and
+    the vehicle disarms COM_DISARM_LAND (2 s) later. Times are the vehicle's; the bounds
+    allow a tick of stamping skew (-0.05 s), the 20 Hz sampling of EXTENDED_SYS_STATE and
+    HEARTBEAT (+0.1 s) and a late client on a loaded machine (+0.3 s)."""
+    mock, c, truth = start(procs, free_udp_ports, tmp_path, "--speed", "2")
+    try:
+        for msgid in (M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, M.MAVLINK_MSG_ID_HEARTBEAT):
+            assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, 50_000) == M.MAV_RESULT_ACCEPTED
+        landed: list[tuple[int, int]] = []
+        disarmed_ms: list[int] = []
+
+        def watch(m) -> bool:  # type: ignore[no-untyped-def]
+            if m.get_type() == "EXTENDED_SYS_STATE" and (not landed or landed[-1][1] != m.landed_state):
+                landed.append((c.t_ms, m.landed_state))
+            if m.get_type() == "HEARTBEAT" and not c.armed and not disarmed_ms:
+                disarmed_ms.append(c.t_ms)
+            return False
+
+        def fly(thrust: float, seconds: float) -> None:
+            for _ in range(int(seconds * 20)):  # 20 Hz wall = 10 Hz of sim time
+                c.setpoint(thrust)
+                c.pump(0.05, watch)
+
+        c.setpoint(0.6)
+        assert c.set_mode(MODE_OFFBOARD) == M.MAV_RESULT_ACCEPTED
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        fly(0.6, 0.5)   # 1 s of sim time climbing
+        fly(0.35, 2.5)  # back down, then sitting on the ground on 0.35
+        assert c.armed and landed and landed[-1][1] == M.MAV_LANDED_STATE_IN_AIR, landed
+        t_low_ms = c.t_ms
+        fly(0.05, 2.5)  # landed after 1 s, disarmed 2 s later
+        assert disarmed_ms, "no auto-disarm after landing on low thrust"
+        t_ground_ms = next(t for t, state in landed if state == M.MAV_LANDED_STATE_ON_GROUND and t >= t_low_ms)
+        assert 1.0 - 0.05 <= (t_ground_ms - t_low_ms) / 1000 <= 1.0 + 0.1 + 0.3, landed
+        assert 2.0 - 0.05 <= (disarmed_ms[0] - t_ground_ms) / 1000 <= 2.0 + 0.1 + 0.3
+    finally:
+        c.close()
+    mock.send_signal(signal.SIGINT)
+    mock.wait(timeout=10)
+    with truth.open() as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["t_s"]) for r in rows])
+    alt = np.array([-float(r["z_m"]) for r in rows])
+    assert alt.max() > 0.5, "the vehicle never left the ground"
+    sitting = (t >= t_low_ms / 1000 - 0.5) & (t <= t_low_ms / 1000)
+    assert sitting.any() and np.all(alt[sitting] < 0.05), "it was not on the ground on thrust 0.35"

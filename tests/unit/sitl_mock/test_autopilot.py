@@ -11,6 +11,7 @@ tested one tick either side.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -37,6 +38,8 @@ ACCEPTED = MAV.MAV_RESULT_ACCEPTED
 REJECTED = MAV.MAV_RESULT_TEMPORARILY_REJECTED
 GROUND = VehicleView(np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
 AIR = VehicleView(np.array([0.0, 0.0, -5.0]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+TILTED = VehicleView(np.zeros(3), np.zeros(3), np.array([math.cos(math.radians(35.0)), math.sin(math.radians(35.0)), 0.0, 0.0]))
+"""On the ground rolled 70 deg: beyond MAX_ARM_TILT_DEG."""
 
 
 def from_client(msg, sysid: int = 245, compid: int = 190):
@@ -323,16 +326,15 @@ def test_failsafe_disarm_action():
     assert ap.update(last + 1.12, AIR).kind is ControlKind.OFF
 
 
-def test_arming_refused_when_not_ready():
+def test_force_arm_still_runs_the_preflight_checks():
     """A MAVLink arm with param2 21196 still runs the preflight checks (Commander.cpp:
     arm(reason, cmd.from_external || !forced)); only the forced disarm skips the landed
     check ("Disarming denied: not landed" otherwise)."""
     ap = make()
-    ap.update(0.02, AIR)  # in the air: not landed
+    ap.update(0.02, TILTED)
     assert result(ap.handle(arm(), 0.02)) == REJECTED
-    assert not ap.armed
-    assert ap.arming_check(0.02) == "Vehicle not landed"
     assert result(ap.handle(arm(1.0, 21196.0), 0.04)) == REJECTED and not ap.armed
+    assert texts(ap)[-2:] == ["Preflight Fail: Attitude failure (roll)", ARM_DENIED_TEXT]
     ap = _airborne_in_hold()
     assert result(ap.handle(arm(0.0), 10.0)) == REJECTED and ap.armed
     assert texts(ap) == ["Disarming denied: not landed"]
@@ -343,9 +345,7 @@ def test_tilted_vehicle_refuses_to_arm_and_clears_the_prearm_bit():
     """estimatorCheck-style attitude check: beyond MAX_ARM_TILT_DEG of roll the vehicle is not
     armable, and SYS_STATUS's PREARM_CHECK health bit (prearm_ok) says so."""
     ap = make()
-    roll = math.radians(70.0)
-    tilted = VehicleView(np.zeros(3), np.zeros(3), np.array([math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0]))
-    ap.update(0.02, tilted)
+    ap.update(0.02, TILTED)
     assert ap.arming_check(0.02) == "Attitude failure (roll)" and not ap.prearm_ok(0.02)
     assert result(ap.handle(arm(), 0.02)) == REJECTED
     ap.update(0.04, GROUND)
@@ -405,21 +405,41 @@ def test_takeoff_climbs_to_mis_takeoff_alt_then_loiters():
 
 
 def test_landing_detected_then_auto_disarm():
-    ap, last = _flying_offboard({"COM_DISARM_LAND": 2.0})
+    """AUTO.LAND: descent commanded; touchdown with the position loop's thrust at 0.2 (below
+    MPC_THR_MIN + 30 % of the way to hover = 0.234) gives ground contact after
+    LNDMC_TRIG_TIME / 3; the commander then cuts the thrust (PX4
+    limit_thrust_during_landing) and maybe landed, then landed, follow a third of a second
+    each (MulticopterLandDetector.cpp staged hysteresis); COM_DISARM_LAND 2 s later it
+    disarms. Times are on the 20 ms tick, one tick either side."""
+    ap, last = _flying_offboard({"COM_DISARM_LAND": 2.0, "LNDMC_TRIG_TIME": 0.9, "MPC_THR_MIN": 0.12})
     ap.handle(command(MAV.MAV_CMD_NAV_LAND), last)
     assert ap.mode == MODE_LAND
     ap.update(last + 0.02, AIR)
     assert ap.landed_state == LandedState.LANDING
-    t = last + 0.04
-    ap.update(t, GROUND)
-    assert not ap.landed, "landed reported before the 0.5 s confirmation"
-    ap.update(t + 0.5, GROUND)
-    assert ap.landed and ap.landed_state == LandedState.ON_GROUND
-    assert ap.update(t + 0.52, GROUND).kind is ControlKind.IDLE
-    ap.update(t + 0.5 + 1.98, GROUND)
-    assert ap.armed
-    ap.update(t + 0.5 + 2.0, GROUND)
-    assert not ap.armed
+
+    on_ground = VehicleView(np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+    t0 = last + 0.04
+    thrust = 0.2  # the position loop's thrust at touchdown, until the commander cuts it
+    seen: dict[str, float] = {}
+    for k in range(200):
+        t = round(t0 + 0.02 * k, 6)
+        cmd = ap.update(t, replace(on_ground, thrust_norm=thrust))
+        if cmd.kind is ControlKind.IDLE and "cut" not in seen:
+            seen["cut"] = t
+        thrust = 0.0 if cmd.kind is ControlKind.IDLE else 0.2  # what the world flies next tick
+        if ap.landed and "landed" not in seen:
+            seen["landed"] = t
+            assert ap.landed_state == LandedState.ON_GROUND
+        if not ap.armed:
+            seen["disarmed"] = t
+            break
+        if "landed" not in seen:
+            assert ap.landed_state == LandedState.LANDING
+    stage_s = 0.9 / 3
+    assert seen["cut"] == pytest.approx(t0 + stage_s, abs=1e-6)  # ground contact
+    # maybe landed: the zero thrust is flown from the tick after the cut, then two stages
+    assert seen["landed"] == pytest.approx(seen["cut"] + 0.02 + 2 * stage_s, abs=1e-6)
+    assert seen["disarmed"] == pytest.approx(seen["landed"] + 2.0, abs=1e-6)
 
 
 def test_preflight_auto_disarm_without_takeoff():
@@ -748,7 +768,22 @@ def test_mission_start_arms_and_starts():
 
 def test_mission_start_refused_when_arming_fails():
     ap = _with_mission(1)
-    ap.update(0.02, AIR)  # not landed: the preflight checks fail
+    ap.update(0.02, TILTED)  # the preflight checks fail
     assert result(ap.handle(command(MAV.MAV_CMD_MISSION_START, 0.0, 0.0), 0.04)) == REJECTED
     assert not ap.armed
     assert texts(ap)[-1] == "Switching to Mission is currently not available"
+
+
+def test_collision_stops_the_motors_for_good_and_says_so():
+    """A collision (the world's truth contact) damages the vehicle as a crash would: motors
+    off for good (it falls), disarmed, MAV_STATE_FLIGHT_TERMINATION in HEARTBEAT, an
+    EMERGENCY STATUSTEXT, and no arming afterwards even back on the ground."""
+    ap = _airborne_in_hold()
+    ap.collide(10.0, 2)
+    assert not ap.armed and ap.damaged
+    assert ap.update(10.02, AIR).kind is ControlKind.OFF
+    assert ap.system_status == MAV.MAV_STATE_FLIGHT_TERMINATION
+    assert (MAV.MAV_SEVERITY_EMERGENCY, "Collision with vehicle 2: motors stopped") in ap.statustexts
+    ap.update(12.0, GROUND)
+    assert result(ap.handle(arm(), 12.0)) == REJECTED
+    assert ap.arming_check(12.0) == "Vehicle damaged in a collision" and not ap.prearm_ok(12.0)
