@@ -86,9 +86,13 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )
-"""AUTOPILOT_VERSION.capabilities; MISSION_INT is required by MAVSDK (PX4_NOTES)."""
+"""AUTOPILOT_VERSION.capabilities: what the mock serves (MISSION_INT is required by MAVSDK,
+PX4_NOTES; fence and rally plans are stored and served by the mission server). Not FTP:
+the mock answers MAVLink FTP with a NAK only (sitl_mock.ftp_server)."""
 
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
 """PX4 v1.15.0 release, encoded major<<24 | minor<<16 | patch<<8 | type (255 = release)."""

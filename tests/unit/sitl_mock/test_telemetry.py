@@ -10,6 +10,7 @@ Counts over 60 s are exact: every interval divides 60 s into whole sends.
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 
 import pytest
 
@@ -146,6 +147,28 @@ def test_health_bits_mavsdk_needs():
     assert gps.fix_type == MAV.GPS_FIX_TYPE_3D_FIX
     av = roundtrip(MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     assert av.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+
+
+def test_prearm_bit_follows_the_commander_and_geofence_is_healthy():
+    """PX4 SYS_STATUS.hpp: PREARM_CHECK healthy only while the vehicle could arm in its mode
+    (can_arm_mode_flags). The geofence health bit is set with no fence present (PX4 leaves it
+    clear; MAVProxy's fence module then announces a breach that is not there)."""
+    s, st = sample()
+    tel = Telemetry(ONBOARD_RATES_HZ)
+    ok = tel.build(MAV.MAVLINK_MSG_ID_SYS_STATUS, s, replace(st, prearm_ok=True)).onboard_control_sensors_health
+    assert ok & MAV.MAV_SYS_STATUS_PREARM_CHECK and ok & MAV.MAV_SYS_STATUS_GEOFENCE
+    bad = tel.build(MAV.MAVLINK_MSG_ID_SYS_STATUS, s, replace(st, prearm_ok=False)).onboard_control_sensors_health
+    assert not bad & MAV.MAV_SYS_STATUS_PREARM_CHECK and bad | MAV.MAV_SYS_STATUS_PREARM_CHECK == ok
+
+
+def test_capabilities_say_what_the_mock_serves():
+    """SET_POSITION_TARGET_GLOBAL_INT is flown, fence and rally plans are served; MAVLink FTP
+    is only refused (NAK), so its bit stays clear."""
+    caps = roundtrip(MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION).capabilities
+    for bit in (MAV.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT, MAV.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE,
+                MAV.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY):
+        assert caps & bit
+    assert not caps & MAV.MAV_PROTOCOL_CAPABILITY_FTP
 
 
 def test_timesync_reply_mirrors_ts1():
