@@ -44,7 +44,7 @@ def build_method(name: str, cfg: FlightConfig) -> Method:
     if name == "tracking":
         return Tracking(gains)
     if name == "orca":
-        return Orca(OrcaParams(radius_m=r, neighbour_dist_m=d_c, max_speed_m_s=cfg.ctrl.max_speed_m_s, max_accel_m_s2=a_max))
+        return Orca(OrcaParams(radius_m=r, neighbour_dist_m=d_c, max_speed_m_s=cfg.ctrl.max_speed_m_s), gains)
     if name == "cbf":
         return Cbf(CbfParams(radius_m=r, max_accel_m_s2=a_max, sensing_radius_m=d_c), gains)
     raise UnknownMethod(f"method {name!r}: expected one of {METHODS}")

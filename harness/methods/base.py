@@ -2,9 +2,10 @@
 
 A method is a pure object with one contract,
 
-    accel_ned(ref, pos_ned_m, vel_ned_m_s, nbr) -> MethodCommand
+    accel_ned(t_s, ref, pos_ned_m, vel_ned_m_s, nbr) -> MethodCommand
 
-``ref`` the reference point the agent flies (companion.reference_source.RefPoint, mission
+``t_s`` the vehicle time of the step (a method with state, e.g. an integral, is one object
+per agent), ``ref`` the reference point the agent flies (companion.reference_source.RefPoint, mission
 frame NED), ``pos_ned_m``/``vel_ned_m_s`` the agent's own EKF estimate in the mission frame,
 ``nbr`` the neighbour table's prediction (companion.neighbours.NeighbourView: the swarm bus's
 reports, stale ones with a widened radius). It returns the acceleration the rotors should
@@ -60,7 +61,7 @@ class Method(Protocol):
 
     name: str
 
-    def accel_ned(self, ref: RefPoint, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
+    def accel_ned(self, t_s: float, ref: RefPoint, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
                   nbr: NeighbourView) -> MethodCommand: ...
 
 
@@ -133,7 +134,7 @@ class MethodAgent(RecordingMixin, Agent):
         R = est.R_ned_frd
         pos = self._pos_mission(est)
         view = self.table.view(self.utc(t_s) or 0.0)
-        cmd = self.method.accel_ned(ref, pos, est.vel_ned_m_s, view)
+        cmd = self.method.accel_ned(t_s, ref, pos, est.vel_ned_m_s, view)
         u_lin_frd = R.T @ (np.asarray(cmd.accel_ned_m_s2, float) - G0_M_S2 * E3_NED)
         J = cfg.ctrl.inertia_kg_m2
         yaw_gain = cfg.ctrl.gain_K / (J[2] * cfg.ctrl.damping_rot_1_s)  # the gain Agent._fly gives law_to_quad

@@ -44,7 +44,7 @@ from scipy import sparse
 from companion.neighbours import NeighbourView
 from companion.reference_source import RefPoint
 from harness.methods.base import MethodCommand
-from harness.methods.tracking import TrackingGains, tracking_accel
+from harness.methods.tracking import TrackingGains, VelocityLoop, tracking_setpoint
 
 SQRT_FLOOR_M2_S2 = 1e-6
 """Floor under 2 A (d - D_s) in the barrier's square root: h stays finite at d = D_s."""
@@ -125,18 +125,21 @@ def solve_qp(a_nom: np.ndarray, C: np.ndarray, b: np.ndarray, box_m_s2: float, s
     return QpSolution(np.asarray(res.x[:3], float), float(np.max(res.x[3:], initial=0.0)), True)
 
 
-@dataclass(frozen=True)
 class Cbf:
-    """Tracking + CBF-QP safety filter (module docstring)."""
+    """Tracking + CBF-QP safety filter (module docstring); one per agent (the loop's integral)."""
 
-    params: CbfParams = CbfParams()
-    gains: TrackingGains = TrackingGains()
-    name: str = "cbf"
+    name = "cbf"
 
-    def accel_ned(self, ref: RefPoint, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
+    def __init__(self, params: CbfParams = CbfParams(), gains: TrackingGains = TrackingGains()) -> None:
+        self.params = params
+        self.gains = gains
+        self.loop = VelocityLoop(gains)
+
+    def accel_ned(self, t_s: float, ref: RefPoint, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
                   nbr: NeighbourView) -> MethodCommand:
         p = self.params
-        a_nom = tracking_accel(ref.pos_ned_m, ref.vel_ned_m_s, ref.acc_ned_m_s2, pos_ned_m, vel_ned_m_s, self.gains)
+        v_sp = tracking_setpoint(ref.pos_ned_m, ref.vel_ned_m_s, pos_ned_m, self.gains)
+        a_nom = self.loop.accel(t_s, v_sp, vel_ned_m_s, ref.acc_ned_m_s2)
         box = p.max_accel_m_s2
         alpha = p.braking_frac * box
         a_nom = np.clip(a_nom, -box, box)

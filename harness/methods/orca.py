@@ -12,13 +12,14 @@ reference point,
 one ORCA step gives the new velocity v_orca (the velocity closest to v_pref outside every
 neighbour's truncated velocity obstacle, each avoided half), and the vehicle tracks it:
 
-    a = sat(a_ref + K_v (v_orca - v), a_max).
+    a = sat(a_ref + K_v (v_orca - v) + K_i integral(v_orca - v) dt, a_max)
+
+(harness.methods.tracking.VelocityLoop, PX4's velocity loop with its integral).
 
 Radii: r_i = safety_distance / 2 (the paper's 1.5 m between centres, as our law keeps), a
 stale neighbour's widened by the table's growth. Time horizon 2 s: the time in which
 the fastest closing of the scenarios (two agents at 4 m/s) crosses the 8 m sensing radius.
-Gains: k_p = PX4's MPC_XY_P, K_v = PX4's MPC_XY_VEL_P_ACC / MPC_Z_VEL_P_ACC
-(harness.methods.tracking). What ORCA does not model: the vehicle's acceleration limits and
+Gains: PX4's defaults (harness.methods.tracking.TrackingGains). What ORCA does not model: the vehicle's acceleration limits and
 lag (it assumes the new velocity is reached within one step).
 """
 
@@ -32,13 +33,7 @@ import rvo23d
 from companion.neighbours import NeighbourView
 from companion.reference_source import RefPoint
 from harness.methods.base import MethodCommand
-from harness.methods.tracking import (
-    MPC_XY_P_1_S,
-    MPC_XY_VEL_P_ACC_1_S,
-    MPC_Z_P_1_S,
-    MPC_Z_VEL_P_ACC_1_S,
-    clip_norm,
-)
+from harness.methods.tracking import TrackingGains, VelocityLoop, clip_norm, tracking_setpoint
 
 
 @dataclass(frozen=True)
@@ -51,13 +46,10 @@ class OrcaParams:
     max_neighbours: int = 10
     max_speed_m_s: float = 8.0  # the airframe's max_speed_m_s
     time_step_s: float = 0.02  # one control tick (50 Hz)
-    kp_pos_1_s: tuple[float, float, float] = (MPC_XY_P_1_S, MPC_XY_P_1_S, MPC_Z_P_1_S)
-    kv_1_s: tuple[float, float, float] = (MPC_XY_VEL_P_ACC_1_S, MPC_XY_VEL_P_ACC_1_S, MPC_Z_VEL_P_ACC_1_S)
-    max_accel_m_s2: float = 4.0  # the airframe's max_accel_m_s2
 
     def __post_init__(self) -> None:
-        if min(self.radius_m, self.time_horizon_s, self.neighbour_dist_m, self.max_speed_m_s, self.time_step_s,
-               self.max_accel_m_s2) <= 0 or self.max_neighbours < 1:
+        if min(self.radius_m, self.time_horizon_s, self.neighbour_dist_m, self.max_speed_m_s,
+               self.time_step_s) <= 0 or self.max_neighbours < 1:
             raise ValueError("ORCA parameters must be positive")
 
 
@@ -75,18 +67,20 @@ def orca_velocity(pos: np.ndarray, vel: np.ndarray, v_pref: np.ndarray, nbr_pos:
     return np.array(sim.getAgentVelocity(me), float)
 
 
-@dataclass(frozen=True)
 class Orca:
-    """ORCA-3D + velocity tracking (module docstring)."""
+    """ORCA-3D + velocity tracking (module docstring); one per agent (the loop's integral)."""
 
-    params: OrcaParams = OrcaParams()
-    name: str = "orca"
+    name = "orca"
 
-    def accel_ned(self, ref: RefPoint, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
+    def __init__(self, params: OrcaParams = OrcaParams(), gains: TrackingGains = TrackingGains()) -> None:
+        self.params = params
+        self.gains = gains
+        self.loop = VelocityLoop(gains)
+
+    def accel_ned(self, t_s: float, ref: RefPoint, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
                   nbr: NeighbourView) -> MethodCommand:
         p = self.params
-        v_pref = clip_norm(ref.vel_ned_m_s + np.asarray(p.kp_pos_1_s) * (ref.pos_ned_m - pos_ned_m), p.max_speed_m_s)
+        v_pref = clip_norm(tracking_setpoint(ref.pos_ned_m, ref.vel_ned_m_s, pos_ned_m, self.gains), p.max_speed_m_s)
         v_new = orca_velocity(pos_ned_m, vel_ned_m_s, v_pref, nbr.pos_ned_m, nbr.vel_ned_m_s,
                               p.radius_m + nbr.radius_growth_m, p)
-        a = ref.acc_ned_m_s2 + np.asarray(p.kv_1_s) * (v_new - vel_ned_m_s)
-        return MethodCommand(clip_norm(a, p.max_accel_m_s2))
+        return MethodCommand(self.loop.accel(t_s, v_new, vel_ned_m_s, ref.acc_ned_m_s2))

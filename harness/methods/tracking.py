@@ -2,14 +2,17 @@
 
 A position-velocity tracking controller with acceleration feed-forward (the outer loop of a
 geometric tracking controller, Lee, Leok and McClamroch 2010; the attitude part is the
-companion's quadrotor mapping):
+companion's quadrotor mapping), in PX4's multicopter position controller's form and with its
+default gains:
 
-    a = a_ref + K_p (p_ref - p) + K_d (v_ref - v),   |a| <= a_max
+    v_sp = v_ref + K_p (p_ref - p),
+    a = sat(a_ref + K_v (v_sp - v) + K_i integral(v_sp - v) dt, a_max),
 
-per axis gains from PX4's multicopter position controller defaults, written as one loop:
-PX4 flies v_sp = v_ref + MPC_XY_P (p_ref - p), a = a_ref + MPC_XY_VEL_P_ACC (v_sp - v), so
-K_p = MPC_XY_P x MPC_XY_VEL_P_ACC and K_d = MPC_XY_VEL_P_ACC (MPC_Z_* vertically).
-Neighbours are ignored.
+K_p = MPC_XY_P / MPC_Z_P, K_v = MPC_XY_VEL_P_ACC / MPC_Z_VEL_P_ACC, K_i = MPC_XY_VEL_I_ACC /
+MPC_Z_VEL_I_ACC per axis. The integral (each axis's contribution clamped to a_max, PX4's
+anti-windup) holds the vehicle on its target against a steady wind or force: without it the
+paper's 5 m/s gust and force step left each vehicle 1-1.5 m off its goal (measured, the
+paper's hop). Neighbours are ignored.
 """
 
 from __future__ import annotations
@@ -26,18 +29,22 @@ MPC_XY_P_1_S = 0.95  # PX4 default
 MPC_XY_VEL_P_ACC_1_S = 1.8  # PX4 default
 MPC_Z_P_1_S = 1.0  # PX4 default
 MPC_Z_VEL_P_ACC_1_S = 4.0  # PX4 default
+MPC_XY_VEL_I_ACC_1_S2 = 0.4  # PX4 default
+MPC_Z_VEL_I_ACC_1_S2 = 2.0  # PX4 default
+MAX_INTEGRATION_STEP_S = 0.1  # a longer gap between steps (a pause of the stream) is not integrated over
 
 
 @dataclass(frozen=True)
 class TrackingGains:
     """Per-axis gains (N, E, D) and the acceleration limit."""
 
-    kp_1_s2: tuple[float, float, float] = (MPC_XY_P_1_S * MPC_XY_VEL_P_ACC_1_S,) * 2 + (MPC_Z_P_1_S * MPC_Z_VEL_P_ACC_1_S,)
-    kd_1_s: tuple[float, float, float] = (MPC_XY_VEL_P_ACC_1_S,) * 2 + (MPC_Z_VEL_P_ACC_1_S,)
+    kp_1_s: tuple[float, float, float] = (MPC_XY_P_1_S, MPC_XY_P_1_S, MPC_Z_P_1_S)
+    kv_1_s: tuple[float, float, float] = (MPC_XY_VEL_P_ACC_1_S, MPC_XY_VEL_P_ACC_1_S, MPC_Z_VEL_P_ACC_1_S)
+    ki_1_s2: tuple[float, float, float] = (MPC_XY_VEL_I_ACC_1_S2, MPC_XY_VEL_I_ACC_1_S2, MPC_Z_VEL_I_ACC_1_S2)
     max_accel_m_s2: float = 4.0  # the airframe's max_accel_m_s2 (the mission file gives it)
 
     def __post_init__(self) -> None:
-        if min(self.kp_1_s2) <= 0 or min(self.kd_1_s) <= 0 or self.max_accel_m_s2 <= 0:
+        if min(self.kp_1_s) <= 0 or min(self.kv_1_s) <= 0 or min(self.ki_1_s2) < 0 or self.max_accel_m_s2 <= 0:
             raise ValueError("tracking gains and the acceleration limit must be positive")
 
 
@@ -47,21 +54,43 @@ def clip_norm(a: np.ndarray, limit: float) -> np.ndarray:
     return a * (limit / n) if n > limit else a
 
 
-def tracking_accel(ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, pos: np.ndarray,
-                   vel: np.ndarray, gains: TrackingGains) -> np.ndarray:
-    """The tracking law (module docstring), NED [m/s^2], saturated."""
-    a = ref_acc + np.asarray(gains.kp_1_s2) * (ref_pos - pos) + np.asarray(gains.kd_1_s) * (ref_vel - vel)
-    return clip_norm(a, gains.max_accel_m_s2)
+class VelocityLoop:
+    """The velocity loop with its integral: a = a_ff + K_v e + K_i integral(e) (module docstring).
+
+    One per agent (it holds the integral); ``t_s`` the vehicle time of the step.
+    """
+
+    def __init__(self, gains: TrackingGains) -> None:
+        self.gains = gains
+        self.integral_m_s2 = np.zeros(3)  # K_i integral(e) dt, per axis
+        self._t_s: float | None = None
+
+    def accel(self, t_s: float, v_sp: np.ndarray, vel: np.ndarray, a_ff: np.ndarray) -> np.ndarray:
+        g = self.gains
+        e = np.asarray(v_sp, float) - np.asarray(vel, float)
+        if self._t_s is not None:
+            dt = min(max(t_s - self._t_s, 0.0), MAX_INTEGRATION_STEP_S)
+            self.integral_m_s2 = np.clip(self.integral_m_s2 + np.asarray(g.ki_1_s2) * e * dt,
+                                         -g.max_accel_m_s2, g.max_accel_m_s2)
+        self._t_s = t_s
+        return clip_norm(np.asarray(a_ff, float) + np.asarray(g.kv_1_s) * e + self.integral_m_s2, g.max_accel_m_s2)
 
 
-@dataclass(frozen=True)
+def tracking_setpoint(ref_pos: np.ndarray, ref_vel: np.ndarray, pos: np.ndarray, gains: TrackingGains) -> np.ndarray:
+    """v_sp = v_ref + K_p (p_ref - p) [m/s]."""
+    return np.asarray(ref_vel, float) + np.asarray(gains.kp_1_s) * (np.asarray(ref_pos, float) - np.asarray(pos, float))
+
+
 class Tracking:
-    """The floor: track the reference, no avoidance."""
+    """The floor: track the reference, no avoidance (one per agent: it holds the integral)."""
 
-    gains: TrackingGains = TrackingGains()
-    name: str = "tracking"
+    name = "tracking"
 
-    def accel_ned(self, ref: RefPoint, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
+    def __init__(self, gains: TrackingGains = TrackingGains()) -> None:
+        self.gains = gains
+        self.loop = VelocityLoop(gains)
+
+    def accel_ned(self, t_s: float, ref: RefPoint, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
                   nbr: NeighbourView) -> MethodCommand:
-        return MethodCommand(tracking_accel(ref.pos_ned_m, ref.vel_ned_m_s, ref.acc_ned_m_s2, pos_ned_m,
-                                            vel_ned_m_s, self.gains))
+        v_sp = tracking_setpoint(ref.pos_ned_m, ref.vel_ned_m_s, pos_ned_m, self.gains)
+        return MethodCommand(self.loop.accel(t_s, v_sp, vel_ned_m_s, ref.acc_ned_m_s2))

@@ -25,7 +25,7 @@ from harness.methods import METHODS, UnknownMethod, agent_factory
 from harness.methods.base import heading_gradient
 from harness.methods.cbf import CbfParams, barrier, barrier_row, solve_qp
 from harness.methods.orca import OrcaParams, orca_velocity
-from harness.methods.tracking import TrackingGains, tracking_accel
+from harness.methods.tracking import TrackingGains, VelocityLoop, tracking_setpoint
 
 
 def orca_headon_closed_form(d: float, v: float, R: float, tau: float) -> float:
@@ -116,9 +116,24 @@ def test_qp_relaxes_rows_the_box_cannot_meet() -> None:
 def test_tracking_is_feed_forward_at_zero_error_and_saturates() -> None:
     g = TrackingGains(max_accel_m_s2=4.0)
     p, v, a = np.array([1.0, 2, -3]), np.array([0.5, 0, 0]), np.array([0.1, -0.2, 0.3])
-    np.testing.assert_allclose(tracking_accel(p, v, a, p, v, g), a, atol=1e-15)
-    far = tracking_accel(p + np.array([100.0, 0, 0]), v, a, p, v, g)
+    loop = VelocityLoop(g)
+    np.testing.assert_allclose(loop.accel(0.0, tracking_setpoint(p, v, p, g), v, a), a, atol=1e-15)
+    far = VelocityLoop(g).accel(0.0, tracking_setpoint(p + np.array([100.0, 0, 0]), v, p, g), v, a)
     assert np.linalg.norm(far) == pytest.approx(4.0, rel=1e-12)
+
+
+def test_velocity_integral_closed_form_and_clamp() -> None:
+    """A constant velocity error e for T s: the integral term is K_i e T (exact for the rectangle
+    rule on a constant), per axis clamped to a_max (PX4's anti-windup)."""
+    g = TrackingGains(max_accel_m_s2=4.0)
+    loop = VelocityLoop(g)
+    e = np.array([0.5, -0.25, 0.1])
+    for k in range(101):  # 100 steps of 20 ms: T = 2 s
+        loop.accel(0.02 * k, e, np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(loop.integral_m_s2, np.asarray(g.ki_1_s2) * e * 2.0, rtol=1e-9)
+    for k in range(101, 5000):
+        loop.accel(0.02 * k, e, np.zeros(3), np.zeros(3))
+    assert loop.integral_m_s2[2] == pytest.approx(4.0)  # 2.0 x 0.1 x 98 s > 4: clamped
 
 
 @pytest.mark.parametrize("yaw_meas,yaw_ref", [(0.0, 0.3), (1.0, 0.6), (3.0, -3.0), (-0.5, -0.45)])
