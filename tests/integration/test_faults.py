@@ -71,6 +71,10 @@ AT_TARGET_M = 0.5
 AT_REST_M_S = 0.3
 HOLD_ON_LOSS = ("--param", "COM_OBL_RC_ACT=5")
 WALL_LIMIT_S = 240.0
+GCS_STAMP_S = 0.1 + TICK_S
+"""How far a GCS-side stamp may lag the vehicle's time: messages without a time (HEARTBEAT,
+COMMAND_ACK) take the time_boot_ms of the last one with it, the fastest such stream on the
+mock's GCS link being ATTITUDE_QUATERNION at 10 Hz."""
 
 
 def _load(name: str):  # type: ignore[no-untyped-def]
@@ -138,7 +142,7 @@ class Gcs:
         the vehicle acted on it (the truth log a test follows lags the sim by up to its
         0.5 s wall flush, so the sim time an action was sent at is only a lower bound)."""
         for t, cmd, result in self.acks:
-            if cmd == command and result == 0 and t >= after_s - TICK_S:
+            if cmd == command and result == 0 and t >= after_s - GCS_STAMP_S:
                 return t
         raise AssertionError(f"no accepted ack of command {command} after t={after_s:.2f} s: {self.acks[-5:]}")
 
@@ -447,7 +451,7 @@ def test_vehicle_link_lost_3_s_failsafe_then_reengages_only_when_told(procs, tmp
     assert "yielded" in phases and phases.index("yielded") < len(phases) - 1
     t = c2["t_s"]
     yielded_t = t[[p == "yielded" for p in phases]]
-    assert yielded_t.max() <= told_at + 1.0 + 2 * TICK_S  # re-engaged at the next HEARTBEAT (1 Hz)
+    assert yielded_t.max() <= told_at + GCS_STAMP_S + 1.0 + TICK_S  # re-engaged at the next HEARTBEAT (1 Hz)
     sep = assert_safe(run)
     bad = [b for b in flight.check_hops_at_rest(run.out, MISSION) if "hop 1" in b]
     assert not bad, bad
