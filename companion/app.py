@@ -24,6 +24,7 @@ from companion.config import FlightConfig, from_mission
 from companion.link.connection import LinkError, open_connection, parse_connection, wait_vehicle_heartbeat
 from companion.link.offboard import SequenceConfig, VehicleStatus
 from companion.link.plausibility import InputGate
+from companion.link.signing import SigningGuard, SigningKey, sign_mavfile
 from companion.link.swarm_bus import DEFAULT_SWARM, SwarmBus, parse_swarm
 from companion.link.tlog import TlogWriter
 from companion.link.vehicle_link import VehicleLink
@@ -73,6 +74,8 @@ class CompanionConfig:
     tlog: Path | None = None
     live: bool = False
     """Rich live status screen (a terminal); otherwise plain lines."""
+    signing_key: SigningKey | None = None
+    """MAVLink 2 signing of the vehicle link and the swarm bus (companion.link.signing)."""
 
 
 class MissionFetchError(Exception):
@@ -214,9 +217,16 @@ class Companion:
             except MissionError as exc:
                 raise MissionFetchError(str(exc).splitlines()[0]) from None
         conn = open_connection(spec, source_system=cfg.vehicle_sysid or 1, source_component=COMPID_ONBOARD_COMPUTER)
+        self.link_guard: SigningGuard | None = None
+        if cfg.signing_key is not None:
+            self.link_guard = sign_mavfile(conn, cfg.signing_key)
+            self.report(f"MAVLink 2 signing on (key id {cfg.signing_key.fingerprint})")
         try:
             self.report(f"waiting for a vehicle heartbeat on {cfg.connect} ...")
-            ident = wait_vehicle_heartbeat(conn, cfg.heartbeat_timeout_s, cfg.vehicle_sysid)
+            try:
+                ident = wait_vehicle_heartbeat(conn, cfg.heartbeat_timeout_s, cfg.vehicle_sysid)
+            except LinkError as exc:
+                raise LinkError(f"{exc}{self.link_guard.hint() if self.link_guard else ''}") from None
             conn.mav.srcSystem = ident.sysid
             tlog = TlogWriter(cfg.tlog) if cfg.tlog is not None else None
             try:
@@ -254,7 +264,7 @@ class Companion:
             schedule = fetch_own_schedule(conn, ident.sysid, mission, cfg.mission_file, self.report)
         bus = None
         if mission is not None and len(mission.sysids) > 1:
-            bus = SwarmBus(parse_swarm(cfg.swarm), ident.sysid, mission.sysids)
+            bus = SwarmBus(parse_swarm(cfg.swarm), ident.sysid, mission.sysids, cfg.signing_key)
             self.report(f"swarm bus {cfg.swarm}: peers {list(bus.peers)}")
         gate = InputGate(autopilot=ident.autopilot, vehicle_type=ident.vehicle_type)
         try:
@@ -358,6 +368,11 @@ class Pump:
         lc = self.link.counters
         parts = [f"bad_frames {lc.bad_frames}", f"other_source {lc.other_source}"]
         parts += [f"{k} {v}" for k, v in sorted(self.gate.counts.items())]
+        guard = getattr(self.comp, "link_guard", None)
+        if guard is not None:
+            parts += [f"link_{k} {v}" for k, v in guard.rejected.items()]
+        if guard is not None and self.bus is not None:
+            parts += [f"bus_{k} {getattr(self.bus.counters, k)}" for k in guard.rejected]
         if self.agent is not None:
             ekf = self.agent.ekf.counters
             parts += [f"ekf_{k} {v}" for k, v in ekf.__dict__.items() if k.startswith(("rejected", "gate_", "restarts"))

@@ -87,14 +87,21 @@ def _config(args: argparse.Namespace) -> ProtocolConfig:
 
 
 def _connect(args: argparse.Namespace, sysids: list[int]):  # type: ignore[no-untyped-def]
+    from companion.link.signing import SigningKeyError, parse_signing_key
     from mission.transfer import LinkError, open_gcs, wait_vehicles
-    conn = open_gcs(args.connect)
+    try:
+        key = parse_signing_key(args.signing_key) if args.signing_key is not None else None
+    except SigningKeyError as exc:
+        raise UsageError(f"mission: {exc}") from None
+    conn = open_gcs(args.connect, signing_key=key)
     seen = wait_vehicles(conn, sysids, args.wait_s)
     missing = sorted(set(sysids) - seen)
     if missing:
         conn.close()
+        guard = getattr(conn, "signing_guard", None)
         raise LinkError(f"vehicle {', '.join(map(str, missing))} not heard on {args.connect} within "
-                        f"{args.wait_s:g} s; is sitl-mock (or the vehicle) running and sending there?")
+                        f"{args.wait_s:g} s; is sitl-mock (or the vehicle) running and sending there?"
+                        + (guard.hint() if guard is not None else ""))
     return conn
 
 
@@ -191,6 +198,9 @@ def _link_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--retries", type=int, default=5, help="resends per step before giving up (MAVLink default 5)")
     p.add_argument("-v", "--verbose", action="store_true", help="show transfer progress")
     p.add_argument("--debug", action="store_true", help="log every mission message sent and received (stderr)")
+    p.add_argument("--signing-key", default=None, metavar="FILE|HEX",
+                   help="MAVLink 2 signing: a file holding the 32-byte key (raw or 64 hex digits; prefer a "
+                        "file: a HEX argument shows in process listings) or 64 hex digits")
 
 
 def build_parser() -> argparse.ArgumentParser:

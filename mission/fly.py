@@ -58,6 +58,7 @@ class FlyOptions:
     start: str = "operator"  # "operator": t0 given to every companion and the mock; "agree": over the swarm bus
     utc_epoch_s: int | None = None  # the mock's simulated UTC at sim time 0 (None: now, whole seconds)
     clock: str = "lockstep"  # or "realtime"
+    signing_key_file: Path | None = None  # MAVLink 2 signing of every link: each process reads this file
 
 
 @dataclass
@@ -143,10 +144,11 @@ def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) ->
         x, y, _ = v.start_ned
         starts.append(f"--start-ned={x:.3f},{y:.3f},0,{v.start_yaw_deg:.2f}")  # '=': values may start with '-' 
     clock = ["--clock", "lockstep", "--lockstep-wait-clients", str(n)] if opt.clock == "lockstep" else ["--clock", "realtime"]
+    signing = [] if opt.signing_key_file is None else ["--signing-key", str(opt.signing_key_file)]
     mock_cmd = [*script_command("sitl-mock"), "--mission", str(opt.mission_file), *clock, "--seed", str(opt.seed), "--noise", opt.noise,
                 "--api-port-base", str(api), "--api-local-port-base", "0", "--gcs-port", str(gcs),
                 "--gcs-local-port-base", "0", "--truth-log", str(truth), "--duration-s", f"{duration:g}",
-                *starts, *timing, *opt.mock_args]
+                *starts, *timing, *signing, *opt.mock_args]
     procs: dict[str, _Proc] = {}
     t_wall0 = time.monotonic()
     died: list[str] = []
@@ -154,7 +156,8 @@ def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) ->
         procs["sitl-mock"] = _Proc("sitl-mock", mock_cmd, out / "sitl-mock.log")
         time.sleep(0.5)
         up = subprocess.run([*script_command("mission"), "upload", str(opt.mission_file), "--connect",
-                             f"udpin:127.0.0.1:{gcs}", "--wait-s", "20"], capture_output=True, text=True, timeout=120)
+                             f"udpin:127.0.0.1:{gcs}", "--wait-s", "20", *signing], capture_output=True, text=True,
+                            timeout=120)
         (out / "upload.log").write_text(up.stdout + up.stderr)
         if up.returncode != 0:
             raise FlyError(f"mission upload failed (exit {up.returncode}): {(up.stdout + up.stderr).strip()[-500:]}")
@@ -162,7 +165,7 @@ def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) ->
             s = v.sysid
             args = [*script_command("companion"), "--connect", f"udpin:127.0.0.1:{api + s - 1}", "--sysid", str(s),
                     "--mission", str(opt.mission_file), "--swarm", f"mcast:239.255.76.67:{bus}",
-                    "--log-dir", str(out), "--plain"]
+                    "--log-dir", str(out), "--plain", *signing]
             if opt.gp is not None:
                 args += ["--gp", opt.gp]
             if not opt.camera:

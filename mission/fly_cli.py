@@ -52,6 +52,9 @@ def add_fly_parser(sub) -> None:  # type: ignore[no-untyped-def]
     f.add_argument("--ablations", action="store_true",
                    help="fly the ablations side by side (GP off / on / the mission's switch-on; camera term off) "
                         "into DIR/<variant>, with DIR/comparison.json and comparison.html")
+    f.add_argument("--signing-key", default=None, metavar="FILE|HEX",
+                   help="--sitl: MAVLink 2 signing of every link (mock, companions, their swarm bus, the upload); "
+                        "the processes get a key file, never the key: with HEX, a 0600 temporary file deleted after the run")
     f.set_defaults(func=cmd_fly)
 
 
@@ -78,6 +81,32 @@ def _separation_line(rep: dict, safety_m: float) -> str:
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
+    """``mission fly``; with --signing-key HEX the children read a temporary 0600 key file,
+    deleted when the flights end."""
+    from companion.link.signing import SigningKeyError, parse_signing_key, write_key_file
+    from mission.cli import _err
+
+    if args.signing_key is None:
+        return _cmd_fly(args, None)
+    if args.harness:
+        _err("mission fly: --signing-key signs MAVLink links; --harness has none (use --sitl)")
+        return EXIT_INVALID
+    try:
+        key = parse_signing_key(args.signing_key)
+    except SigningKeyError as exc:
+        _err(f"mission fly: {exc}")
+        return EXIT_INVALID
+    given = Path(args.signing_key)
+    if given.is_file():
+        return _cmd_fly(args, given.resolve())
+    key_file = write_key_file(key)
+    try:
+        return _cmd_fly(args, key_file)
+    finally:
+        key_file.unlink(missing_ok=True)
+
+
+def _cmd_fly(args: argparse.Namespace, signing_key_file: Path | None) -> int:
     from companion.config import ConfigError, parse_gp_mode
     from mission.cli import _err, _load_valid, _out
 
@@ -108,7 +137,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         runs = [(None if len(seeds) == 1 else f"seed_{seed}", seed, args.gp, not args.no_camera_term) for seed in seeds]
     total = args.duration_s or (mission.end_s + 60.0)
     jobs = [RunJob("harness" if args.harness else "sitl", Path(args.file), out if name is None else out / name,
-                   seed, args.noise, gp, camera, args.duration_s, args.wall_limit_s, args.clock)
+                   seed, args.noise, gp, camera, args.duration_s, args.wall_limit_s, args.clock, signing_key_file)
             for name, seed, gp, camera in runs]
     done: dict[int, tuple[str, dict, str]] = {}  # job index -> (label, report, link): listed in the runs' order
     worst = EXIT_OK
@@ -190,6 +219,8 @@ class RunJob:
     duration_s: float | None
     wall_limit_s: float
     clock: str
+    signing_key_file: Path | None = None
+    """A file holding the MAVLink 2 key, passed to every process of the run (never the key)."""
 
 
 @dataclass
@@ -220,7 +251,8 @@ def fly_one(job: RunJob, progress=None) -> RunOutcome:  # type: ignore[no-untype
         from mission.fly import FlyError, FlyOptions, fly_sitl
 
         opt = FlyOptions(job.mission_file, job.run_dir, seed=job.seed, noise=job.noise, gp=job.gp, camera=job.camera,
-                         duration_s=job.duration_s, wall_limit_s=job.wall_limit_s, clock=job.clock)
+                         duration_s=job.duration_s, wall_limit_s=job.wall_limit_s, clock=job.clock,
+                         signing_key_file=job.signing_key_file)
         try:
             res = fly_sitl(opt, progress=progress)
         except FlyError as exc:

@@ -64,8 +64,9 @@ def check_connection_string(url: str) -> None:
         raise ConnectionStringError(str(exc)) from None
 
 
-def open_gcs(url: str, sysid: int = GCS_SYSID, compid: int = GCS_COMPID) -> Any:
-    """Open a pymavlink connection as a GCS.
+def open_gcs(url: str, sysid: int = GCS_SYSID, compid: int = GCS_COMPID, signing_key: Any = None) -> Any:
+    """Open a pymavlink connection as a GCS (MAVLink 2 signed with ``signing_key``, a
+    companion.link.signing.SigningKey: every frame not correctly signed is refused and counted).
 
     A malformed ``url`` raises ConnectionStringError (with a hint); a well-formed one that
     cannot be opened (no such serial device, address not available) raises LinkError.
@@ -74,11 +75,15 @@ def open_gcs(url: str, sysid: int = GCS_SYSID, compid: int = GCS_COMPID) -> Any:
     from companion.link.connection import open_connection, parse_connection
     check_connection_string(url)
     try:
-        return open_connection(parse_connection(url), source_system=sysid, source_component=compid)
+        conn = open_connection(parse_connection(url), source_system=sysid, source_component=compid)
     except _CompanionLinkError as exc:
         raise LinkError(str(exc)) from None
     except OSError as exc:
         raise LinkError(f"cannot open {url}: {exc}") from None
+    if signing_key is not None:
+        from companion.link.signing import sign_mavfile
+        conn.signing_guard = sign_mavfile(conn, signing_key)
+    return conn
 
 
 def _heartbeat(conn: Any) -> None:

@@ -23,7 +23,9 @@ from pathlib import Path
 from typing import Sequence
 
 from companion.link.wire import API_LOCAL_PORT_BASE, API_PORT_BASE, GCS_LOCAL_PORT_BASE, GCS_PORT
+from companion.link.signing import PX4_UNSIGNED_ALLOWLIST, SigningKeyError, parse_signing_key
 from sitl_mock.clock import UTC_EPOCH_MAX_S, ClockError, parse_seconds_us, parse_utc_epoch
+from sitl_mock.link import MAV, MockSigning
 from sitl_mock.param_server import ParamError, parse_param_overrides
 from sitl_mock.sensors import SensorNoise
 from sitl_mock.world import WorldConfig, WorldError
@@ -62,6 +64,8 @@ class RunConfig:
     mission: object | None = None
     mission_start_us: int | None = None
     """Sim time of mission time t = 0 [us] (None without --mission)."""
+    signing: MockSigning | None = None
+    """--signing-key: every link signs and refuses what is not correctly signed."""
 
 
 def _parser() -> _Parser:
@@ -111,6 +115,9 @@ def _parser() -> _Parser:
                    help="initial PX4 parameter, e.g. MPC_THR_HOVER=0.42 (repeatable)")
     p.add_argument("--start-ned", action="append", default=[], metavar="X,Y,Z[,YAW_DEG]",
                    help="start pose per vehicle, NED metres (default: a ground grid)")
+    p.add_argument("--signing-key", default=None, metavar="FILE|HEX",
+                   help="MAVLink 2 signing on every link: a file holding the 32-byte key (raw or 64 hex "
+                        "digits; prefer a file: a HEX argument shows in process listings) or 64 hex digits")
     return p
 
 
@@ -172,6 +179,10 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         params = parse_param_overrides(a.param)
     except ParamError as exc:
         raise CliError(str(exc)) from None
+    try:
+        signing = MockSigning(parse_signing_key(a.signing_key)) if a.signing_key is not None else None
+    except SigningKeyError as exc:
+        raise CliError(str(exc)) from None
     world_kwargs: dict = {}
     if mission is not None:
         m_starts, m_yaws, world_kwargs = _mission_world(mission, mission_start_us or 0)
@@ -192,7 +203,7 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         gcs_port=a.gcs_port, gcs_local_port_base=a.gcs_local_port_base,
         truth_log=a.truth_log, lockstep_timeout_s=a.lockstep_timeout_s,
         lockstep_wait_clients=a.lockstep_wait_clients, params=params,
-        mission_path=a.mission, mission=mission, mission_start_us=mission_start_us)
+        mission_path=a.mission, mission=mission, mission_start_us=mission_start_us, signing=signing)
 
 
 def _mission_start_us(a: argparse.Namespace, mission: object | None, utc_epoch_us: int) -> int | None:
@@ -310,6 +321,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"sitl-mock: error: {exc}", file=sys.stderr)
         return EXIT_IO
     print(sim.describe(), flush=True)
+    if cfg.signing is not None:
+        unsigned = ", ".join(sorted(MAV.mavlink_map[i].msgname for i in PX4_UNSIGNED_ALLOWLIST))
+        print(f"sitl-mock: MAVLink 2 signing on (key id {cfg.signing.key.fingerprint}); unsigned frames "
+              f"accepted: {unsigned} only; refusals counted as unsigned, bad_signature, replay", flush=True)
     def _event(text: str) -> None:
         print(f"sitl-mock: {text}", flush=True)
 

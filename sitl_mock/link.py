@@ -11,9 +11,14 @@ bad signatures, unknown message ids and messages addressed to another system (bu
 commands, which the commander answers FAILED) are counted per reason in
 :class:`LinkStats` and dropped.
 
-Signing seam: :class:`Codec` accepts ``signing_key``; when given, outgoing frames
-are signed and incoming frames must carry a valid signature (pymavlink's MAVLink 2
-signing). Not enabled by the CLI yet.
+Signing (``sitl-mock --signing-key``): with :class:`MockSigning` (or ``signing_key``) a
+:class:`Codec` signs every frame it sends and refuses, as PX4 does with a key set, every
+frame that is not correctly signed but the unsigned allowlist (HEARTBEAT, RADIO_STATUS;
+companion.link.signing): counted as ``unsigned``, ``bad_signature`` or ``replay``. The
+links of one vehicle share its table of stream timestamps, as PX4's links do, so a frame
+heard on the GCS link cannot be replayed on the API link. On a signed link only a
+correctly signed frame changes the remembered peer address: an allowlisted unsigned
+HEARTBEAT from elsewhere cannot redirect the vehicle's streams.
 
 Encoding: :func:`encode_frame` builds the same bytes as pymavlink's ``msg.pack`` (same
 payload ``Struct``, MAVLink 2 trailing-zero truncation, header, CRC-16/MCRF4XX with the
@@ -31,6 +36,8 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable
 
 from pymavlink.dialects.v20 import common as mavlink2
+
+from companion.link.signing import SigningGuard, SigningKey
 
 MAV = mavlink2
 """The generated MAVLink 2 common dialect every sitl_mock module encodes with."""
@@ -179,28 +186,50 @@ class LinkStats:
         return sum(self.dropped.values())
 
 
+class MockSigning:
+    """The run's key and, per vehicle, the stream table its links share and their link ids
+    (0 for the first link opened, 1 for the next: PX4 signs with its instance number)."""
+
+    def __init__(self, key: SigningKey) -> None:
+        self.key = key
+        self._streams: dict[int, dict] = {}
+        self._links: dict[int, int] = {}
+
+    def __repr__(self) -> str:
+        return f"MockSigning(key id {self.key.fingerprint})"
+
+    def attach(self, mav: Any, sysid: int) -> SigningGuard:
+        """Sign ``mav`` (a link of vehicle ``sysid``) and guard what it accepts."""
+        link_id = self._links.get(sysid, 0)
+        self._links[sysid] = link_id + 1
+        return SigningGuard.install(mav, self.key, link_id=link_id, streams=self._streams.setdefault(sysid, {}))
+
+
 class Codec:
     """Encoder and per-datagram parser for one vehicle's end of a link (no I/O).
 
     ``sysid``/``compid`` are the vehicle's; messages with a ``target_system`` other
-    than 0 or ``sysid`` are dropped as ``other_system``.
+    than 0 or ``sysid`` are dropped as ``other_system``. ``signing`` (or a bare
+    ``signing_key``) signs the link (module docstring).
     """
 
-    def __init__(self, sysid: int, compid: int = 1, signing_key: bytes | None = None) -> None:
+    def __init__(self, sysid: int, compid: int = 1, signing_key: bytes | None = None,
+                 signing: MockSigning | None = None) -> None:
         self.sysid = sysid
         self.compid = compid
         self.mav = MAV.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.stats = LinkStats()
-        self._signed = signing_key is not None
-        if signing_key is not None:
-            self.mav.signing.secret_key = signing_key
-            self.mav.signing.sign_outgoing = True
+        if signing is None and signing_key is not None:
+            signing = MockSigning(SigningKey(signing_key))
+        self.signed = signing is not None
+        """Signing on: only correctly signed frames (and PX4's unsigned allowlist) pass."""
+        self.guard = signing.attach(self.mav, sysid) if signing is not None else None
 
     def encode(self, msg: Any) -> bytes:
         """Pack ``msg`` as a MAVLink 2 frame from this vehicle (advances the sequence)."""
         mav = self.mav
-        buf = None if self._signed else encode_frame(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+        buf = None if self.signed else encode_frame(msg, mav.seq, mav.srcSystem, mav.srcComponent)
         if buf is None:
             buf = msg.pack(mav)
         mav.seq = (mav.seq + 1) & 0xFF
@@ -243,15 +272,15 @@ class Codec:
                 break
             frame = bytearray(data[i : i + length])
             try:
-                msg = None if self._signed else decode_frame(frame)
+                msg = None if self.signed else decode_frame(frame)
                 if msg is None:
                     msg = self.mav.decode(frame)
             except MAV.MAVError as exc:
                 reason = str(exc.message if hasattr(exc, "message") else exc)
                 if "CRC" in reason:
                     stats.drop("bad_crc")
-                elif "signature" in reason.lower():
-                    stats.drop("bad_signature")
+                elif "signature" in reason.lower() and self.guard is not None:
+                    stats.drop(self.guard.take_reject())
                 else:
                     stats.drop("bad_frame")
                 i += length  # the frame is consumed, as the MAVLink C parser does
@@ -319,9 +348,9 @@ class UdpLink:
                 # ICMP port unreachable from a previous send surfaces here on Linux.
                 continue
             msgs = self.codec.parse_datagram(data)
-            if msgs:
-                self.peer = (addr[0], addr[1])
-                out.extend(msgs)
+            if msgs and (not self.codec.signed or any(m.get_signed() for m in msgs)):
+                self.peer = (addr[0], addr[1])  # signed: only a correctly signed frame moves it
+            out.extend(msgs)
         return out
 
     def close(self) -> None:

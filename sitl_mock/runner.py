@@ -115,7 +115,7 @@ class Sim:
 
     def _open(self, sysid: int, target: int, local: int) -> UdpLink:
         try:
-            link = UdpLink(Codec(sysid), target, local)
+            link = UdpLink(Codec(sysid, signing=self.cfg.signing), target, local)
         except OSError as exc:
             raise SimIOError(f"cannot bind UDP 127.0.0.1:{local} for vehicle {sysid}: {exc.strerror}") from exc
         self._links.append(link)

@@ -22,6 +22,11 @@ Transports (``--swarm URL``):
   ``fanout:HOST:BASE:SEND_BASE`` sends to SEND_BASE+j instead: a relay in between (a radio
   gateway, or a fault proxy in tests) forwards SEND_BASE+j to BASE+j.
 
+Signing (``companion --signing-key``): every frame sent is MAVLink 2 signed and only
+correctly signed frames are accepted; the others are counted by kind, ``unsigned``,
+``bad_signature`` or ``replay`` (companion.link.signing), and dropped. Nothing is accepted
+unsigned on the bus: it carries no HEARTBEAT or RADIO_STATUS.
+
 Receiving never raises: undecodable datagrams are counted (``bad_frames``), frames from
 another component or an unexpected message are counted and dropped (``other``), and so
 are implausible ones (``implausible``): a UTC stamp or start proposal outside
@@ -40,6 +45,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
+from companion.link.signing import SigningGuard, SigningKey
 from companion.link.wire import COMPID_ONBOARD_COMPUTER
 from companion.neighbours import NeighbourReport
 
@@ -92,6 +98,9 @@ class BusCounters:
     other: int = 0
     implausible: int = 0
     send_errors: int = 0
+    unsigned: int = 0
+    bad_signature: int = 0
+    replay: int = 0
 
 
 @dataclass(frozen=True)
@@ -126,7 +135,8 @@ class Received:
 class SwarmBus:
     """UDP end of the swarm bus for vehicle ``sysid`` (peers: the mission's other sysids)."""
 
-    def __init__(self, spec: SwarmSpec, sysid: int, peers: tuple[int, ...]) -> None:
+    def __init__(self, spec: SwarmSpec, sysid: int, peers: tuple[int, ...],
+                 signing_key: SigningKey | None = None) -> None:
         self.spec, self.sysid = spec, sysid
         self.peers = tuple(p for p in peers if p != sysid)
         self.counters = BusCounters()
@@ -134,6 +144,10 @@ class SwarmBus:
         self._mav.robust_parsing = True
         self._parser = mavlink.MAVLink(None)
         self._parser.robust_parsing = True
+        self._guard: SigningGuard | None = None
+        if signing_key is not None:
+            SigningGuard.install(self._mav, signing_key, allow_unsigned=())
+            self._guard = SigningGuard.install(self._parser, signing_key, allow_unsigned=())
         self._proposals: dict[int, int] = {}  # the first start proposal heard from each sysid
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         try:
@@ -224,6 +238,10 @@ class SwarmBus:
     def _accept(self, m, out: Received) -> None:  # type: ignore[no-untyped-def]
         mtype = m.get_type()
         if mtype == "BAD_DATA":
+            if self._guard is not None and m.reason == "Invalid signature":
+                kind = self._guard.take_reject()
+                setattr(self.counters, kind, getattr(self.counters, kind) + 1)
+                return
             self.counters.bad_frames += 1
             return
         src = m.get_srcSystem()

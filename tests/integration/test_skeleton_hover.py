@@ -39,23 +39,27 @@ def read_truth(path: Path, sysid: int = 1) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) for r in rows]) for k in ("t_s", "z_m", "x_m", "y_m", "armed")}
 
 
-def fly_hover(procs, free_udp_ports, tmp_path: Path, noise: str) -> dict[str, np.ndarray]:
+def fly_hover(procs, free_udp_ports, tmp_path: Path, noise: str, mock_args: tuple[str, ...] = (),
+              companion_args: tuple[str, ...] = (), watch=None) -> dict[str, np.ndarray]:  # type: ignore[no-untyped-def]
+    """Fly the hover; extra arguments for each process; ``watch(mock, companion)`` runs while they fly."""
     api, gcs = free_udp_ports(2)
     truth = tmp_path / "truth.csv"
     mock = procs.start(
         "sitl-mock", "--vehicles", "1", "--clock", "lockstep", "--noise", noise, "--seed", "7",
         "--api-port-base", str(api), "--api-local-port-base", "0",
         "--gcs-port", str(gcs), "--gcs-local-port-base", "0",
-        "--truth-log", str(truth), "--duration-s", "45",
+        "--truth-log", str(truth), "--duration-s", "45", *mock_args,
     )
     comp = procs.start(
         "companion", "--connect", f"udpin:127.0.0.1:{api}", "--altitude-m", str(ALT_M),
         "--heartbeat-timeout-s", "120",  # a fresh clone's first mock start compiles its numba kernels
         "--hold-s", str(HOLD_S + 8.0), "--log-csv", str(tmp_path / "companion.csv"),
-        "--tlog", str(tmp_path / "companion.tlog"),
+        "--tlog", str(tmp_path / "companion.tlog"), *companion_args,
     )
     deadline = time.monotonic() + 240.0  # wall bound; lockstep runs faster than real time
     while time.monotonic() < deadline and mock.poll() is None:
+        if watch is not None:
+            watch(mock, comp)
         time.sleep(0.2)
     assert mock.poll() is not None, "sitl-mock did not finish its 45 s of sim time within 240 s wall"
     assert mock.returncode == 0, procs.output(mock)

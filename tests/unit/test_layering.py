@@ -1,7 +1,8 @@
 """Layering rules of DESIGN §1 and STYLE.md, checked on the source.
 
 - sitl_mock is the companion's test oracle: it may import only wire-level conventions
-  from companion (companion.units, companion.link.wire), never its math.
+  from companion (companion.units, companion.link.wire, companion.link.signing: the key
+  format and PX4's unsigned allowlist over pymavlink's own signing), never its math.
 - companion.core is pure: no sockets, processes, asyncio, MAVLink or logging setup.
 - mission.model is read by the mock, so it must not import companion.
 """
@@ -14,7 +15,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-ALLOWED_FROM_MOCK = {"companion.units", "companion.link.wire"}
+ALLOWED_FROM_MOCK = {"companion.units", "companion.link.wire", "companion.link.signing"}
 IO_MODULES = {"socket", "subprocess", "asyncio", "pymavlink", "mavsdk", "select", "selectors", "threading", "multiprocessing"}
 
 

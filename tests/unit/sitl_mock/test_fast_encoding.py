@@ -117,8 +117,9 @@ def test_signed_link_uses_pymavlink_signing():
     ref = MAV.MAVLink(None, srcSystem=2, srcComponent=1)
     ref.signing.secret_key, ref.signing.sign_outgoing = key, True
     msg = MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)
-    ref.signing.timestamp = codec.mav.signing.timestamp
-    assert codec.encode(msg) == msg.pack(ref)
+    out = codec.encode(msg)
+    ref.signing.timestamp = int.from_bytes(out[-12:-6], "little")  # the codec stamps with the wall clock
+    assert out == msg.pack(ref)
 
 
 def _same_decoded(a: object, b: object) -> bool:

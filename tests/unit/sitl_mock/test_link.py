@@ -11,6 +11,7 @@ import random
 import socket
 import time
 
+from companion.link.signing import signing_timestamp
 from sitl_mock.link import MAV, Codec, UdpLink
 
 
@@ -126,22 +127,24 @@ def test_udp_link_replies_to_the_sender_on_the_same_socket():
         client.close()
 
 
-def test_signing_seam_accepts_signed_and_drops_unsigned():
+def test_signing_accepts_signed_and_drops_unsigned():
     """MAVLink 2 signing through pymavlink (PX4_NOTES "MAVLink 2 signing"): with a key, a
-    frame signed with that key passes; unsigned and wrongly signed frames are dropped."""
+    frame signed with that key passes; unsigned and wrongly signed frames are dropped, each
+    counted by kind (HEARTBEAT is on PX4's unsigned allowlist, so a command is used)."""
     key = bytes(range(32))
     codec = Codec(1, signing_key=key)
 
-    def signed(k: bytes) -> bytes:
+    def command(k: bytes | None) -> bytes:
         sender = MAV.MAVLink(None, srcSystem=245, srcComponent=190)
-        sender.signing.secret_key = k
-        sender.signing.sign_outgoing = True
-        sender.signing.timestamp = 1_000_000
-        return MAV.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(sender)
+        if k is not None:
+            sender.signing.secret_key = k
+            sender.signing.sign_outgoing = True
+            sender.signing.timestamp = signing_timestamp(time.time())
+        return MAV.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(sender)
 
-    assert [m.get_type() for m in codec.parse_datagram(signed(key))] == ["HEARTBEAT"]
-    assert codec.parse_datagram(heartbeat()) == []
-    assert codec.parse_datagram(signed(bytes(32))) == []
-    assert codec.stats.dropped == {"bad_signature": 2}
+    assert [m.get_type() for m in codec.parse_datagram(command(key))] == ["COMMAND_LONG"]
+    assert codec.parse_datagram(command(None)) == []
+    assert codec.parse_datagram(command(bytes(range(1, 33)))) == []
+    assert codec.stats.dropped == {"unsigned": 1, "bad_signature": 1}
     out = codec.encode(MAV.MAVLink_heartbeat_message(2, 12, 1, 0, 3, 3))
     assert out[2] & 0x01 and len(out) == 12 + 9 + 13  # header+crc, payload, signature
