@@ -135,6 +135,33 @@ def test_unsigned_command_refused_allowlisted_unsigned_accepted():
     assert codec.stats.dropped == {"unsigned": 2}
 
 
+_TRAFFIC = {
+    "command": lambda: M.MAVLink_command_int_message(1, 1, 0, M.MAV_CMD_DO_SET_MODE, 0, 0, 1, 6, 0, 0, 0, 0, 0),
+    "attitude setpoint": lambda: M.MAVLink_set_attitude_target_message(10, 1, 1, 7, [1.0, 0, 0, 0], 0, 0, 0, 0.5),
+    "position setpoint": lambda: M.MAVLink_set_position_target_local_ned_message(
+        10, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x0FF8, 0, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0),
+    "parameter set": lambda: M.MAVLink_param_set_message(1, 1, b"MPC_THR_HOVER", 0.3, M.MAV_PARAM_TYPE_REAL32),
+    "parameter read": lambda: M.MAVLink_param_request_list_message(1, 1),
+    "mission count": lambda: M.MAVLink_mission_count_message(1, 1, 3, 0),
+    "mission item": lambda: M.MAVLink_mission_item_int_message(1, 1, 0, 3, 16, 1, 1, 0, 0, 0, 0, 1, 2, 5.0, 0),
+    "mission clear": lambda: M.MAVLink_mission_clear_all_message(1, 1, 0),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(_TRAFFIC))
+def test_every_kind_of_traffic_needs_the_key(kind):
+    """PX4 mavlink_sign_control.cpp: none of these is on the unsigned allowlist."""
+    codec = Codec(1, signing_key=KEY)
+    make = _TRAFFIC[kind]
+    assert codec.parse_datagram(make().pack(sender(None))) == []
+    assert codec.parse_datagram(make().pack(sender(OTHER))) == []
+    mav = sender(KEY)
+    signed = make().pack(mav)
+    assert len(codec.parse_datagram(signed)) == 1
+    assert codec.parse_datagram(signed) == []
+    assert codec.stats.dropped == {"unsigned": 1, "bad_signature": 1, "replay": 1}
+
+
 def test_signed_command_accepted_wrong_key_is_bad_signature():
     codec = Codec(1, signing_key=KEY)
     assert types(codec.parse_datagram(arm(sender(KEY)))) == ["COMMAND_LONG"]
