@@ -148,7 +148,6 @@ class WallClockSigning(_mav.MAVLinkSigning):
 
     def __init__(self, state: Any, clock: Callable[[], float] = time.time) -> None:
         self._clock = clock
-        self._timestamp = 0
         self.__dict__.update({k: v for k, v in vars(state).items() if k != "timestamp"})
         self._timestamp = int(state.timestamp)
 
