@@ -5,7 +5,8 @@ server, MISSION_* to the mission server, TIMESYNC answered here, MAVLink FTP ref
 with a NAK (sitl_mock.ftp_server), SET_ATTITUDE_TARGET
 to the lockstep tracker and the commander, commands to the commander; replies go back
 on the link the request came from. The commander's STATUSTEXT lines go out on both
-links with the next tick (PX4's mavlink_log reaches every link). Once per tick it sends the streams due on each
+links with the next tick (PX4's mavlink_log reaches every link). What is not addressed
+to the vehicle alone is forwarded to the other link, as PX4 SITL forwards. Once per tick it sends the streams due on each
 link, one datagram per link, ATTITUDE_QUATERNION last.
 """
 
@@ -27,6 +28,8 @@ from sitl_mock.telemetry import (
     VehicleStatus,
     timesync_reply,
 )
+
+_OTHER_LINK = {"api": "gcs", "gcs": "api"}
 
 IGNORED_TYPES = frozenset({"HEARTBEAT", "SYSTEM_TIME", "STATUSTEXT", "PING", "RADIO_STATUS"})
 """Messages a vehicle receives and does not answer."""
@@ -107,12 +110,24 @@ class VehicleNode:
         """Read and handle every pending datagram on ``link_id``; returns messages handled."""
         link = self.links[link_id]
         msgs = link.receive()
+        other = self.links[_OTHER_LINK[link_id]]
         for msg in msgs:
+            if self._forwarded(msg):
+                other.send_bytes(bytes(msg.get_msgbuf()))
             try:
                 self._handle(msg, link_id, link, t_us)
             except Exception:  # noqa: BLE001 - a valid but hostile message must not kill the vehicle
                 link.codec.stats.drop("handler_error")
         return len(msgs)
+
+    def _forwarded(self, msg: Any) -> bool:
+        """PX4 SITL starts both links with forwarding (``mavlink start ... -f``):
+        Mavlink::forward_message passes a message on to the other link, bytes unchanged,
+        unless it is addressed to this vehicle's system and component exactly; HEARTBEAT
+        too (MAV_HB_FORW_EN, default 1). So a companion's HEARTBEAT and STATUSTEXT reach
+        the GCS, and a GCS's reach the companion."""
+        target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
+        return target != (self.sysid, self.ap.compid)
 
     def _handle(self, msg: Any, link_id: str, link: UdpLink, t_us: int) -> None:
         t_s = t_us / 1e6
