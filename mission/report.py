@@ -902,6 +902,11 @@ def summary_lines(rep: dict[str, Any]) -> list[str]:
         "RMS position error [m]: " + ", ".join(f"{p} {g(rms_p[p])}" for p in PHASES),
         "RMS attitude error [deg]: " + ", ".join(f"{p} {g(rms_a[p])}" for p in PHASES),
     ]
+    w, by_p, by_a = rep.get("rms_compare_window_s"), rep.get("rms_pos_err_m_compare_by_hop"), rep.get("rms_att_err_deg_compare_by_hop")
+    if w and by_p and by_a:
+        lines.append(f"over mission time {w[0]:g}-{w[1]:g} s, by hop: RMS position [m] "
+                     + ", ".join(f"{k} {g(by_p[k])}" for k in HOP_KINDS) + "; RMS attitude [deg] "
+                     + ", ".join(f"{k} {g(by_a[k])}" for k in HOP_KINDS))
     if rep.get("gp_coverage_2sigma"):
         lines.append("GP 2-sigma coverage: " + ", ".join(f"{o} {v:.2f}" for o, v in rep["gp_coverage_2sigma"].items()))
     lines += [f"warning: {w}" for w in rep["warnings"]]

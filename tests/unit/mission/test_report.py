@@ -359,6 +359,14 @@ def test_rms_errors_per_phase(disturbed_run):
     assert rep["rms_pos_err_m_compare_by_hop"]["takeoff"] is None and rep["rms_pos_err_m_compare_by_hop"]["landing"] is None
 
 
+def test_summary_lines_show_the_hop_split(disturbed_run):
+    from mission.report import summary_lines
+    rep = compute_report(load_run(disturbed_run, load_mission(disturbed_run / "mission.yaml")))
+    line = next(x for x in summary_lines(rep) if "by hop" in x)
+    assert line.startswith("over mission time 8-12 s, by hop: RMS position [m] cruise 0.20, takeoff n/a, landing n/a")
+    assert "RMS attitude [deg] cruise 3.00" in line
+
+
 def test_hop_kinds_of_the_paper_mission():
     # missions/aerial_filming.yaml: q7 is on the ground. UAV 6 starts at q6, route q7, q1, ..., q6:
     # hop 0 lands at q7, hop 1 takes off from it, the other five are in the air.
