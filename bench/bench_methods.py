@@ -115,6 +115,14 @@ def plot(rows: list[dict], runs: list[dict], path: Path) -> None:
     colors = dict(zip(meths, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
     width = 0.8 / max(len(meths), 1)
     for c, dist in enumerate(dists):
+        labelled: set[tuple[int, str]] = set()
+
+        def label(row: int, m: str) -> str | None:
+            if (row, m) in labelled:
+                return None
+            labelled.add((row, m))
+            return m
+
         for k, m in enumerate(meths):
             for s_i, sc in enumerate(scen):
                 rs = [r["metrics"] for r in runs if (r["scenario"], r["noise_gusts"], r["method"]) == (sc, dist, m)]
@@ -123,11 +131,11 @@ def plot(rows: list[dict], runs: list[dict], path: Path) -> None:
                 x = s_i + (k - (len(meths) - 1) / 2) * width
                 seps = [q["min_sep_m"] for q in rs]
                 ttg = [q["time_to_goal_s"] if q["time_to_goal_s"] is not None else math.nan for q in rs]
-                axes[0, c].bar(x, min(seps), width, color=colors[m], label=m if s_i == 0 else None)
+                axes[0, c].bar(x, min(seps), width, color=colors[m], label=label(0, m))
                 axes[0, c].plot([x] * len(seps), seps, "k.", ms=3)
                 ok = [t for t in ttg if math.isfinite(t)]
                 if ok:
-                    axes[1, c].bar(x, float(np.mean(ok)), width, color=colors[m], label=m if s_i == 0 else None)
+                    axes[1, c].bar(x, float(np.mean(ok)), width, color=colors[m], label=label(1, m))
                 if len(ok) < len(ttg) or any(not q["success"] for q in rs):
                     axes[1, c].plot(x, 0.5, "rx", ms=8)
         axes[0, c].axhline(1.5, color="k", ls="--", lw=0.8)
