@@ -9,7 +9,7 @@ What must hold and why:
   0.1 m for the vehicle's lag behind the commanded acceleration and the bus's 2-tick-old
   neighbour states) with no contact;
 - every method recorded its control steps (compute time > 0).
-Marked slow: each is a whole flight with its take-off, ~8 s of CPU.
+Each is a whole flight with its take-off (24 s of sim time), 4-6 s of CPU.
 The swap is offset 0.2 m sideways so that neither method sits on the exact symmetric saddle.
 """
 
@@ -28,7 +28,6 @@ def _swap2():  # type: ignore[no-untyped-def]
     return sc
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("method,min_sep_floor_m", [("cbf", 1.4), ("orca", 1.4)])
 def test_avoiding_baselines_keep_apart(method: str, min_sep_floor_m: float, tmp_path) -> None:  # type: ignore[no-untyped-def]
     out = fly(_swap2(), method, False, 1, tmp_path)
@@ -38,7 +37,6 @@ def test_avoiding_baselines_keep_apart(method: str, min_sep_floor_m: float, tmp_
     assert m.compute_us > 0
 
 
-@pytest.mark.slow
 def test_tracking_floor_collides(tmp_path) -> None:  # type: ignore[no-untyped-def]
     m = fly(_swap2(), "tracking", False, 1, tmp_path).metrics
     assert m.min_sep_m < 0.5
