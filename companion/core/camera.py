@@ -67,6 +67,16 @@ What the cost does
   neighbour stops counting once it is
   far from where the camera must point, and the camera comes back through it. chi does not
   depend on the agent's own attitude, so it adds no attitude stiffness.
+- Two bands: M_t = ``target_margin`` (0.6) while the agent's reference is at rest, and
+  ``target_margin_moving`` (1.0, 130 deg) while it moves (from ``moving_speed_m_s``,
+  :func:`camera_target_margin`; a parameter taken from the schedule like the target, so it
+  adds no gradient). At rest the narrow band is what test_crowd_pairs needs (above). In
+  motion the wide one keeps a camera that turned away from one neighbour clear of the next:
+  on the paper's mission the camera at q5 turns south away from q4, and the UAV arriving
+  from q4 sweeps that side; with 0.6 the camera first ran ahead of it and then came back
+  through it during the next hop, 1.2-2.6 s per UAV per cycle. Measured in the harness (the
+  paper's mission, seed 1, first 120 s): camera occupancy in the first full cycle 1.9-3.7 s
+  per UAV with 0.6 throughout, 0.4-1.0 s with the two bands.
 - Stiffness at a 50 Hz held control: with psi = (gamma/G + c)/(gamma/G + c + 1),
   psi'' <= gamma_R''/G + sum_j c_j'', c_j'' <= kappa w_R 2 sin^2(theta_M)/M^2 (0.197 per
   neighbour, theta_M = 62.6 deg the band's end) against gamma_R'' = w_R (g_a + g_b) ~ 0.014.
@@ -135,6 +145,8 @@ class CameraParams:
     cost_gain: float = 1.5  # kappa [units of w_R]: clears the cone at a target for kappa w G >= 0.285 (docstring)
     cost_margin: float = 0.3  # M: cost 0 for beta_cam >= M (j >= 62.6 deg off for alpha = 45 deg); c'' ~ kappa/M^2
     target_margin: float = 0.6  # M_t: j counts fully within M of the TARGET boresight, not at all beyond M + M_t (102 deg)
+    target_margin_moving: float = 1.0  # M_t while the agent's reference moves (130 deg): camera_target_margin
+    moving_speed_m_s: float = 0.5  # reference speed from which M_t is target_margin_moving (smoothstep from 0)
     boresight_frd: tuple[float, float, float] = (1.0, 0.0, 0.0)  # DESIGN section 3: along body +x
 
     def __post_init__(self) -> None:
@@ -144,8 +156,8 @@ class CameraParams:
             raise CameraParamsError("need 0 <= fade_start_m < range_m")
         if not 0.0 < self.floor <= 1.0:
             raise CameraParamsError(f"floor must be in (0, 1], got {self.floor}")
-        if self.margin <= 0.0 or self.cost_margin <= 0.0 or self.target_margin <= 0.0:
-            raise CameraParamsError("margin, cost_margin and target_margin must be > 0")
+        if min(self.margin, self.cost_margin, self.target_margin, self.target_margin_moving, self.moving_speed_m_s) <= 0.0:
+            raise CameraParamsError("margin, cost_margin, target_margin(_moving) and moving_speed_m_s must be > 0")
         if self.cost_gain < 0.0:
             raise CameraParamsError(f"cost_gain must be >= 0, got {self.cost_gain}")
         if abs(np.linalg.norm(self.boresight_frd) - 1.0) > 1e-9:
@@ -210,14 +222,27 @@ def camera_log_factor(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, valid: 
     return np.log(phi), dlog_drot, dlog_dq
 
 
+def camera_target_margin(ref_speed_m_s: np.ndarray, p: CameraParams) -> np.ndarray:
+    """chi's band M_t per agent from the speed of its reference (N,): ``target_margin`` with the
+    reference at rest, ``target_margin_moving`` from ``moving_speed_m_s`` on, smoothstep between.
+
+    A parameter of the cost like the target itself (exogenous: the schedule's), not a function
+    of the agent's state, so it adds no gradient. Why two bands: module docstring, chi."""
+    t, _ = _smoothstep(np.asarray(ref_speed_m_s, dtype=float) / p.moving_speed_m_s)
+    return p.target_margin + (p.target_margin_moving - p.target_margin) * t
+
+
 def camera_cost(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, nbr_pos: np.ndarray, valid: np.ndarray,
-                p: CameraParams, w_rot: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                p: CameraParams, w_rot: float,
+                target_margin: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Camera cost c_i = kappa w_R sum_j w(d_j) h(beta_j) chi(beta_dj) (module docstring) and
     its gradients.
 
-    R (N,3,3) attitude, q (N,3) NED position, R_d (N,3,3) target attitude, nbr_pos (N,n,3).
-    Returns c (N,), dc/domega (N,3) left-trivialized (body), dc/dq (N,3) own NED position,
-    and dc/dq_j (N,n,3) per neighbour (NED). Invalid neighbours contribute nothing.
+    R (N,3,3) attitude, q (N,3) NED position, R_d (N,3,3) target attitude, nbr_pos (N,n,3);
+    ``target_margin`` (N,) chi's M_t per agent (default ``p.target_margin`` for all, see
+    :func:`camera_target_margin`). Returns c (N,), dc/domega (N,3) left-trivialized (body),
+    dc/dq (N,3) own NED position, and dc/dq_j (N,n,3) per neighbour (NED). Invalid neighbours
+    contribute nothing.
     """
     e = np.asarray(p.boresight_frd, dtype=float)
     beta, db_drot, db_dq, d = camera_beta(R, q, nbr_pos, e, p.half_angle_rad)
@@ -226,9 +251,10 @@ def camera_cost(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, nbr_pos: np.ndarr
     gap = np.maximum(M - beta, 0.0)
     h = (gap / M) ** 2
     dh = -2.0 * gap / M**2
-    X, dX = _smoothstep((beta_d - M) / p.target_margin)
+    mt = p.target_margin if target_margin is None else np.asarray(target_margin, dtype=float)[:, None]
+    X, dX = _smoothstep((beta_d - M) / mt)
     chi = 1.0 - X
-    dchi_dq = (-dX / p.target_margin)[..., None] * dbd_dq
+    dchi_dq = (-dX / mt)[..., None] * dbd_dq
     W, dW = _smoothstep((d - p.fade_start_m) / (p.range_m - p.fade_start_m))
     w = 1.0 - W
     dvec = nbr_pos - q[:, None, :]

@@ -46,8 +46,14 @@ Law, per agent i (Theorem 2 with our regularizations):
     ~ 2.6 m/s, and arrives after the next hop departs. Near the target it adds D k_c to
     the translational stiffness (2 K/(l^2 m) = 3.4 s^-2 -> 4.7 s^-2, damping ratio
     d_lin / (2 sqrt(4.7)) = 0.58). The descent part of v_cmd is at most
-    ``land_speed_m_s`` + ``descent_slope_1_s`` h at height h above ``ground_ned_z_m``, so
-    an agent catching up towards a target on the ground does not arrive diving.
+    ``land_speed_m_s`` a + ``descent_slope_1_s`` h at height h above ``ground_ned_z_m``, so
+    an agent catching up towards a target on the ground does not arrive diving; a =
+    max(0, 1 - e_h/``land_align_m``) with e_h the horizontal distance to the reference point,
+    so an agent still off its landing point sinks only as e^(-t) towards the ground and
+    puts down once above it, as PX4's land mode holds position while descending. (Without a,
+    on the paper's mission with its northward gust the UAVs landing at q7 after the head-on
+    touched down still moving, 0.8-1.4 m past the point, and 14 of 147 hops missed it by
+    more than 1 m in SITL seed 1.)
     Both are multiplied by s: they vanish where the theorems' law takes over.
   - a_tb: deliberate tie-break for symmetric encounters (PAPER_NOTES 7: the collinear
     head-on sits on a saddle; a crowd can also deadlock), a "keep right" lateral
@@ -124,6 +130,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.core import navfn, se3
+from companion.core.camera import camera_target_margin
 from companion.units import G0_M_S2
 
 
@@ -161,6 +168,7 @@ class ControlParams:
     ground_ned_z_m: float | None = 0.0  # reference mode: the ground plane (mission frame, z = 0 at the origin)
     land_speed_m_s: float = 0.7  # ... commanded descent at most this + descent_slope_1_s x height (PX4 MPC_LAND_SPEED)
     descent_slope_1_s: float = 1.0
+    land_align_m: float = 1.0  # ... the land_speed part only while the reference is within this horizontally
     yield_margin_m: float = 2.0  # full feed-forward once every predicted closest approach is r_i + r_j + this
     theta_one_sided: bool = True  # theta from max(psi_t, 0) instead of |psi_t| (module docstring)
 
@@ -319,7 +327,10 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
         e = q_d - q
         ne = np.linalg.norm(e, axis=-1, keepdims=True)
         q_d = q + e * np.minimum(1.0, ctrl.carrot_m / np.maximum(ne, 1e-300))
-    ev = navfn.evaluate(R, q, R_d, q_d, nbr_pos, nav, nbr_valid, nbr_radius_m)
+    band = None
+    if ref_vel_ned is not None and nav.camera is not None:
+        band = camera_target_margin(np.linalg.norm(np.asarray(ref_vel_ned, dtype=float), axis=-1), nav.camera)
+    ev = navfn.evaluate(R, q, R_d, q_d, nbr_pos, nav, nbr_valid, nbr_radius_m, band)
     if nbr_valid is not None:
         nbr_vel = np.where(np.asarray(nbr_valid, dtype=bool)[..., None], nbr_vel, 0.0)
     psi_t = navfn.dpsi_dt(ev, nbr_vel)
@@ -350,7 +361,8 @@ def control_law(R: np.ndarray, q: np.ndarray, omega: np.ndarray, v: np.ndarray, 
         if ctrl.ground_ned_z_m is not None:
             height = np.maximum(ctrl.ground_ned_z_m - q[:, 2], 0.0)
             v_cmd = v_cmd.copy()
-            v_cmd[:, 2] = np.minimum(v_cmd[:, 2], ctrl.land_speed_m_s + ctrl.descent_slope_1_s * height)
+            align = np.clip(1.0 - np.linalg.norm((q_ref - q)[:, :2], axis=-1) / ctrl.land_align_m, 0.0, 1.0)
+            v_cmd[:, 2] = np.minimum(v_cmd[:, 2], ctrl.land_speed_m_s * align + ctrl.descent_slope_1_s * height)
         vb = np.einsum("nij,nj->ni", Rt, v_cmd)
         vb_ref = np.einsum("nij,nj->ni", Rt, ref_vel_ned)
         xi_ref[:, 3:] = s * vb

@@ -315,11 +315,12 @@ def log_G_batch(R: np.ndarray, q: np.ndarray, nbr_pos: np.ndarray, p: NavParams,
 
 def evaluate(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, q_d: np.ndarray, nbr_pos: np.ndarray,
              params: NavParams, nbr_valid: np.ndarray | None = None,
-             nbr_radius_m: np.ndarray | None = None) -> NavEval:
+             nbr_radius_m: np.ndarray | None = None, camera_target_margin: np.ndarray | None = None) -> NavEval:
     """psi_i, dpsi (se(3)*, (rotation, translation)) and dpsi/dq_j for N agents at once.
 
     dpsi = P (dgamma + G dc) + Q G dlogG and dpsi/dq_j = P G dc/dq_j + Q G dlogG/dq_j, with
-    P, Q of :func:`psi_from` and c the camera cost (0 without a camera).
+    P, Q of :func:`psi_from` and c the camera cost (0 without a camera; ``camera_target_margin``
+    (N,) its chi band per agent, camera.camera_cost).
     """
     R = np.asarray(R, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -331,7 +332,7 @@ def evaluate(R: np.ndarray, q: np.ndarray, R_d: np.ndarray, q_d: np.ndarray, nbr
     if params.camera is not None and n > 0:
         valid = np.ones((N, n), dtype=bool) if nbr_valid is None else np.asarray(nbr_valid, dtype=bool)
         c, dc_rot, dc_q, dc_nbr = camera_cost(R, q, np.asarray(R_d, dtype=float), nbr_pos, valid, params.camera,
-                                              params.w_rot)
+                                              params.w_rot, camera_target_margin)
         dc = np.concatenate([dc_rot, np.einsum("nji,nj->ni", R, dc_q)], axis=-1)
     else:
         c, dc, dc_nbr = np.zeros(N), np.zeros((N, 6)), np.zeros((N, n, 3))

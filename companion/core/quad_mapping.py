@@ -170,7 +170,7 @@ def law_to_quad(R_ned_frd: np.ndarray, u_lin_frd_m_s2: np.ndarray, dpsi_rot: np.
     returns with a time constant of 1/(2.8 x 133 x 0.15 x 0.013) ~ 1.4 s. Measured on the
     paper's mission in the harness (7 UAVs, the first 78 s of mission time, seed 1):
     camera occupancy summed over the run 13-33 s per UAV with T = 0.04 s, 6-13 s with 0.15 s
-    and 7-13 s with 0.3 s (camera.CameraParams.target_margin 0.2); with 0.6 as now, 2.3-6.3 s
+    and 7-13 s with 0.3 s (camera.CameraParams.target_margin 0.2); with 0.6 (now the band at rest), 2.3-6.3 s
     at 0.15 s and 3.5-7.8 s at 0.25 s.
     """
     R = np.asarray(R_ned_frd, float)

@@ -103,6 +103,18 @@ def test_descent_towards_the_ground_is_funnelled():
     np.testing.assert_allclose(high, 0.0, atol=1e-12)
 
 
+@pytest.mark.parametrize("off_m, limit_m_s", [(0.5, 0.7 * 0.5 + 0.5), (1.0, 0.5), (2.0, 0.5)])
+def test_descent_waits_for_the_landing_point(off_m, limit_m_s):
+    """Off the reference point by off_m horizontally, the land-speed part of the funnel shrinks
+    by 1 - off_m/land_align_m (1 m; floor 0): at 0.5 m height the descent is at most
+    0.7 (1 - off_m) + 0.5 m/s, and at 1 m or more only the height term, 0.5 m/s."""
+    ctrl_free = dataclasses.replace(CTRL, ground_ned_z_m=None, catchup_gain_1_s=0.0)
+    ctrl = dataclasses.replace(CTRL, catchup_gain_1_s=0.0)
+    q, q_ref = [0.0, 0.0, -0.5], [off_m, 0.0, -0.5]
+    diff = _law(q, ZERO, q_ref, [0, 0, 3.0], ctrl=ctrl).u[0] - _law(q, ZERO, q_ref, [0, 0, 3.0], ctrl=ctrl_free).u[0]
+    np.testing.assert_allclose(diff, [0, 0, 0, 0, 0, -CTRL.damping_lin_1_s * (3.0 - limit_m_s)], atol=1e-9)
+
+
 def _tiebreak_ned(q, v, q_ref, v_ref, nbr, nbr_vel):
     on = _law(q, v, q_ref, v_ref, nbr, nbr_vel)
     off = _law(q, v, q_ref, v_ref, nbr, nbr_vel, ctrl=dataclasses.replace(CTRL, tiebreak_m_s2=0.0))
@@ -151,3 +163,25 @@ def test_theta_brakes_only_when_the_neighbours_raise_psi():
     assert near.psi_t[0] > 0
     x = CTRL.mass_kg * 1.0
     assert near.theta[0] == pytest.approx(-CTRL.theta_c * near.psi_t[0] / max(np.tanh(x), CTRL.theta_floor))
+
+
+def test_camera_band_widens_while_the_reference_moves():
+    """The law hands the camera cost the band of its reference's speed (camera.camera_target_margin):
+    with the geometry of test_navfn's closed form (camera east onto j 5 m east, target boresight
+    north), c with the reference at rest is chi's value at target_margin, moving at 2 m/s the value
+    at target_margin_moving."""
+    nav = navfn.NavParams()
+    cam = nav.camera
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])   # yaw 90 deg: camera east
+    M, ca = cam.cost_margin, np.cos(cam.half_angle_rad)
+    h = ((M - (ca - 1.0)) / M) ** 2
+
+    def c_at(v_ref):
+        out = ctl.control_law(R[None], ZERO[None], ZERO[None], ZERO[None], I3[None], ZERO[None],
+                              np.array([[[0.0, 5.0, 0.0]]]), np.zeros((1, 1, 3)), nav, CTRL,
+                              ref_vel_ned=np.asarray(v_ref, float)[None], ref_acc_ned=ZERO[None])
+        return out.nav.camera_cost[0]
+
+    for v_ref, mt in ((ZERO, cam.target_margin), ([2.0, 0.0, 0.0], cam.target_margin_moving)):
+        expect = cam.cost_gain * nav.w_rot * h * (1.0 - _smooth((ca - M) / mt))
+        assert abs(c_at(v_ref) - expect) < 1e-15

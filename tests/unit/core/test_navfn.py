@@ -21,7 +21,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from companion.core import navfn, se3
-from companion.core.camera import camera_cost
+from companion.core.camera import camera_cost, camera_target_margin
 
 H = 1e-6
 P = navfn.NavParams()
@@ -410,6 +410,44 @@ def test_camera_cost_closed_form_values():
         assert abs(c - expect) < 1e-15, (nbr, expect, c)
     c, g_rot, g_q, g_n = _cam_cost(R, q, R, at(-0.1, 5.0), valid=np.zeros((1, 1), bool))
     assert c[0] == 0.0 and not g_rot.any() and not g_q.any() and not g_n.any()
+
+
+def test_camera_band_follows_the_reference_speed():
+    """camera_target_margin: M_t = target_margin with the reference at rest, target_margin_moving
+    from moving_speed_m_s on, the smoothstep's midpoint (S(1/2) = 1/2) half way; and the cost uses
+    each agent's own band: j 90 deg off the target boresight (beta_d = cos(alpha)), on the
+    boresight itself, so chi = 1 - S((cos(alpha) - M)/M_t) with M_t per agent (closed form)."""
+    cam = P.camera
+    Mt0, Mt1, v1 = cam.target_margin, cam.target_margin_moving, cam.moving_speed_m_s
+    band = camera_target_margin(np.array([0.0, v1 / 2, v1, 3 * v1]), cam)
+    assert np.allclose(band, [Mt0, (Mt0 + Mt1) / 2, Mt1, Mt1], rtol=0, atol=1e-15)
+    k = cam.cost_gain * P.w_rot
+    M, ca = cam.cost_margin, math.cos(cam.half_angle_rad)
+    R = se3.so3_exp(np.array([0.0, 0.0, math.pi / 2]))   # camera east, onto j
+    nbr = np.array([[[0.0, 5.0, 0.0]]] * 2)                # j 5 m east; the target boresight north
+    h = ((M - (ca - 1.0)) / M) ** 2
+    c, *_ = camera_cost(np.stack([R, R]), np.zeros((2, 3)), np.stack([np.eye(3)] * 2), nbr, np.ones((2, 1), bool),
+                        cam, P.w_rot, np.array([Mt0, Mt1]))
+    for ci, mt in zip(c, (Mt0, Mt1)):
+        t = (ca - M) / mt
+        assert abs(ci - k * h * (1.0 - (3 * t * t - 2 * t ** 3))) < 1e-15
+    assert c[1] > 2 * c[0]                                 # the moving band keeps j in the cost
+
+
+@given(seeds)
+@settings(max_examples=30, deadline=None)
+def test_camera_cost_gradients_with_a_band_per_agent(seed):
+    """The band is a parameter (no gradient of its own): with M_t = target_margin_moving the
+    gradients still match central differences."""
+    R, q, R_d, nbr = _cam_config(seed)
+    mt = np.array([P.camera.target_margin_moving])
+
+    def cost(R_, q_, nb=nbr):
+        return camera_cost(R_[None], q_[None], R_d[None], nb[None], np.ones((1, len(nb)), bool), P.camera, P.w_rot, mt)
+
+    c, g_rot, g_q, g_n = cost(R, q)
+    _close(np.concatenate([g_rot[0], R.T @ g_q[0]]), _group_fd(lambda R_, q_: cost(R_, q_)[0][0], R, q))
+    _close(g_n[0], _nbr_fd(lambda nb: cost(R, q, nb)[0][0], nbr))
 
 
 def _cam_config(seed: int, n: int = 4):
