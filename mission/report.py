@@ -517,8 +517,9 @@ def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str
     att_sq: dict[str, list[np.ndarray]] = {p: [] for p in PHASES}
     per_uav: dict[str, dict[str, float | None]] = {}
     reference = "law"
+    series: dict[int, tuple] = {}  # per companion, read once for the phases and the compare window
     for s, c in logs.companions.items():
-        tm, rows, e_pos, e_att, suffix = tracking_series(logs, s)
+        series[s] = tm, rows, e_pos, e_att, suffix = tracking_series(logs, s)
         if suffix == "sp":
             reference = "sp"
         masks = phase_masks(tm, phases["disturbance_start_s"], phases["gp_on_s"].get(str(s)))
@@ -539,7 +540,7 @@ def tracking_errors(logs: RunLogs, t0: dict[int, float | None], phases: dict[str
     kind_att: dict[str, list[np.ndarray]] = {k: [] for k in HOP_KINDS}
     if w0 is not None:
         for s, c in logs.companions.items():
-            tm, rows, e_pos, e_att, _ = tracking_series(logs, s)
+            tm, rows, e_pos, e_att, _ = series[s]
             sel = rows & (tm >= w0)
             cmp_abs.append(e_pos[sel][np.isfinite(e_pos[sel])])
             cmp_pos.append(e_pos[sel][np.isfinite(e_pos[sel])] ** 2)
