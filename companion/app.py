@@ -1,7 +1,11 @@
 """The per-UAV companion process: the pump around the pure agent (companion.agent).
 
 link decodes -> ``Agent.step`` -> link encodes, plus supervision (link loss, Ctrl-C, the
-swarm bus, logs). One step per vehicle ATTITUDE_QUATERNION (the mock's lockstep tick; 50 Hz
+swarm bus, logs). A vehicle silent for ``link_timeout_s`` is reported lost once and the
+pump keeps listening (each loop iteration waits at most 50 ms, so a stop request is still
+heard); when the vehicle is heard again it says so, and the agent goes by the vehicle's
+mode as ever: a vehicle whose offboard-loss failsafe took it out of OFFBOARD is yielded to
+until an operator switches it back. ``exit_on_link_loss_s`` restores giving up (exit 3). One step per vehicle ATTITUDE_QUATERNION (the mock's lockstep tick; 50 Hz
 on PX4's onboard link); each step answers with exactly one SET_ATTITUDE_TARGET stamped
 with that message's time_boot_ms, which is also how the mock's lockstep clock recognises
 us. The pump holds no flight logic: everything that decides is in the agent.
@@ -39,9 +43,13 @@ EXIT_NO_VEHICLE = 3
 MAX_DRAIN = 500
 """Most messages handled before a step (a 1 s backlog of PX4's onboard streams is ~300)."""
 
-UNUSED_STREAMS = (33, 331)
-"""GLOBAL_POSITION_INT and ODOMETRY: PX4 streams them on the onboard link (50 and 30 Hz);
-the companion estimates from HIGHRES_IMU, ATTITUDE_QUATERNION and LOCAL_POSITION_NED."""
+UNUSED_STREAMS = (33, 331, 30, 141, 74, 83, 85)
+"""Streams PX4 sends on the onboard link at 10 Hz or more (mavlink_main.cpp
+streams_mode_onboard) that nothing here reads, switched off at connect with
+SET_MESSAGE_INTERVAL -1 as real companions do: GLOBAL_POSITION_INT 50 Hz, ODOMETRY 30,
+ATTITUDE 100, ALTITUDE 10, VFR_HUD 10, ATTITUDE_TARGET 10, POSITION_TARGET_LOCAL_NED 10.
+The companion estimates from HIGHRES_IMU, ATTITUDE_QUATERNION and LOCAL_POSITION_NED; the
+slow status streams (1-5 Hz) stay on."""
 
 
 @dataclass(frozen=True)
@@ -66,7 +74,11 @@ class CompanionConfig:
     """Hover job: hold this long at the height, then land; None = until stopped."""
     heartbeat_timeout_s: float = 10.0
     link_timeout_s: float = 5.0
-    """Wall time without any vehicle message before the link counts as lost."""
+    """Wall time without any vehicle message before the link counts as lost (reported once)."""
+    exit_on_link_loss_s: float | None = None
+    """Exit (EXIT_NO_VEHICLE) after this much wall time without a vehicle message; None: never,
+    keep listening (a field companion: the radio may come back, and the vehicle's own
+    offboard-loss failsafe flies it meanwhile)."""
     hover_throttle: float | None = None
     """None = read MPC_THR_HOVER from the vehicle (the right thing on a real PX4)."""
     sequence: SequenceConfig = field(default_factory=SequenceConfig)
@@ -288,6 +300,9 @@ class Pump:
         self._last_phase = ""
         self._last_report = -1e9
         self.skipped_ticks = 0
+        self.link_lost_at: float | None = None  # wall (monotonic) time of the last message before a loss
+        self.link_losses = 0
+        self.longest_loss_s = 0.0
 
     def _make_agent(self, home_local: np.ndarray) -> None:
         c = self.comp.cfg
@@ -329,8 +344,11 @@ class Pump:
                     self.obs.proposals.update(got.proposals)
                 msg = self.link.recv(0.05)
                 if msg is None:
-                    if time.monotonic() - last_msg_wall > c.link_timeout_s:
-                        self.comp.report(f"lost the vehicle: no message for {c.link_timeout_s:.0f} s")
+                    silent_s = time.monotonic() - last_msg_wall
+                    if self.link_lost_at is None and silent_s > c.link_timeout_s:
+                        self._link_lost(last_msg_wall)
+                    if c.exit_on_link_loss_s is not None and silent_s > c.exit_on_link_loss_s:
+                        self.comp.report(f"no vehicle message for {c.exit_on_link_loss_s:g} s; companion exiting")
                         return EXIT_NO_VEHICLE
                     continue
                 # Drain what is already waiting, then step once on the newest tick: a
@@ -343,6 +361,8 @@ class Pump:
                 for _ in range(MAX_DRAIN):
                     if self._handle(msg):
                         last_msg_wall = time.monotonic()
+                        if self.link_lost_at is not None:
+                            self._link_back(last_msg_wall)
                         if msg.get_type() == "ATTITUDE_QUATERNION":
                             if tick is not None:
                                 self.skipped_ticks += 1
@@ -359,9 +379,31 @@ class Pump:
         finally:
             if log_file is not None:
                 log_file.close()
+            if self.link_losses:
+                self.comp.report(f"vehicle link: lost {self.link_losses} time(s), longest {self.longest_loss_s:.1f} s"
+                                 + (" (still lost)" if self.link_lost_at is not None else ""))
             self.comp.report(f"rejected input: {self.rejected_summary()}")
             if self.agent is not None:
                 self.agent.close()
+
+    def _link_lost(self, last_msg_wall: float) -> None:
+        """Once per loss: say so, and keep listening (module docstring of companion.agent, Faults)."""
+        c = self.comp.cfg
+        self.link_lost_at = last_msg_wall
+        self.link_losses += 1
+        self.comp.report(f"vehicle link LOST: no message for {c.link_timeout_s:g} s; listening for it (the vehicle's "
+                         "offboard-loss failsafe flies it; back in OFFBOARD only when told)"
+                         + (f"; exiting after {c.exit_on_link_loss_s:g} s without one" if c.exit_on_link_loss_s is not None
+                            else ""))
+
+    def _link_back(self, now: float) -> None:
+        assert self.link_lost_at is not None
+        silent_s = now - self.link_lost_at
+        self.longest_loss_s = max(self.longest_loss_s, silent_s)
+        self.link_lost_at = None
+        phase = self.agent.phase.value if self.agent is not None else "preflight"
+        self.comp.report(f"vehicle link BACK after {silent_s:.1f} s without a message (the companion was in {phase}; "
+                         "it goes by the vehicle's mode: out of OFFBOARD it yields)")
 
     def rejected_summary(self) -> str:
         """What was refused, by reason: link (unparsable, other source), input gate, EKF."""

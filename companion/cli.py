@@ -7,7 +7,7 @@
 On a terminal it shows one live status screen (rich); otherwise plain lines. Ctrl-C hands
 the vehicle to AUTO.LAND (unless the vehicle left OFFBOARD for its failsafe or a GCS: the
 companion then leaves it in that mode, as it never takes a vehicle back by itself). Exit codes: 0 done/stopped, 1 flight sequence failed, 2 bad
-arguments, 3 no vehicle or link lost. Errors are one line on stderr, never a traceback.
+arguments, 3 no vehicle at start (or, with --exit-on-link-loss-s, the link lost that long). Errors are one line on stderr, never a traceback.
 """
 
 from __future__ import annotations
@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hover-throttle", type=float, default=None,
                    help="override MPC_THR_HOVER (default: read it from the vehicle)")
     p.add_argument("--heartbeat-timeout-s", type=_positive, default=10.0, help="wait this long for the vehicle")
+    p.add_argument("--exit-on-link-loss-s", type=_positive, default=None, metavar="S",
+                   help="exit (code 3) after S s without a vehicle message (default: never; the loss is "
+                        "reported after 5 s and the companion keeps listening)")
     p.add_argument("--log-csv", type=Path, default=None, help="write controller internals to this CSV")
     p.add_argument("--tlog", type=Path, default=None, help="write the MAVLink traffic (both ways) to this .tlog")
     p.add_argument("--plain", action="store_true", help="plain status lines even on a terminal")
@@ -99,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         gp_mode=args.gp, camera=not args.no_camera_term, model_mass_kg=args.model_mass_kg,
         start_utc_s=args.start_utc, sync_refit=args.gp_sync_refit, altitude_m=args.altitude_m,
         hold_s=args.hold_s, hover_throttle=args.hover_throttle, heartbeat_timeout_s=args.heartbeat_timeout_s,
-        log_csv=log_csv, tlog=tlog, live=live, signing_key=signing_key,
+        log_csv=log_csv, tlog=tlog, live=live, signing_key=signing_key, exit_on_link_loss_s=args.exit_on_link_loss_s,
     )
     screen = None
     if live:

@@ -35,6 +35,12 @@ LANDING_MARGIN_S = 40.0
 """Sim time after the schedule's end for the final descents and landings [s]."""
 TAKEOFF_SPEED_M_S = 1.5
 """The companions' mean climb speed to their start poses (companion.config.MissionFlightConfig)."""
+COMPANION_GIVE_UP_S = 120.0
+"""Wall time without a vehicle message after which a companion of a run exits
+(``companion --exit-on-link-loss-s``). A field companion never gives up; here the mock is
+the run's own process, and a run whose runner was killed must still end by itself: the
+mock at its sim-time limit, then its companions this long after. Far above any link fault
+a test injects (a cut of 20 s of sim time lasts under a minute of wall time here)."""
 
 
 class FlyError(Exception):
@@ -165,7 +171,7 @@ def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) ->
             s = v.sysid
             args = [*script_command("companion"), "--connect", f"udpin:127.0.0.1:{api + s - 1}", "--sysid", str(s),
                     "--mission", str(opt.mission_file), "--swarm", f"mcast:239.255.76.67:{bus}",
-                    "--log-dir", str(out), "--plain", *signing]
+                    "--log-dir", str(out), "--plain", "--exit-on-link-loss-s", f"{COMPANION_GIVE_UP_S:g}", *signing]
             if opt.gp is not None:
                 args += ["--gp", opt.gp]
             if not opt.camera:

@@ -489,3 +489,60 @@ def test_gcs_switches_a_vehicle_out_of_offboard(tmp_path):
     bad = [b for b in flight.check_hops_at_rest(run.out, MISSION) if b.startswith("vehicle 1 hop 1")]
     assert not bad, bad
     _print("GCS takes a vehicle", min_separation_m=sep, hold_s=t_land - t_hold)
+
+
+# ---------------------------------------------------------------------------- (g)
+LINK_TIMEOUT_S = 5.0
+"""The companion's link_timeout_s (companion.app.CompanionConfig): wall time without a vehicle
+message before it reports the link lost."""
+
+
+def test_vehicle_link_lost_20_s_companion_keeps_listening(procs, tmp_path):
+    """Vehicle 2's API link is cut both ways for 20 s of vehicle time from mission t = 4 s,
+    longer in wall time than the companion's 5 s link timeout (lockstep runs on with vehicle
+    1's companion alone, at 0.5-3x real time here). The companion says the link is lost,
+    once, and keeps listening: its process lives through the cut, it says when the vehicle
+    is heard again, and it finds the vehicle in Hold (its offboard-loss failsafe) and yields;
+    only the GCS's OFFBOARD at mission t = 28 s gives it the vehicle back, which it then
+    flies to the end of the mission and lands. No contact, >= 1.5 m throughout."""
+    t0 = mission_t0_sim_s()
+    cut_s, t_told = 20.0, 28.0
+    t_from, t_to = t0 + 4.0, t0 + 4.0 + cut_s
+    proxy, args, mock_args = vehicle_link_through_proxy(procs, tmp_path, 2, [f"drop=1,from={t_from},to={t_to}"])
+    actions = [Action(t_told, lambda gcs: gcs[2].set_mode(MODE_OFFBOARD))]
+    run, gcs = fly(tmp_path, companion_args=args, mock_args=(*mock_args, *HOLD_ON_LOSS), gcs_for=(2,), actions=actions)
+    st = proxy.stats()["faults"][0]
+    # the window in vehicle time as asked for (the proxy's clock advances on arrival: a 20 ms tick)
+    assert st["dropped"] > 0 and st["first_s"] == pytest.approx(t_from, abs=0.05), st
+    assert st["last_s"] == pytest.approx(t_to, abs=0.05), st
+    # the companion lived through it: exited 0 at the end of its mission (fly() already
+    # asserts that no process died), and logged ticks again after the cut
+    assert run.result.returncodes["companion 2"] == 0, run.result.returncodes  # type: ignore[attr-defined]
+    log = (run.out / "companion_2.log").read_text(errors="replace")
+    lost = re.findall(r"vehicle link LOST: no message for ([0-9.]+) s; listening", log)
+    back = [float(x) for x in re.findall(r"vehicle link BACK after ([0-9.]+) s without a message", log)]
+    assert len(lost) == 1 and len(back) == 1, log[-3000:]
+    assert float(lost[0]) == LINK_TIMEOUT_S and back[0] > LINK_TIMEOUT_S
+    c2 = run.companion_csv(2)
+    t, phases = c2["t_s"], c2["phase"]
+    assert np.any(t > t_to + 1.0), "no tick of companion 2 after the link came back"
+    # the vehicle's failsafe had it (Hold) from the loss until the GCS's switch, never OFFBOARD
+    lost_at = run.event_s("sysid 2: offboard lost")
+    assert lost_at is not None and t_from - TICK_S <= lost_at <= t_from + COM_OF_LOSS_T_S + 2 * TICK_S, run.log[-2000:]
+    g = gcs[2]
+    assert actions[0].done_at_sim_s is not None
+    told_at = g.acked_at(176, actions[0].done_at_sim_s)
+    between = [m for tm, m, _ in g.modes if lost_at + 0.5 < tm < told_at - 0.1]
+    assert between and set(between) == {MODE_LOITER.name}, f"modes between loss and the GCS's switch: {set(between)}"
+    assert told_at - t_to > 2.0  # the link was back for that long: time to fight, and it did not
+    after = [m for tm, m, _ in g.modes if tm > told_at + 1.5]
+    assert after and after[0] == MODE_OFFBOARD.name, g.modes[-8:]
+    back_rows = [p for tm, p in zip(t, phases) if t_to + 0.5 < tm < told_at - 0.1]
+    assert back_rows and set(back_rows) == {"yielded"}, f"companion 2 between the return and the switch: {set(back_rows)}"
+    flown = [p for tm, p in zip(t, phases) if tm > told_at + 1.5]
+    assert flown and flown[0] != "yielded", flown[:3]
+    sep = assert_safe(run)
+    _, pos, _ = run.truth
+    assert pos[2][-1, 2] > -0.3, f"vehicle 2 still at {-pos[2][-1, 2]:.1f} m: its companion did not land it"
+    _print("vehicle link lost 20 s", min_separation_m=sep, silent_wall_s=back[0], held_until_told_s=told_at - lost_at,
+           yielded_after_return_ticks=len(back_rows))
