@@ -8,7 +8,12 @@ downloads its own schedule from its vehicle; the companions agree on t = 0 over 
 swarm bus), and waits, bounded in wall time, until every companion has exited (each lands
 its vehicle at the end of its schedule) or the mock's sim-time limit ends the run.
 Everything stops cleanly on return, on Ctrl-C and when a process dies (named, with its
-last lines). ``kill_at_sim_s`` kills one companion at a sim time (the fault tests).
+last lines). ``kill_at_sim_s`` kills one companion at a sim time (the fault tests);
+``run_to_limit`` goes on to the mock's sim-time limit after every companion has exited (to
+watch a vehicle's failsafe to its end). With ``signing_key`` every process reads the key
+from a descriptor it inherits (companion.link.signing.InheritedKey): no key file exists,
+so none survives a SIGKILL of the runner. A run's companions exit after
+COMPANION_GIVE_UP_S without their vehicle, so a run whose runner was killed ends by itself.
 
 Only loopback addresses; every loop is bounded in count and wall time.
 """
@@ -65,6 +70,10 @@ class FlyOptions:
     utc_epoch_s: int | None = None  # the mock's simulated UTC at sim time 0 (None: now, whole seconds)
     clock: str = "lockstep"  # or "realtime"
     signing_key_file: Path | None = None  # MAVLink 2 signing of every link: each process reads this file
+    signing_key: object | None = None
+    """A companion.link.signing.SigningKey for every link instead of a file: the processes
+    read it from an inherited descriptor (InheritedKey), so no key file exists at any time."""
+    run_to_limit: bool = False  # go on to the mock's sim-time limit after every companion has exited
 
 
 @dataclass
@@ -98,11 +107,11 @@ def consecutive_free_ports(n: int, attempts: int = 200) -> int:
 
 
 class _Proc:
-    def __init__(self, name: str, args: list[str], log: Path) -> None:
+    def __init__(self, name: str, args: list[str], log: Path, pass_fds: tuple[int, ...] = ()) -> None:
         self.name, self.log_path = name, log
         self._f = log.open("wb")
         self.p = subprocess.Popen(args, stdout=self._f, stderr=subprocess.STDOUT, start_new_session=True,
-                                  env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                                  env={**os.environ, "PYTHONUNBUFFERED": "1"}, pass_fds=pass_fds)
 
     def tail(self, n: int = 8) -> str:
         lines = self.log_path.read_text(errors="replace").splitlines()
@@ -126,6 +135,16 @@ class _Proc:
 
 
 def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) -> FlyResult:
+    if opt.signing_key is None:
+        return _fly_sitl(opt, progress, None, ())
+    from companion.link.signing import InheritedKey
+
+    with InheritedKey(opt.signing_key) as key:  # type: ignore[arg-type]
+        return _fly_sitl(opt, progress, key.path, key.pass_fds)
+
+
+def _fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None, key_path: Path | None,
+              pass_fds: tuple[int, ...]) -> FlyResult:
     from mission.model import load_mission
 
     mission = load_mission(opt.mission_file)
@@ -150,7 +169,8 @@ def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) ->
         x, y, _ = v.start_ned
         starts.append(f"--start-ned={x:.3f},{y:.3f},0,{v.start_yaw_deg:.2f}")  # '=': values may start with '-' 
     clock = ["--clock", "lockstep", "--lockstep-wait-clients", str(n)] if opt.clock == "lockstep" else ["--clock", "realtime"]
-    signing = [] if opt.signing_key_file is None else ["--signing-key", str(opt.signing_key_file)]
+    key_path = key_path or opt.signing_key_file
+    signing = [] if key_path is None else ["--signing-key", str(key_path)]
     mock_cmd = [*script_command("sitl-mock"), "--mission", str(opt.mission_file), *clock, "--seed", str(opt.seed), "--noise", opt.noise,
                 "--api-port-base", str(api), "--api-local-port-base", "0", "--gcs-port", str(gcs),
                 "--gcs-local-port-base", "0", "--truth-log", str(truth), "--duration-s", f"{duration:g}",
@@ -159,11 +179,11 @@ def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) ->
     t_wall0 = time.monotonic()
     died: list[str] = []
     try:
-        procs["sitl-mock"] = _Proc("sitl-mock", mock_cmd, out / "sitl-mock.log")
+        procs["sitl-mock"] = _Proc("sitl-mock", mock_cmd, out / "sitl-mock.log", pass_fds)
         time.sleep(0.5)
         up = subprocess.run([*script_command("mission"), "upload", str(opt.mission_file), "--connect",
                              f"udpin:127.0.0.1:{gcs}", "--wait-s", "20", *signing], capture_output=True, text=True,
-                            timeout=120)
+                            timeout=120, pass_fds=pass_fds)
         (out / "upload.log").write_text(up.stdout + up.stderr)
         if up.returncode != 0:
             raise FlyError(f"mission upload failed (exit {up.returncode}): {(up.stdout + up.stderr).strip()[-500:]}")
@@ -181,7 +201,7 @@ def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) ->
             if opt.start == "operator":
                 args += ["--start-utc", str(epoch + t0_sim)]
             args += opt.companion_args.get(s, [])
-            procs[f"companion {s}"] = _Proc(f"companion {s}", args, out / f"companion_{s}.log")
+            procs[f"companion {s}"] = _Proc(f"companion {s}", args, out / f"companion_{s}.log", pass_fds)
         killed = False
         follower = TruthFollower(truth)
         deadline = t_wall0 + opt.wall_limit_s
@@ -196,7 +216,7 @@ def fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None = None) ->
                     died.append(p.name)
             if died:
                 break
-            if all(p.p.poll() is not None for p in comps):
+            if all(p.p.poll() is not None for p in comps) and not opt.run_to_limit:
                 break
             follower.poll()
             sim_t = follower.sim_t

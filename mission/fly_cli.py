@@ -54,7 +54,8 @@ def add_fly_parser(sub) -> None:  # type: ignore[no-untyped-def]
                         "into DIR/<variant>, with DIR/comparison.json and comparison.html")
     f.add_argument("--signing-key", default=None, metavar="FILE|HEX",
                    help="--sitl: MAVLink 2 signing of every link (mock, companions, their swarm bus, the upload); "
-                        "the processes get a key file, never the key: with HEX, a 0600 temporary file deleted after the run")
+                        "the processes get a key file or descriptor, never the key: with HEX, an in-memory file "
+                        "they inherit (/dev/fd/N; no file on disk, nothing left if mission is killed)")
     f.set_defaults(func=cmd_fly)
 
 
@@ -81,9 +82,9 @@ def _separation_line(rep: dict, safety_m: float) -> str:
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
-    """``mission fly``; with --signing-key HEX the children read a temporary 0600 key file,
-    deleted when the flights end."""
-    from companion.link.signing import SigningKeyError, parse_signing_key, write_key_file
+    """``mission fly``; with --signing-key HEX the children read the key from a descriptor
+    they inherit (mission.fly.FlyOptions.signing_key), never from a file."""
+    from companion.link.signing import SigningKeyError, parse_signing_key
     from mission.cli import _err
 
     if args.signing_key is None:
@@ -99,14 +100,10 @@ def cmd_fly(args: argparse.Namespace) -> int:
     given = Path(args.signing_key)
     if given.is_file():
         return _cmd_fly(args, given.resolve())
-    key_file = write_key_file(key)
-    try:
-        return _cmd_fly(args, key_file)
-    finally:
-        key_file.unlink(missing_ok=True)
+    return _cmd_fly(args, None, key)
 
 
-def _cmd_fly(args: argparse.Namespace, signing_key_file: Path | None) -> int:
+def _cmd_fly(args: argparse.Namespace, signing_key_file: Path | None, signing_key=None) -> int:  # type: ignore[no-untyped-def]
     from companion.config import ConfigError, parse_gp_mode
     from mission.cli import _err, _load_valid, _out
 
@@ -137,7 +134,8 @@ def _cmd_fly(args: argparse.Namespace, signing_key_file: Path | None) -> int:
         runs = [(None if len(seeds) == 1 else f"seed_{seed}", seed, args.gp, not args.no_camera_term) for seed in seeds]
     total = args.duration_s or (mission.end_s + 60.0)
     jobs = [RunJob("harness" if args.harness else "sitl", Path(args.file), out if name is None else out / name,
-                   seed, args.noise, gp, camera, args.duration_s, args.wall_limit_s, args.clock, signing_key_file)
+                   seed, args.noise, gp, camera, args.duration_s, args.wall_limit_s, args.clock, signing_key_file,
+                   signing_key)
             for name, seed, gp, camera in runs]
     done: dict[int, tuple[str, dict, str]] = {}  # job index -> (label, report, link): listed in the runs' order
     worst = EXIT_OK
@@ -221,6 +219,9 @@ class RunJob:
     clock: str
     signing_key_file: Path | None = None
     """A file holding the MAVLink 2 key, passed to every process of the run (never the key)."""
+    signing_key: object | None = None
+    """The key itself (a SigningKey, from --signing-key HEX): fly_sitl hands it to the processes
+    as an inherited descriptor."""
 
 
 @dataclass
@@ -252,7 +253,7 @@ def fly_one(job: RunJob, progress=None) -> RunOutcome:  # type: ignore[no-untype
 
         opt = FlyOptions(job.mission_file, job.run_dir, seed=job.seed, noise=job.noise, gp=job.gp, camera=job.camera,
                          duration_s=job.duration_s, wall_limit_s=job.wall_limit_s, clock=job.clock,
-                         signing_key_file=job.signing_key_file)
+                         signing_key_file=job.signing_key_file, signing_key=job.signing_key)
         try:
             res = fly_sitl(opt, progress=progress)
         except FlyError as exc:

@@ -140,6 +140,65 @@ def write_key_file(key: SigningKey, directory: str | None = None) -> Path:
     return Path(name)
 
 
+class InheritedKey:
+    """A key handed to child processes as an inherited file descriptor, never as a file.
+
+    The key (64 hex digits) is written to an anonymous memory file (Linux ``memfd_create``,
+    0600, then sealed against any change) that has no name in any filesystem. A child
+    started with ``pass_fds=handle.pass_fds`` and ``--signing-key handle.path``
+    (``/dev/fd/N``) reads it as it reads a key file. The memory is freed when the last
+    process holding the descriptor ends, whichever way it ends: a SIGKILLed parent leaves
+    nothing behind (a temporary file, by contrast, stays on disk until someone deletes it,
+    and unlinking it "once every child has opened it" needs the children to say so; a pipe
+    would need one per child, read once). Without ``memfd_create`` (not Linux) it falls
+    back to a 0600 temporary file deleted by ``close`` — and left behind by a SIGKILL.
+    Use as a context manager, or call ``close``.
+    """
+
+    def __init__(self, key: SigningKey) -> None:
+        self._file: Path | None = None
+        self.fd: int | None = None
+        if hasattr(os, "memfd_create"):
+            import fcntl
+
+            fd = os.memfd_create("swarmnav-key", os.MFD_CLOEXEC | os.MFD_ALLOW_SEALING)
+            try:
+                os.fchmod(fd, 0o600)
+                os.write(fd, key.secret.hex().encode("ascii") + b"\n")
+                fcntl.fcntl(fd, fcntl.F_ADD_SEALS,
+                            fcntl.F_SEAL_WRITE | fcntl.F_SEAL_GROW | fcntl.F_SEAL_SHRINK | fcntl.F_SEAL_SEAL)
+            except BaseException:
+                os.close(fd)
+                raise
+            self.fd = fd
+        else:  # pragma: no cover - not Linux
+            self._file = write_key_file(key)
+
+    @property
+    def path(self) -> Path:
+        """What the children take as ``--signing-key``: /dev/fd/N (or the fallback file)."""
+        return Path(f"/dev/fd/{self.fd}") if self.fd is not None else self._file  # type: ignore[return-value]
+
+    @property
+    def pass_fds(self) -> tuple[int, ...]:
+        """For ``subprocess.Popen(pass_fds=...)``: the descriptor the children inherit."""
+        return (self.fd,) if self.fd is not None else ()
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+        if self._file is not None:
+            self._file.unlink(missing_ok=True)
+            self._file = None
+
+    def __enter__(self) -> "InheritedKey":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 _TS = struct.Struct("<IH")
 
 

@@ -183,29 +183,35 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-@pytest.mark.slow
-def test_mission_fly_gives_its_processes_a_key_file_never_the_key(tmp_path: Path):
-    """``mission fly --sitl --signing-key HEX`` on the two-vehicle head-on mission, cut short
-    (16 s of sim time: long enough for the signed upload and both companions to find their
-    signed vehicles, download their schedules and start on the bus). While it runs, every
-    process it starts (sitl-mock, mission upload, the companions) carries ``--signing-key``
-    with the path of one 0600 file and no process's /proc/<pid>/cmdline holds the key; after
-    it, the file is gone and no log, tlog or CSV of the run holds the key."""
-    import subprocess
-    import sys
+KEY_HEX = bytes(range(60, 92)).hex()
 
-    key_hex = bytes(range(60, 92)).hex()
-    out = tmp_path / "run"
-    repo = Path(__file__).resolve().parents[2]
-    mission_bin = Path(sys.executable).with_name("mission")
-    fly = subprocess.Popen([str(mission_bin), "fly", str(repo / "missions" / "headon_2.yaml"), "--sitl",
-                            "--out", str(out), "--duration-s", "16", "--signing-key", key_hex],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=repo)
-    seen: dict[int, bytes] = {}
-    modes: dict[str, int] = {}
-    deadline = time.monotonic() + 400.0
-    while fly.poll() is None and time.monotonic() < deadline:
-        stack = _children(fly.pid)
+
+class SignedFly:
+    """``mission fly --sitl --signing-key HEX`` on the head-on mission as a real process, its
+    temporary directory (TMPDIR) a private one, watched from /proc every 0.2 s: the command
+    line of every process below it, where each one's ``--signing-key`` path leads
+    (/proc/<pid>/fd/N for /dev/fd/N) and with what mode, and what the private TMPDIR holds."""
+
+    def __init__(self, tmp_path: Path, duration_s: float) -> None:
+        import subprocess
+        import sys
+
+        self.out = tmp_path / "run"
+        self.tmp = tmp_path / "tmp"
+        self.tmp.mkdir()
+        repo = Path(__file__).resolve().parents[2]
+        mission_bin = Path(sys.executable).with_name("mission")
+        self.proc = subprocess.Popen([str(mission_bin), "fly", str(repo / "missions" / "headon_2.yaml"), "--sitl",
+                                      "--out", str(self.out), "--duration-s", f"{duration_s:g}", "--signing-key", KEY_HEX],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=repo,
+                                     env={**os.environ, "TMPDIR": str(self.tmp)})
+        self.cmdlines: dict[int, bytes] = {}
+        self.key_paths: dict[int, str] = {}  # pid -> its --signing-key argument
+        self.targets: dict[int, tuple[str, int]] = {}  # pid -> (where the key path leads, its mode)
+        self.tmp_seen: set[str] = set()
+
+    def watch_once(self) -> None:
+        stack = _children(self.proc.pid)
         while stack:
             pid = stack.pop()
             stack += _children(pid)
@@ -213,34 +219,119 @@ def test_mission_fly_gives_its_processes_a_key_file_never_the_key(tmp_path: Path
                 line = Path(f"/proc/{pid}/cmdline").read_bytes()
             except OSError:
                 continue
-            if line:
-                seen[pid] = line
-                args = line.split(b"\0")
-                if b"--signing-key" in args:
-                    path = args[args.index(b"--signing-key") + 1].decode()
-                    try:
-                        modes[path] = stat.S_IMODE(os.stat(path).st_mode)
-                    except OSError:
-                        pass
+            if not line:
+                continue
+            self.cmdlines[pid] = line
+            args = line.split(b"\0")
+            if b"--signing-key" in args:
+                path = args[args.index(b"--signing-key") + 1].decode()
+                self.key_paths[pid] = path
+                seen = f"/proc/{pid}/fd/{path.rsplit('/', 1)[1]}" if path.startswith("/dev/fd/") else path
+                try:
+                    self.targets[pid] = (os.readlink(seen) if seen.startswith("/proc/") else seen,
+                                         stat.S_IMODE(os.stat(seen).st_mode))
+                except OSError:
+                    pass
+        self.tmp_seen.update(p.name for p in self.tmp.iterdir())
+
+    def companions_flying(self) -> bool:
+        logs = [self.out / f"companion_{s}.log" for s in (1, 2)]
+        return all(f.exists() and "vehicle sysid" in f.read_text(errors="replace") for f in logs)
+
+    def descendants(self) -> list[int]:
+        """The processes seen below the runner that still run (same pid, same command line)."""
+        alive = []
+        for pid, line in self.cmdlines.items():
+            try:
+                if Path(f"/proc/{pid}/cmdline").read_bytes() == line:
+                    alive.append(pid)
+            except OSError:
+                pass
+        return alive
+
+    def check_no_key_anywhere(self) -> None:
+        for line in self.cmdlines.values():
+            assert KEY_HEX.encode() not in line.lower()
+        for f in self.out.iterdir():
+            if f.is_file():
+                assert KEY_HEX.encode() not in f.read_bytes().lower(), f
+
+
+@pytest.mark.slow
+def test_mission_fly_gives_its_processes_the_key_by_descriptor_never_a_file(tmp_path: Path):
+    """``mission fly --sitl --signing-key HEX``, cut short (16 s of sim time: long enough for
+    the signed upload and both companions to find their signed vehicles, download their
+    schedules and start on the bus). While it runs, every process it starts (sitl-mock,
+    mission upload, the companions) carries ``--signing-key /dev/fd/N``, a descriptor that
+    leads to the run's one in-memory file (``memfd:``, 0600), never a path on disk, and no
+    process's /proc/<pid>/cmdline holds the key; the temporary directory stays empty, and
+    no log, tlog or CSV of the run holds the key."""
+    run = SignedFly(tmp_path, 16.0)
+    deadline = time.monotonic() + 400.0
+    while run.proc.poll() is None and time.monotonic() < deadline:
+        run.watch_once()
         time.sleep(0.2)
-    if fly.poll() is None:
-        fly.kill()
-    stdout, stderr = fly.communicate(timeout=30)
+    if run.proc.poll() is None:
+        run.proc.kill()
+    stdout, stderr = run.proc.communicate(timeout=30)
     assert b"Traceback" not in stderr, stderr.decode()[-2000:]
     for script, module in ((b"sitl-mock", b"sitl_mock.cli"), (b"companion", b"companion.cli")):
-        assert any(script in c or module in c for c in seen.values()), f"{script!r} was not seen running"
-    for line in seen.values():
-        assert key_hex.encode() not in line.lower()
-    signed = [c for c in seen.values() if b"--signing-key" in c.split(b"\0")]
-    assert len(signed) >= 3, "sitl-mock, the upload and two companions all take the key file"
-    assert len(modes) == 1 and set(modes.values()) == {0o600}, modes
-    (key_path,) = modes
-    assert not Path(key_path).exists()
-    upload = (out / "upload.log").read_text()
+        assert any(script in c or module in c for c in run.cmdlines.values()), f"{script!r} was not seen running"
+    assert len(run.key_paths) >= 3, "sitl-mock, the upload and two companions all take the key"
+    assert all(p.startswith("/dev/fd/") for p in run.key_paths.values()), run.key_paths
+    assert run.targets and {t for t, _ in run.targets.values()} == {"/memfd:swarmnav-key (deleted)"}, run.targets
+    assert {m for _, m in run.targets.values()} == {0o600}
+    assert run.tmp_seen == set() and list(run.tmp.iterdir()) == []
+    run.check_no_key_anywhere()
+    upload = (run.out / "upload.log").read_text()
     assert upload.count("verified by download") == 2, upload  # signed mission traffic both ways
-    for f in out.iterdir():
-        if f.is_file():
-            assert key_hex.encode() not in f.read_bytes().lower(), f
     for s in (1, 2):
-        log = (out / f"companion_{s}.log").read_text()
+        log = (run.out / f"companion_{s}.log").read_text()
         assert "signing on" in log and f"vehicle sysid {s} found" in log, log
+
+
+@pytest.mark.slow
+def test_mission_fly_killed_leaves_no_key_behind(tmp_path: Path):
+    """``mission fly --sitl --signing-key HEX`` SIGKILLed once both companions have found
+    their vehicles: nothing of the key is on disk (the private TMPDIR empty while it ran,
+    after the kill and after its orphaned children are stopped; before, the runner wrote a
+    temporary key file there that a SIGKILL left behind). The orphans go on flying signed
+    (they read the key at start and hold the descriptor) until they are stopped here, by
+    their own ids; no file of the run holds the key."""
+    run = SignedFly(tmp_path, 300.0)
+    deadline = time.monotonic() + 300.0
+    try:
+        while run.proc.poll() is None and time.monotonic() < deadline and not run.companions_flying():
+            run.watch_once()
+            time.sleep(0.2)
+        assert run.proc.poll() is None and run.companions_flying(), "the run never got its companions flying"
+        run.watch_once()
+        run.proc.send_signal(signal.SIGKILL)
+        run.proc.wait(timeout=10)
+        time.sleep(1.0)
+        orphans = run.descendants()
+        assert len(orphans) >= 3, f"sitl-mock and two companions should outlive the runner: {orphans}"
+        assert list(run.tmp.iterdir()) == [] and run.tmp_seen == set()
+        for pid in orphans:  # each still holds the in-memory key, nothing else does
+            path = run.key_paths.get(pid)
+            if path is not None:
+                assert os.readlink(f"/proc/{pid}/fd/{path.rsplit('/', 1)[1]}") == "/memfd:swarmnav-key (deleted)"
+    finally:
+        for pid in run.descendants():  # each child leads its own process group (start_new_session)
+            try:
+                os.killpg(pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+        end = time.monotonic() + 15.0
+        while run.descendants() and time.monotonic() < end:
+            time.sleep(0.2)
+        for pid in run.descendants():
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if run.proc.poll() is None:
+            run.proc.kill()
+        run.proc.communicate(timeout=30)
+    assert list(run.tmp.iterdir()) == []
+    run.check_no_key_anywhere()

@@ -116,6 +116,37 @@ def test_key_file_is_owner_only_and_reads_back(tmp_path):
         path.unlink()
 
 
+def test_inherited_key_reaches_a_child_by_descriptor_and_leaves_nothing(tmp_path):
+    """InheritedKey: a child given ``pass_fds`` reads the key from /dev/fd/N as from a key
+    file; the memory file is 0600, has no name in any filesystem (its /proc link says
+    ``memfd:``, deleted), refuses writes (sealed), and is gone once closed."""
+    import subprocess
+    import sys
+
+    from companion.link.signing import InheritedKey
+
+    key = SigningKey(KEY)
+    child = ("import os, sys\nfrom companion.link.signing import parse_signing_key\n"
+             "print(parse_signing_key(sys.argv[1]).fingerprint)\n"
+             "fd = os.open(sys.argv[1], os.O_RDWR)\n"
+             "try:\n    os.write(fd, b'0')\n    print('written')\nexcept PermissionError:\n    print('sealed')\n")
+    with InheritedKey(key) as h:
+        assert str(h.path) == f"/dev/fd/{h.fd}" and h.pass_fds == (h.fd,)
+        assert os.readlink(f"/proc/self/fd/{h.fd}").startswith("/memfd:swarmnav-key")
+        assert stat.S_IMODE(os.fstat(h.fd).st_mode) == 0o600
+        r = subprocess.run([sys.executable, "-c", child, str(h.path)], pass_fds=h.pass_fds, capture_output=True,
+                           text=True, timeout=60, cwd=tmp_path)
+        assert r.stdout.split() == [key.fingerprint, "sealed"], r.stderr
+        denied = subprocess.run([sys.executable, "-c", child, str(h.path)], capture_output=True, text=True,
+                                timeout=60, cwd=tmp_path)  # not passed: the child has no such descriptor
+        assert denied.returncode != 0 and KEY.hex() not in denied.stderr
+        fd = h.fd
+    assert h.fd is None
+    with pytest.raises(OSError):
+        os.fstat(fd)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_timestamp_units_are_10_us_since_2015():
     assert signing_timestamp(SIGNING_EPOCH_UNIX_S) == 0
     assert signing_timestamp(SIGNING_EPOCH_UNIX_S + 1.5) == 150_000

@@ -1,7 +1,8 @@
 """``--signing-key FILE|HEX`` on every command line: a bad key is one clear line on stderr
 and exit 2, before any socket opens, never a traceback and never the argument echoed; a
-HEX key given to ``mission fly`` reaches the processes it starts as a 0600 file, deleted
-after the run (the children's command lines carry the file's path, never the key).
+HEX key given to ``mission fly`` reaches the processes it starts as an inherited descriptor
+of an in-memory file, never a file on disk (the children's command lines carry /dev/fd/N,
+never the key; tests/integration/test_signed_link.py runs it for real, SIGKILL included).
 Reference: the commands' documented exit codes (sitl_mock.cli, companion.cli, mission.cli)."""
 
 from __future__ import annotations
@@ -51,25 +52,30 @@ def test_mission_bad_key(capsys, tmp_path, argv):
     assert "--signing-key" in line
 
 
-def test_mission_fly_hands_children_a_0600_key_file_never_the_key(monkeypatch, tmp_path, capsys):
+def test_mission_fly_hands_fly_sitl_the_key_and_writes_no_key_file(monkeypatch, tmp_path, capsys):
+    """With HEX, ``mission fly`` passes the key itself to fly_sitl (which hands it on as a
+    descriptor) and writes no file: the temporary directory stays empty."""
+    import tempfile
+
     import mission.fly as fly
+    from companion.link.signing import SigningKey
     from mission.cli import main
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
     seen = {}
 
     def fake_fly_sitl(opt, progress=None):  # type: ignore[no-untyped-def]
-        path = opt.signing_key_file
-        seen["path"] = path
-        seen["mode"] = stat.S_IMODE(os.stat(path).st_mode)
-        seen["text"] = Path(path).read_text().strip()
+        seen["key"], seen["file"] = opt.signing_key, opt.signing_key_file
+        seen["tmp"] = sorted(p.name for p in tmp.iterdir())
         raise fly.FlyError("stopped here by the test")
 
     monkeypatch.setattr(fly, "fly_sitl", fake_fly_sitl)
     rc = main(["fly", MISSION, "--sitl", "--out", str(tmp_path / "out"), "--signing-key", KEY.hex()])
     err = capsys.readouterr().err
     assert rc == 1 and "stopped here by the test" in err
-    assert seen["mode"] == 0o600 and seen["text"] == KEY.hex()
-    assert KEY.hex() not in str(seen["path"])
-    assert not Path(seen["path"]).exists()  # deleted after the run
+    assert isinstance(seen["key"], SigningKey) and seen["key"].secret == KEY and seen["file"] is None
+    assert seen["tmp"] == [] and list(tmp.iterdir()) == []
 
 
 def test_mission_fly_passes_a_given_key_file_as_is(monkeypatch, tmp_path):
