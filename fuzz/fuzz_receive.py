@@ -12,12 +12,22 @@ sysid 1 / compid 191 for the bus) goes through:
   between a plausible 50 Hz hover stream (the vehicle at rest at 5 m);
 - swarm bus: ``SwarmBus.datagram`` -> ``NeighbourTable.update``.
 
+With ``--signed`` every path has a MAVLink 2 key set, as ``--signing-key`` sets it (the
+mock's ``Codec`` with PX4's unsigned allowlist, the companion's link parser and the bus
+with none), the plausible hover stream is signed with the key, and a quarter of the
+hostile frames are signed ones: ``forged`` (a plausible or implausible frame signed with
+another key), ``replayed`` (a correctly signed frame seen before, sent again),
+``signed_mutated`` (a correctly signed frame with bytes changed and its CRC fixed: the
+signature no longer matches) and ``signed_implausible`` (implausible content correctly
+signed, on a link id of its own: what a stolen key allows, which the input gate, not the
+signature, must stop). Each refusal is counted by kind (unsigned, bad_signature, replay).
+
 Invariants checked at the end (a failure raises AssertionError): no exception escaped a
 receive path; every mock parameter is finite and within its range; the companion's
 estimate is finite and within ESTIMATE_TOL_M of the hover point; every neighbour in the
 table is finite. Counters are printed with frames/s.
 
-Run: python fuzz/fuzz_receive.py [--frames 100000] [--seed 1]
+Run: python fuzz/fuzz_receive.py [--frames 100000] [--seed 1] [--signed]
 """
 
 from __future__ import annotations
@@ -34,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from frames import FrameSource  # noqa: E402
+from frames import FrameSource, refix_crc  # noqa: E402
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
@@ -44,6 +54,57 @@ ESTIMATE_TOL_M = 1.0
 """The estimate of a vehicle at rest may not leave this radius [m]: 1 sigma of the
 published position (EkfConfig.position_sigma_m), far above the filter's own drift here."""
 HOVER_NED_M = (0.0, 0.0, -5.0)
+KEY = bytes(range(7, 39))
+"""The key of --signed (any 32 bytes but zeros)."""
+OTHER_KEY = bytes(range(100, 132))
+ATTACKER_LINK_ID = 7
+"""Link id of the correctly signed hostile frames: a stream of its own, so that they do not
+race the plausible stream's timestamps (a sender with the key chooses its link id)."""
+REPLAY_POOL = 64
+"""Correctly signed frames kept to replay (the latest ones)."""
+
+
+class SignedSource:
+    """Hostile frames for signed links (module docstring): ``FrameSource``'s unsigned kinds
+    three times in four, else one of the signed kinds, drawn from the same generator."""
+
+    KINDS = ("forged", "replayed", "signed_mutated", "signed_implausible")
+
+    def __init__(self, rng: np.random.Generator, sysid: int, compid: int, pool: list[bytes]) -> None:
+        from companion.link.signing import SigningGuard, SigningKey
+
+        self.rng = rng
+        self.plain = FrameSource(rng, sysid, compid)
+        self.forger = FrameSource(rng, sysid, compid)
+        SigningGuard.install(self.forger.mav, SigningKey(OTHER_KEY), link_id=ATTACKER_LINK_ID)
+        self.insider = FrameSource(rng, sysid, compid)
+        SigningGuard.install(self.insider.mav, SigningKey(KEY), link_id=ATTACKER_LINK_ID)
+        self.pool = pool  # correctly signed frames seen on the wire (shared with the hover stream)
+
+    def remember(self, data: bytes) -> None:
+        self.pool.append(data)
+        del self.pool[:-REPLAY_POOL]
+
+    def next(self) -> tuple[str, bytes]:
+        if self.rng.random() < 0.75:
+            return self.plain.next()
+        kind = self.KINDS[int(self.rng.integers(len(self.KINDS)))]
+        if kind == "forged":
+            src = self.forger
+            data = src.implausible() if self.rng.random() < 0.5 else src.valid()
+        elif kind == "replayed" and self.pool:
+            data = self.pool[int(self.rng.integers(len(self.pool)))]
+        elif kind == "signed_mutated":
+            b = bytearray(self.insider.valid())
+            for _ in range(int(self.rng.integers(1, 4))):
+                i = int(self.rng.integers(10, max(11, len(b) - 15)))  # header or payload, not CRC or signature
+                b[i] ^= 1 << int(self.rng.integers(8))
+            data = refix_crc(bytes(b))
+        else:
+            kind = "signed_implausible"
+            data = self.insider.implausible()
+            self.remember(data)
+        return kind, data
 
 
 @dataclass
@@ -72,7 +133,7 @@ class Report:
 
 
 class _MockTarget:
-    def __init__(self) -> None:
+    def __init__(self, key: bytes | None = None) -> None:
         from sitl_mock.autopilot import Autopilot, VehicleView
         from sitl_mock.link import Codec
         from sitl_mock.mission_server import MissionServer
@@ -81,7 +142,7 @@ class _MockTarget:
         from sitl_mock.vehicle import param_getter
         from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
-        self.codec = Codec(1)
+        self.codec = Codec(1, signing_key=key)
         self.params = ParamServer(sysid=1, compid=1)
         self.mission = MissionServer(sysid=1, compid=1)
         get = param_getter(self.params)
@@ -138,7 +199,7 @@ class _FakeConn:
 
 
 class _CompanionTarget:
-    def __init__(self) -> None:
+    def __init__(self, key: bytes | None = None, pool: list[bytes] | None = None) -> None:
         from companion.agent import Agent, Observations
         from companion.app import hover_schedule
         from companion.config import FlightConfig
@@ -156,6 +217,12 @@ class _CompanionTarget:
         self.parse_errors = 0
         self.t_ms = 1000
         self.vehicle = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.guard = None
+        self.pool = pool if pool is not None else []
+        if key is not None:  # as companion.link.signing.sign_mavfile: nothing unsigned accepted
+            from companion.link.signing import SigningGuard, SigningKey
+            self.guard = SigningGuard.install(self.parser, SigningKey(key), allow_unsigned=())
+            SigningGuard.install(self.vehicle, SigningKey(key))
 
     def _decode(self, data: bytes) -> None:
         from companion.app import decode_into
@@ -181,7 +248,11 @@ class _CompanionTarget:
                                                        20.0, 0xFFFF),
                     mavlink.MAVLink_local_position_ned_message(t, *HOVER_NED_M, 0.0, 0.0, 0.0),
                     mavlink.MAVLink_attitude_quaternion_message(t, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)):
-            self._decode(msg.pack(v))
+            data = bytes(msg.pack(v))
+            if self.guard is not None:
+                self.pool.append(data)
+                del self.pool[:-REPLAY_POOL]
+            self._decode(data)
             v.seq = (v.seq + 1) & 0xFF
         if self.obs.home is None and self.agent.offset_ned_m is None:
             self.obs.home = (np.zeros(3), None)  # the hover job's own frame
@@ -195,13 +266,15 @@ class _CompanionTarget:
         assert err <= ESTIMATE_TOL_M, f"companion estimate {err:.2f} m off the vehicle"
         lc = self.link.counters
         ekf = {f"ekf_{k}": v for k, v in self.agent.ekf.counters.__dict__.items() if k.startswith("rejected")}
+        signed = {f"refused_{k}": v for k, v in self.guard.rejected.items()} if self.guard is not None else {}
         return {"bad_frames": lc.bad_frames, "other_source": lc.other_source, "accepted": lc.accepted,
-                "parser_raised": self.parse_errors, **{f"gate_{k}": v for k, v in self.gate.counts.items()},
+                "parser_raised": self.parse_errors, **signed, **{f"gate_{k}": v for k, v in self.gate.counts.items()},
                 **ekf, "estimate_error_mm": round(err * 1000)}
 
 
 class _BusTarget:
-    def __init__(self) -> None:
+    def __init__(self, key: bytes | None = None) -> None:
+        from companion.link.signing import SigningKey
         from companion.link.swarm_bus import SwarmBus, parse_swarm
         from companion.neighbours import NeighbourTable
 
@@ -209,7 +282,8 @@ class _BusTarget:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
         s.close()
-        self.bus = SwarmBus(parse_swarm(f"fanout:127.0.0.1:{max(1, port - 2)}"), 2, (1, 2, 3))
+        self.bus = SwarmBus(parse_swarm(f"fanout:127.0.0.1:{max(1, port - 2)}"), 2, (1, 2, 3),
+                            SigningKey(key) if key is not None else None)
         self.table = NeighbourTable(2)
 
     def feed(self, data: bytes) -> None:
@@ -228,12 +302,19 @@ class _BusTarget:
                 "table_out_of_order": self.table.out_of_order, "neighbours": len(self.table)}
 
 
-def run(frames: int = 100_000, seed: int = 1) -> Report:
-    """Drive ``frames`` hostile frames through all three paths; AssertionError on a broken invariant."""
+def run(frames: int = 100_000, seed: int = 1, signed: bool = False) -> Report:
+    """Drive ``frames`` hostile frames through all three paths (with ``signed``, keys set and
+    signed hostile frames too); AssertionError on a broken invariant."""
     rng = np.random.default_rng(seed)
-    vehicle_src = FrameSource(rng, sysid=1, compid=1)
-    bus_src = FrameSource(rng, sysid=1, compid=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
-    mock, comp, bus = _MockTarget(), _CompanionTarget(), _BusTarget()
+    key = KEY if signed else None
+    pool: list[bytes] = []
+    if signed:
+        vehicle_src = SignedSource(rng, 1, 1, pool)
+        bus_src = SignedSource(rng, 1, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER, pool)
+    else:
+        vehicle_src = FrameSource(rng, sysid=1, compid=1)  # type: ignore[assignment]
+        bus_src = FrameSource(rng, sysid=1, compid=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)  # type: ignore[assignment]
+    mock, comp, bus = _MockTarget(key), _CompanionTarget(key, pool), _BusTarget(key)
     rep = Report()
     for _ in range(5):
         comp.tick()  # the estimator initialized on plausible samples first
@@ -261,8 +342,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--signed", action="store_true", help="every path with a key set, signed hostile frames too")
     a = p.parse_args(argv)
-    rep = run(a.frames, a.seed)
+    rep = run(a.frames, a.seed, a.signed)
     for line in rep.lines():
         print(line)
     return 0

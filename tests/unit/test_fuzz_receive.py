@@ -31,3 +31,18 @@ def test_receive_paths_survive_a_sample_of_hostile_frames():
     assert rep.companion["bad_frames"] > 0 and rep.companion["gate_non_finite"] > 0
     assert rep.companion["gate_time_jump"] > 0 and rep.companion["gate_implausible"] > 0
     assert rep.bus["bad_frames"] > 0
+
+
+def test_signed_receive_paths_survive_a_sample_of_hostile_frames():
+    """The same with a key set on every path (``--signed``): unsigned, wrongly signed,
+    replayed and mutated signed frames are each refused and counted by kind on each path,
+    and correctly signed implausible frames (a stolen key) get past the signature and are
+    stopped by the companion's input gate; the signed hover stream keeps the estimate."""
+    rep = _target().run(frames=3000, seed=5, signed=True)
+    assert rep.crashes == [] and rep.frames == 3000
+    assert set(rep.kinds) == {"junk", "mutated", "random_payload", "implausible", "forged", "replayed",
+                              "signed_mutated", "signed_implausible"}
+    for k in ("unsigned", "bad_signature", "replay"):
+        assert rep.mock[f"dropped_{k}"] > 0 and rep.companion[f"refused_{k}"] > 0 and rep.bus[k] > 0, k
+    assert rep.companion["gate_implausible"] + rep.companion["gate_non_finite"] > 0
+    assert rep.companion["accepted"] > 0  # the signed hover stream got through
