@@ -27,11 +27,15 @@ mission file for the schedule. Tolerances:
   one 20 ms tick of the last setpoint's arrival;
 - "at rest at the target": 0.5 m and 0.3 m/s, as test_swarm_flight (3 sigma of the EKF's
   error with 1 m position noise);
-- the offboard-loss action: COM_OBL_RC_ACT = 5 (Hold) on every vehicle. PX4's default 0
-  (Position) needs sticks; without them PX4 (and the mock) returns home (NAV_RCL_ACT 2),
-  climbing to 60 m and descending through the swarm. A swarm is flown with the failed
+- the offboard-loss action: COM_OBL_RC_ACT = 5 (Hold) on every vehicle but in (h). PX4's
+  default 0 (Position) needs sticks; without them PX4 (and the mock) returns home
+  (NAV_RCL_ACT 2) and lands there, through the swarm. A swarm is flown with the failed
   vehicle stopping where the others last saw it: the neighbour table's stale-obstacle
-  model (companion.neighbours) is built for that.
+  model (companion.neighbours) is built for that. (h) flies the default and checks it
+  against PX4's source (failsafe.cpp, rtl.cpp).
+
+(g) cuts a vehicle link for longer than the companion's link timeout (it must keep
+listening); (h) kills a companion with the mock's default parameters.
 """
 
 from __future__ import annotations
@@ -55,7 +59,7 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink's first import, as the companion does
 
-from companion.link.wire import MODE_LAND, MODE_LOITER, MODE_OFFBOARD, Px4Mode  # noqa: E402
+from companion.link.wire import MODE_LAND, MODE_LOITER, MODE_OFFBOARD, MODE_RTL, Px4Mode  # noqa: E402
 from mission.fly import START_MARGIN_S, TAKEOFF_SPEED_M_S, FlyOptions, consecutive_free_ports, fly_sitl  # noqa: E402
 from mission.model import load_mission  # noqa: E402
 
@@ -199,7 +203,7 @@ class Run:
 
 def fly(tmp_path: Path, *, companion_args: dict[int, list[str]] | None = None, mock_args: tuple[str, ...] = (),
         actions: list[Action] | None = None, gcs_for: tuple[int, ...] = (), kill: tuple[int, float] | None = None,
-        epoch: int | None = None, duration_s: float | None = None) -> tuple[Run, dict[int, Gcs]]:
+        epoch: int | None = None, duration_s: float | None = None, run_to_limit: bool = False) -> tuple[Run, dict[int, Gcs]]:
     """Fly headon_2 (seed 1) with the given extra arguments; GCS connections to ``gcs_for``."""
     t0 = mission_t0_sim_s()
     n = len(load_mission(MISSION).vehicles)
@@ -220,7 +224,7 @@ def fly(tmp_path: Path, *, companion_args: dict[int, list[str]] | None = None, m
     opt = FlyOptions(MISSION, tmp_path / "run", seed=1, wall_limit_s=WALL_LIMIT_S, companion_args=companion_args or {},
                      mock_args=(*mock_args, "--gcs-local-port-base", str(gcs_base)),
                      kill_at_sim_s=None if kill is None else (kill[0], t0 + kill[1]), utc_epoch_s=epoch,
-                     duration_s=duration_s)
+                     duration_s=duration_s, run_to_limit=run_to_limit)
     try:
         res = fly_sitl(opt, progress)
     finally:
@@ -546,3 +550,106 @@ def test_vehicle_link_lost_20_s_companion_keeps_listening(procs, tmp_path):
     assert pos[2][-1, 2] > -0.3, f"vehicle 2 still at {-pos[2][-1, 2]:.1f} m: its companion did not land it"
     _print("vehicle link lost 20 s", min_separation_m=sep, silent_wall_s=back[0], held_until_told_s=told_at - lost_at,
            yielded_after_return_ticks=len(back_rows))
+
+
+# ---------------------------------------------------------------------------- (h)
+PX4_RTL_DEFAULTS = {"RTL_RETURN_ALT": 60.0, "RTL_MIN_DIST": 10.0, "RTL_CONE_ANG": 45.0, "NAV_ACC_RAD": 10.0,
+                    "COM_DISARM_LAND": 2.0}
+"""PX4's defaults (src/modules/navigator/rtl_params.yaml, navigator_params.yaml,
+commander_params.yaml); the mock's NAV_ACC_RAD, RTL_RETURN_ALT and COM_DISARM_LAND are
+the same (sitl_mock/px4_params.py); it has no RTL_MIN_DIST or RTL_CONE_ANG."""
+
+
+def px4_return_altitude_m(dist_m: float, alt_now_m: float, p: dict[str, float] = PX4_RTL_DEFAULTS) -> float:
+    """Height above home a multicopter returns at: PX4's RTL::computeReturnAltitude
+    (src/modules/navigator/rtl.cpp) with home as the destination, heights above it."""
+    if p["RTL_CONE_ANG"] <= 0:
+        return max(alt_now_m, p["RTL_RETURN_ALT"])
+    ret = p["RTL_RETURN_ALT"]
+    if dist_m <= p["NAV_ACC_RAD"]:
+        ret = 2.0 * dist_m
+    else:
+        if dist_m <= p["RTL_MIN_DIST"]:
+            cone = math.radians(min(max(p["RTL_CONE_ANG"], 1.0), 89.0))
+            ret = min(dist_m / math.tan(cone), ret)
+        ret = max(ret, 2.0 * p["NAV_ACC_RAD"])
+    return alt_now_m if ret < alt_now_m else min(ret, p["RTL_RETURN_ALT"])  # PX4's constrain(ret, now, max)
+
+
+@dataclass
+class DefaultLoss:
+    run: Run
+    gcs: "Gcs"
+    dropped_s: float
+    lost_s: float
+    t: np.ndarray
+    pos: np.ndarray  # vehicle 2, truth NED [m]
+    armed: np.ndarray
+    landed: np.ndarray
+    home: np.ndarray  # where vehicle 2 armed (PX4 sets home there)
+
+
+@pytest.fixture(scope="module")
+def default_loss(tmp_path_factory) -> DefaultLoss:
+    """Headon_2 with the mock's default parameters (no COM_OBL_RC_ACT override): companion
+    2 SIGKILLed at mission t = 4 s, the run followed to 150 s after mission t = 0 (past
+    vehicle 1's landing and its companion's exit) so the failsafe is seen to its end."""
+    tmp = tmp_path_factory.mktemp("default_loss")
+    run, gcs = fly(tmp, gcs_for=(2,), kill=(2, 4.0), duration_s=mission_t0_sim_s() + 150.0, run_to_limit=True)
+    dropped, lost = run.event_s("lockstep client of sysid 2 dropped"), run.event_s("sysid 2: offboard lost")
+    assert dropped is not None and lost is not None, run.log[-2000:]
+    with (run.out / "truth.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r["sysid"] == "2"]
+    t = np.array([float(r["t_s"]) for r in rows])
+    pos = np.array([[float(r["x_m"]), float(r["y_m"]), float(r["z_m"])] for r in rows])
+    armed = np.array([r["armed"] == "1" for r in rows])
+    landed = np.array([r["landed"] == "1" for r in rows])
+    home = pos[int(np.argmax(armed))]
+    return DefaultLoss(run, gcs[2], dropped, lost, t, pos, armed, landed, home)
+
+
+def test_default_offboard_loss_returns_home_and_lands_as_px4(default_loss):
+    """PX4's default offboard-loss action, no RC: COM_OBL_RC_ACT 0 (Position) cannot run
+    without manual control, nor can Altitude or Stabilized, so the manual-control-loss action
+    NAV_RCL_ACT (default 2, Return) is taken (failsafe.cpp checkModeFallback and
+    manualControlLossFallbackAction), at once (a mode fallback allows user takeover
+    ``Always``, so COM_FAIL_ACT_T's Hold delay does not apply: framework.cpp checkFailsafe).
+    From truth and the vehicle's own mode: AUTO.RTL within COM_OF_LOSS_T of the companion's
+    last setpoint and never another mode while armed; landed within 1 m of where it armed
+    (home; the mock's position controller settles within decimetres, 1 m is PX4's landing
+    accuracy without precision landing, NAV_ACC_RAD aside); disarmed COM_DISARM_LAND after
+    touchdown; vehicle 1 never within 1.5 m of it and no contact."""
+    d = default_loss
+    assert 0.0 <= d.lost_s - d.dropped_s <= COM_OF_LOSS_T_S + TICK_S
+    after = [m for tm, m, armed in d.gcs.modes if tm > d.lost_s + 1.0 and armed]
+    assert after and set(after) == {MODE_RTL.name}, sorted(set(after))
+    assert d.landed[-1] and not d.armed[-1], "vehicle 2 not landed and disarmed at the end of the run"
+    touchdown = d.t[int(np.argmax(d.landed & (d.t > d.lost_s)))]
+    disarmed = d.t[int(np.argmax(~d.armed & (d.t > d.lost_s)))]
+    assert 0.0 <= disarmed - touchdown <= PX4_RTL_DEFAULTS["COM_DISARM_LAND"] + 1.0  # the land detector's stages
+    off_home = float(np.linalg.norm(d.pos[-1, :2] - d.home[:2]))
+    assert off_home < 1.0, f"vehicle 2 landed {off_home:.2f} m from home"
+    sep = assert_safe(d.run)
+    _print("default offboard loss (RTL)", offboard_lost_after_kill_s=d.lost_s - d.dropped_s, landed_off_home_m=off_home,
+           min_separation_m=sep, peak_alt_m=float(-d.pos[d.t > d.lost_s, 2].min()))
+
+
+@pytest.mark.xfail(strict=True, reason="the mock's AUTO.RTL always climbs to RTL_RETURN_ALT (60 m); PX4 returns at "
+                   "RTL::computeReturnAltitude's height (RTL_CONE_ANG 45, RTL_MIN_DIST 10, NAV_ACC_RAD): near home "
+                   "it does not climb at all (sitl_mock/navigator.py Navigator.enter, MODE_RTL)")
+def test_default_offboard_loss_returns_at_px4s_cone_altitude(default_loss):
+    """The height of the return, from truth: PX4 climbs in place to
+    ``px4_return_altitude_m(distance to home, height now)`` at the moment of RTL and returns
+    at it (never lower than where it was). Vehicle 2 is killed a few metres into its first
+    hop, so home is within NAV_ACC_RAD: PX4's return height is max(now, 2 x distance), 10-20 m,
+    not 60 m. Tolerance 1 m: the position controller's overshoot of a 3 m/s climb
+    (MPC_Z_V_AUTO_UP) is decimetres."""
+    d = default_loss
+    k = int(np.searchsorted(d.t, d.lost_s))
+    dist = float(np.linalg.norm(d.pos[k, :2] - d.home[:2]))
+    alt_now = float(d.home[2] - d.pos[k, 2])
+    expected = px4_return_altitude_m(dist, alt_now)
+    peak = float((d.home[2] - d.pos[k:, 2]).max())
+    _print("RTL return height", distance_to_home_m=dist, height_at_loss_m=alt_now, px4_return_height_m=expected,
+           peak_height_m=peak)
+    assert abs(peak - expected) <= 1.0, f"returned at {peak:.1f} m above home; PX4 would at {expected:.1f} m"
