@@ -13,6 +13,7 @@ Two figures per vehicle count (1 and 7 vehicles hovering at 5 m in AUTO.LOITER):
   small blocked share means the mock, not the client, sets the pace.
 
 Run: python bench/bench_mock.py [--sim-s 20] [--vehicles 1 7] [--client fast|pymavlink|both]
+[--world-only]
 """
 
 from __future__ import annotations
@@ -191,6 +192,8 @@ def main() -> None:
     p.add_argument("--vehicles", type=int, nargs="+", default=[1, 7])
     p.add_argument("--client", choices=["fast", "pymavlink", "both"], default="fast",
                    help="lockstep client: struct stamp reader (fast) or full pymavlink parsing")
+    p.add_argument("--world-only", action="store_true",
+                   help="only the world figure (no lockstep clients), e.g. for 50 vehicles")
     a = p.parse_args()
     print("real-time factor = sim time / wall time (and / CPU time of the mock process; "
           "the CPU figure does not depend on other load on the machine)")
@@ -199,7 +202,7 @@ def main() -> None:
         free = bench(n, a.sim_s, lockstep=False)
         print(f"{n} vehicle(s) hovering, {a.sim_s:g} s sim: "
               f"world {free['wall']:5.1f}x wall ({free['cpu']:5.1f}x CPU)", flush=True)
-        for c in clients:
+        for c in ([] if a.world_only else clients):
             lock = bench(n, a.sim_s, lockstep=True, fast_client=c == "fast")
             print(f"{n} vehicle(s) hovering, {a.sim_s:g} s sim: lockstep with {n} {c} "
                   f"client(s) {lock['wall']:5.1f}x wall ({lock['cpu']:5.1f}x CPU); wall time "

@@ -4,7 +4,7 @@ Figures for 1 and 7 hovering vehicles (struct-of-arrays, one call for all vehicl
 - ``physics``: physics.step only (compiled kernel, and the vectorized numpy reference),
   rotor commands held at the hover throttle;
 - ``inner``: the vehicle's whole inner loop per 20 ms control tick: position loop at
-  50 Hz (numpy), then inner_loop.run_inner_loop (attitude every step, rate loop, mixer and
+  50 Hz, then inner_loop.InnerLoop.run (attitude every step, rate loop, mixer and
   physics every step) compiled, and the numpy reference with the attitude loop at 250 Hz.
 Real-time factor = simulated seconds / seconds; both wall time and this process's CPU
 time are shown (the CPU figure is less disturbed by other load on the machine).
@@ -40,11 +40,12 @@ def bench_physics(n: int, hz: float, sim_s: float, compiled: bool) -> tuple[floa
     cmd = np.full((n, 4), cfg.airframe.hover_throttle)
     z = np.zeros((n, 3))
     stepper = physics.step_compiled if compiled else physics.step_numpy
-    stepper(s, cmd, z, z, z, cfg, dt)  # compile / warm up
+    consts = physics.plant_constants(cfg, dt)  # built once, as the world does
+    stepper(s, cmd, z, z, z, cfg, dt, constants=consts)  # compile / warm up
     steps = int(round(sim_s * hz))
     w0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
-        s, _sf = stepper(s, cmd, z, z, z, cfg, dt)
+        s, _sf = stepper(s, cmd, z, z, z, cfg, dt, constants=consts)
     return sim_s / (time.perf_counter() - w0), sim_s / (time.process_time() - c0)
 
 
@@ -61,13 +62,15 @@ def bench_inner(n: int, hz: float, sim_s: float, compiled: bool) -> tuple[float,
     rs, ps = fc.RateControlState.zeros(n), fc.PositionControlState.zeros(n)
     z = np.zeros((n, 3))
     ticks = int(round(sim_s * 50.0))
+    loop = inner_loop.InnerLoop(cfg, gains, dt, per_tick, att_every, compiled=compiled)
+    pos_consts = fc.position_constants(gains.position, 0.02)
     w0, c0 = time.perf_counter(), time.process_time()
     for _ in range(ticks):
         q_sp, thr, ps = fc.position_control(ps, s.pos_ned_m, s.vel_ned_m_s, sp,
-                                            af.hover_throttle, gains.position, 0.02)
+                                            af.hover_throttle, gains.position, 0.02,
+                                            compiled=compiled, constants=pos_consts)
         cmd = inner_loop.InnerLoopCommand.attitude(q_sp, fc.thrust_norm_to_n(thr, af))
-        res = inner_loop.run_inner_loop(s, rs, cmd, z, z, z, cfg, gains, dt, per_tick, att_every,
-                                        compiled=compiled)
+        res = loop.run(s, rs, cmd, z, z, z)
         s, rs = res.states, res.rate_state
     if np.abs(s.pos_ned_m - sp.pos_ned_m).max() > 0.05:
         raise RuntimeError("hover drifted: the benchmark flew something else than a hover")

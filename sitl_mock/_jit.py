@@ -1,29 +1,34 @@
-"""Optional numba compilation for the mock's hot loops.
+"""Which implementation of the mock's hot loops runs: the compiled kernels
+(``sitl_mock.kernels``, numba) or the vectorized numpy references.
 
-``njit`` compiles with numba (cached on disk) when numba is installed, and is the
-identity otherwise: the decorated kernels are plain Python on arrays and still run (slowly),
-so their tests run either way. ``HAVE_JIT`` tells callers whether to prefer them over the
-vectorized numpy paths. Set SWARMNAV_NO_JIT=1 to force the numpy paths.
+The choice is a parameter of each entry point (``compiled=`` of ``physics.step``,
+``flight_control.position_control``, ``inner_loop.InnerLoop`` / ``run_inner_loop``,
+``collision.update``): True or False forces one, None takes the default, the compiled
+kernels when numba is installed. Nothing here reads the environment; the default is
+logged once, when it is first taken.
 """
 
 from __future__ import annotations
 
-import os
-from typing import Any, Callable
+import logging
 
-try:  # pragma: no cover - depends on the environment
-    import numba
+from sitl_mock.kernels import COMPILED
 
-    HAVE_JIT = os.environ.get("SWARMNAV_NO_JIT", "") not in ("1", "true", "yes")
-except ImportError:  # pragma: no cover
-    numba = None
-    HAVE_JIT = False
+HAVE_JIT = COMPILED
+"""numba is installed and the kernels are compiled (the default implementation)."""
+
+_log = logging.getLogger("sitl_mock.kernels")
+_logged = False
 
 
-def njit(*args: Any, **kwargs: Any) -> Callable:
-    """numba.njit(cache=True, ...) when available and enabled, else the identity decorator."""
-    if HAVE_JIT:
-        return numba.njit(*args, **kwargs)
-    if args and callable(args[0]):
-        return args[0]
-    return lambda f: f
+def use_compiled(compiled: bool | None) -> bool:
+    """The implementation to run: ``compiled`` when given, else the default (compiled
+    kernels when numba is installed, else numpy), logged the first time it is taken."""
+    global _logged
+    if compiled is not None:
+        return bool(compiled)
+    if not _logged:
+        _logged = True
+        _log.info("hot loops: %s", "compiled kernels (numba)" if HAVE_JIT
+                  else "numpy references (numba is not installed)")
+    return HAVE_JIT

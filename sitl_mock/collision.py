@@ -14,6 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sitl_mock import kernels
+from sitl_mock._jit import use_compiled
+
 
 @dataclass(frozen=True)
 class CollisionConfig:
@@ -43,11 +46,14 @@ class CollisionState:
     contacts: tuple[ContactEvent, ...]
     pos_prev_ned_m: np.ndarray | None
     t_prev_s: float | None
+    pairs: tuple[np.ndarray, ...] = ()
+    """Index arrays (i, j), i < j, of all pairs (row-major upper triangle); () = not yet."""
 
     @classmethod
     def initial(cls, n: int) -> "CollisionState":
         """Nothing seen yet."""
-        return cls(np.inf, None, None, np.zeros((n, n), dtype=bool), (), None, None)
+        return cls(np.inf, None, None, np.zeros((n, n), dtype=bool), (), None, None,
+                   tuple(np.triu_indices(n, k=1)))
 
 
 def pairwise_distances(pos_ned_m: np.ndarray) -> np.ndarray:
@@ -68,42 +74,49 @@ def closest_approach(pos0_ned_m: np.ndarray, pos1_ned_m: np.ndarray) -> tuple[np
     return np.sqrt((closest * closest).sum(axis=2)), s
 
 
-_PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Index arrays (i, j), i < j, of all pairs of n vehicles (row-major upper triangle)."""
-    hit = _PAIRS.get(n)
-    if hit is None:
-        hit = np.triu_indices(n, k=1)
-        _PAIRS[n] = hit
-    return hit
+def _closest_pairs(prev: np.ndarray, pos: np.ndarray, iu: np.ndarray, ju: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(closest distance, its fraction of the interval, distance now) per pair, numpy."""
+    d1 = pos[iu] - pos[ju]
+    now_dist = np.sqrt((d1 * d1).sum(axis=1))
+    d0 = prev[iu] - prev[ju]
+    rel = d1 - d0
+    a = (rel * rel).sum(axis=1)
+    b = (d0 * rel).sum(axis=1)
+    frac = np.minimum(np.maximum(-b / np.maximum(a, 1e-300), 0.0), 1.0)
+    closest = d0 + frac[:, None] * rel
+    return np.sqrt((closest * closest).sum(axis=1)), frac, now_dist
 
 
 def update(state: CollisionState, pos_ned_m: np.ndarray, t_s: float,
-           config: CollisionConfig) -> tuple[CollisionState, tuple[ContactEvent, ...]]:
+           config: CollisionConfig, compiled: bool | None = None,
+           ) -> tuple[CollisionState, tuple[ContactEvent, ...]]:
     """Fold the positions at t_s into the running state; returns (state, new contacts).
 
     Works on the vector of the N (N - 1) / 2 pairs; the closest approach of each pair over
-    the straight-line motion since the previous call is what counts (see module doc)."""
+    the straight-line motion since the previous call is what counts (see module doc).
+    ``compiled``: the pair loop in ``kernels.closest_approach_kernel`` (True) or numpy
+    (False); None the default (sitl_mock._jit.use_compiled). Both give the same numbers."""
     n = pos_ned_m.shape[0]
     if n < 2:
         return CollisionState(state.min_separation_m, state.min_pair, state.min_time_s,
-                              state.in_contact, state.contacts, pos_ned_m.copy(), t_s), ()
-    iu, ju = _pairs(n)
-    d1 = pos_ned_m[iu] - pos_ned_m[ju]
-    now_dist = np.sqrt((d1 * d1).sum(axis=1))
-    if state.pos_prev_ned_m is None:
+                              state.in_contact, state.contacts, pos_ned_m.copy(), t_s,
+                              state.pairs), ()
+    pairs = state.pairs or tuple(np.triu_indices(n, k=1))
+    iu, ju = pairs
+    first = state.pos_prev_ned_m is None
+    prev = pos_ned_m if first else state.pos_prev_ned_m
+    if use_compiled(compiled):
+        m = iu.shape[0]
+        dist, frac, now_dist = np.empty(m), np.empty(m), np.empty(m)
+        kernels.closest_approach_kernel(np.ascontiguousarray(prev, dtype=float),
+                                        np.ascontiguousarray(pos_ned_m, dtype=float),
+                                        iu, ju, dist, frac, now_dist)
+    else:
+        dist, frac, now_dist = _closest_pairs(prev, pos_ned_m, iu, ju)
+    if first:
         dist, frac, t0 = now_dist, np.ones_like(now_dist), t_s
     else:
-        prev = state.pos_prev_ned_m
-        d0 = prev[iu] - prev[ju]
-        rel = d1 - d0
-        a = (rel * rel).sum(axis=1)
-        b = (d0 * rel).sum(axis=1)
-        frac = np.minimum(np.maximum(-b / np.maximum(a, 1e-300), 0.0), 1.0)
-        closest = d0 + frac[:, None] * rel
-        dist = np.sqrt((closest * closest).sum(axis=1))
         t0 = state.t_prev_s
     min_sep, min_pair, min_time = state.min_separation_m, state.min_pair, state.min_time_s
     k = int(np.argmin(dist))
@@ -118,4 +131,4 @@ def update(state: CollisionState, pos_ned_m: np.ndarray, t_s: float,
     in_contact = np.zeros((n, n), dtype=bool)
     in_contact[iu, ju] = now_dist < thr  # in contact while the current positions are close
     return CollisionState(min_sep, min_pair, min_time, in_contact, state.contacts + events,
-                          pos_ned_m.copy(), t_s), events
+                          pos_ned_m.copy(), t_s, pairs), events

@@ -17,10 +17,12 @@ Cascade (as PX4's mc_pos_control -> mc_att_control -> mc_rate_control -> allocat
 - ``thrust_norm_to_n``: normalized collective thrust -> newtons (linear thrust curve,
   see params).
 
-These vectorized numpy functions are the reference; ``inner_loop.run_inner_loop`` runs
+These vectorized numpy functions are the reference; ``inner_loop.InnerLoop`` runs
 attitude + rate + mixer + physics for a whole control tick in compiled kernels, and
-``position_control`` uses its compiled kernel when numba is installed (both tested
-equal to these to 1e-12).
+``position_control`` uses its compiled kernel by default when numba is installed (both
+tested equal to these to 1e-12). The kernels' constants are typed records built once
+(``inner_constants``, ``position_constants``); ``rate_constants`` / ``mix_constants``
+serve the numpy path the same way.
 
 Gains come from config dataclasses whose defaults are PX4's parameters where the units
 carry over (attitude P in 1/s, velocity/position gains in m/s^2 per m/s and 1/s).
@@ -38,9 +40,10 @@ from scipy.spatial.transform import Rotation
 
 from companion.units import G0_M_S2, RAD_PER_DEG
 from sitl_mock import kernels
-from sitl_mock._jit import HAVE_JIT
-from sitl_mock.physics import DCM_COEFFS, quat_mul, rotation_to_quat_wxyz
+from sitl_mock._jit import use_compiled
+from sitl_mock.arrays import as_c
 from sitl_mock.params import Airframe
+from sitl_mock.rotation import DCM_COEFFS, quat_mul, rotation_to_quat_wxyz
 
 _P1 = np.array([1, 2, 0])
 _P2 = np.array([2, 0, 1])
@@ -146,7 +149,7 @@ def attitude_control(
     thrust axis in body axes, q^-1 q_red q = normalize(1 + b_z, -b_y, b_x, 0).
     """
     roll_p = gains.roll_p_1_s
-    yaw_w = min(max(gains.yaw_p_1_s / roll_p, 0.0), 1.0)
+    yaw_w = yaw_weight(gains)
     q_full = quat_mul(quat_wxyz * _CONJ, quat_sp_wxyz)
     b = (q_full[:, :, None] * q_full[:, None, :]).reshape(-1, 16) @ _EZ_COEFFS
     red_w2 = 1.0 + b[:, 2]
@@ -179,22 +182,18 @@ def attitude_control(
         rate_sp += ez_body * np.asarray(yawrate_ff_rad_s)[:, None]
     if rate_ff_frd_rad_s is not None:
         rate_sp += rate_ff_frd_rad_s
-    lim = _rate_limits(gains)
+    lim = rate_limits(gains)
     return np.minimum(np.maximum(rate_sp, -lim), lim)
 
 
-def _rate_limits(gains: AttitudeGains) -> np.ndarray:
-    hit = _LIM_CACHE.get(id(gains))
-    if hit is not None and hit[0] is gains:
-        return hit[1]
-    lim = np.array([gains.rollrate_max_rad_s, gains.pitchrate_max_rad_s, gains.yawrate_max_rad_s])
-    if len(_LIM_CACHE) > 64:
-        _LIM_CACHE.clear()
-    _LIM_CACHE[id(gains)] = (gains, lim)
-    return lim
+def rate_limits(gains: AttitudeGains) -> np.ndarray:
+    """(3,) body-rate setpoint limits [rad/s] (MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX)."""
+    return np.array([gains.rollrate_max_rad_s, gains.pitchrate_max_rad_s, gains.yawrate_max_rad_s])
 
 
-_LIM_CACHE: dict[int, tuple[AttitudeGains, np.ndarray]] = {}
+def yaw_weight(gains: AttitudeGains) -> float:
+    """PX4's yaw weight MC_YAW_P / MC_ROLL_P, in [0, 1]."""
+    return min(max(gains.yaw_p_1_s / gains.roll_p_1_s, 0.0), 1.0)
 
 
 # ---------------------------------------------------------------- rate
@@ -220,7 +219,10 @@ def reset_rate_integral(state: RateControlState, mask: np.ndarray) -> RateContro
 
 
 @dataclass(frozen=True)
-class _RateConst:
+class RateConstants:
+    """The rate PID's gains at one step (rate_constants): P [1/s], I dt, D / dt, FF,
+    integral limit [rad/s^2], diagonal inertia [kg m^2], each (3,)."""
+
     p: np.ndarray
     i_dt: np.ndarray
     d_dt: np.ndarray
@@ -229,24 +231,14 @@ class _RateConst:
     inertia: np.ndarray
 
 
-_RATE_CACHE: dict[tuple[int, int, float], tuple[RateGains, Airframe, _RateConst]] = {}
-
-
-def _rate_const(gains: RateGains, airframe: Airframe, dt_s: float) -> _RateConst:
-    key = (id(gains), id(airframe), dt_s)
-    hit = _RATE_CACHE.get(key)
-    if hit is not None and hit[0] is gains and hit[1] is airframe:
-        return hit[2]
-    const = _RateConst(
+def rate_constants(gains: RateGains, airframe: Airframe, dt_s: float) -> RateConstants:
+    """``gains`` on ``airframe`` at step ``dt_s`` [s]; build once, use every step."""
+    return RateConstants(
         p=np.asarray(gains.p_1_s, float), i_dt=np.asarray(gains.i_1_s2, float) * dt_s,
         d_dt=np.asarray(gains.d, float) / dt_s, ff=np.asarray(gains.ff, float),
         lim=np.asarray(gains.integral_limit_rad_s2, float),
         inertia=np.asarray(airframe.inertia_diag_kg_m2, float),
     )
-    if len(_RATE_CACHE) > 64:
-        _RATE_CACHE.clear()
-    _RATE_CACHE[key] = (gains, airframe, const)
-    return const
 
 
 def rate_control(
@@ -256,12 +248,15 @@ def rate_control(
     gains: RateGains,
     airframe: Airframe,
     dt_s: float,
+    *,
+    constants: RateConstants | None = None,
 ) -> tuple[np.ndarray, RateControlState]:
     """(torque (N, 3) FRD [N m], new state) of the rate PID for one step of ``dt_s``.
 
     The integral is clamped to +/- integral_limit (PX4's MC_*R_INT_LIM shape); the D term
-    acts on the measured rate difference (PX4 differentiates the gyro, not the error)."""
-    c = _rate_const(gains, airframe, dt_s)
+    acts on the measured rate difference (PX4 differentiates the gyro, not the error).
+    ``constants``: ``rate_constants(gains, airframe, dt_s)`` built once by the caller."""
+    c = rate_constants(gains, airframe, dt_s) if constants is None else constants
     err = rate_sp_frd_rad_s - omega_frd_rad_s
     integral = np.minimum(np.maximum(state.integral_rad_s2 + err * c.i_dt, -c.lim), c.lim)
     alpha = err * c.p + integral - (omega_frd_rad_s - state.omega_prev_frd_rad_s) * c.d_dt
@@ -273,27 +268,32 @@ def rate_control(
 
 
 @dataclass(frozen=True)
-class _MixConst:
+class MixConstants:
+    """The mixer of one airframe (mix_constants)."""
+
     b_inv: np.ndarray        # (4, 4) inverse effectiveness
     thrust_row: np.ndarray   # (4,) rotor command per newton of collective thrust
     torque_t: np.ndarray     # (3, 4) rotor command per N m of torque
-    t_max: float
+    t_max: float             # rotor max thrust [N]
 
 
-_MIX_CACHE: dict[int, tuple[Airframe, _MixConst]] = {}
-
-
-def _mix_const(airframe: Airframe) -> _MixConst:
-    hit = _MIX_CACHE.get(id(airframe))
-    if hit is not None and hit[0] is airframe:
-        return hit[1]
-    b_inv = np.linalg.inv(airframe.allocation_matrix)
+def mix_constants(airframe: Airframe) -> MixConstants:
+    """The mixer of ``airframe``; build once, use every step."""
+    b_inv = np.ascontiguousarray(np.linalg.inv(airframe.allocation_matrix))
     t_max = airframe.rotor_max_thrust_n
-    const = _MixConst(b_inv, b_inv[:, 0] / t_max, b_inv[:, 1:].T / t_max, t_max)
-    if len(_MIX_CACHE) > 64:
-        _MIX_CACHE.clear()
-    _MIX_CACHE[id(airframe)] = (airframe, const)
-    return const
+    return MixConstants(b_inv, b_inv[:, 0] / t_max, b_inv[:, 1:].T / t_max, t_max)
+
+
+def inner_constants(gains: FlightControlConfig, airframe: Airframe, dt_s: float) -> kernels.InnerConsts:
+    """The record the compiled attitude, rate and mixer kernels take, for ``airframe`` at
+    physics step ``dt_s`` [s]; built once per airframe (inner_loop.InnerLoop)."""
+    att = gains.attitude
+    rc = rate_constants(gains.rate, airframe, dt_s)
+    mc = mix_constants(airframe)
+    return kernels.InnerConsts(
+        roll_p=float(att.roll_p_1_s), yaw_w=float(yaw_weight(att)), rate_lim=rate_limits(att),
+        p=rc.p, i_dt=rc.i_dt, d_dt=rc.d_dt, ff=rc.ff, lim=rc.lim, inertia=rc.inertia,
+        b_inv=mc.b_inv, t_max=float(mc.t_max))
 
 
 def thrust_norm_to_n(thrust_norm: np.ndarray, airframe: Airframe) -> np.ndarray:
@@ -309,22 +309,24 @@ def collective_thrust_n(thrust_norm: np.ndarray, max_thrust_n: np.ndarray | floa
     return clipped * max_thrust_n
 
 
-def mix(thrust_n: np.ndarray, torque_frd_nm: np.ndarray, airframe: Airframe) -> np.ndarray:
+def mix(thrust_n: np.ndarray, torque_frd_nm: np.ndarray, airframe: Airframe, *,
+        constants: MixConstants | None = None) -> np.ndarray:
     """(N, 4) rotor commands in [0, 1] from collective thrust (N,) [N] and torque (N, 3).
 
     Unsaturated commands are the exact inverse of the effectiveness matrix. Otherwise
     (PX4 sequential desaturation, airmode disabled): the roll/pitch part is scaled down
     only if it cannot fit in the rotor range at the requested thrust, the collective is
     lowered to make room at the top, and yaw gets whatever room is left.
+    ``constants``: ``mix_constants(airframe)`` built once by the caller.
     """
-    c = _mix_const(airframe)
+    c = mix_constants(airframe) if constants is None else constants
     out = thrust_n[:, None] * c.thrust_row + torque_frd_nm @ c.torque_t
     if out.min() >= 0.0 and out.max() <= 1.0:
         return out
     return _mix_saturated(thrust_n, torque_frd_nm, c)
 
 
-def _mix_saturated(thrust_n: np.ndarray, torque_frd_nm: np.ndarray, c: _MixConst) -> np.ndarray:
+def _mix_saturated(thrust_n: np.ndarray, torque_frd_nm: np.ndarray, c: MixConstants) -> np.ndarray:
     t_max = c.t_max
     base = thrust_n[:, None] * c.b_inv[:, 0]
     rp = torque_frd_nm[:, :2] @ c.b_inv[:, 1:3].T
@@ -442,18 +444,21 @@ def position_control(
     gains: PositionGains,
     dt_s: float,
     compiled: bool | None = None,
+    constants: kernels.PositionConsts | None = None,
 ) -> tuple[np.ndarray, np.ndarray, PositionControlState]:
     """(attitude setpoint (N, 4), normalized collective thrust (N,), new state).
 
     ``hover_throttle`` is the vehicle's MPC_THR_HOVER (its belief, not the airframe's
     truth): thrust along the vertical is hover_throttle * (g - a_z) / g, so a wrong
     parameter gives a wrong hover thrust until the velocity integral absorbs it.
-    Runs ``kernels.position_kernel`` when numba is available (``compiled`` None), else the
-    numpy reference below; both agree to 1e-12.
+    ``compiled``: True ``kernels.position_kernel``, False the numpy reference below, None
+    the default (sitl_mock._jit.use_compiled); both agree to 1e-12. ``constants``:
+    ``position_constants(gains, dt_s)`` built once by the caller (kernel path).
     """
-    if HAVE_JIT if compiled is None else compiled:
+    if use_compiled(compiled):
         return _position_control_kernel(state, pos_ned_m, vel_ned_m_s, setpoint, hover_throttle,
-                                        gains, dt_s)
+                                        position_constants(gains, dt_s) if constants is None
+                                        else constants)
     g = G0_M_S2
     err_pos = (setpoint.pos_ned_m - pos_ned_m) * setpoint.pos_weight
     vel_sp = err_pos * np.array([gains.xy_p_1_s, gains.xy_p_1_s, gains.z_p_1_s])
@@ -492,30 +497,30 @@ def position_control(
     return quat_sp, thrust_norm, PositionControlState(integral, vel_ned_m_s.copy())
 
 
-def _f64(a: np.ndarray, shape: tuple) -> np.ndarray:
-    if type(a) is np.ndarray and a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous:
-        return a
-    out = np.empty(shape)
-    out[...] = a
-    return out
+def position_constants(gains: PositionGains, dt_s: float) -> kernels.PositionConsts:
+    """The record ``kernels.position_kernel`` takes for ``gains`` at control step ``dt_s`` [s]."""
+    return kernels.PositionConsts(
+        pos_p=np.array([gains.xy_p_1_s, gains.xy_p_1_s, gains.z_p_1_s], dtype=float),
+        vel_p=np.array([gains.xy_vel_p_1_s, gains.xy_vel_p_1_s, gains.z_vel_p_1_s], dtype=float),
+        vel_i_dt=np.array([gains.xy_vel_i_1_s2, gains.xy_vel_i_1_s2, gains.z_vel_i_1_s2], dtype=float) * dt_s,
+        vel_d_dt=np.array([gains.xy_vel_d, gains.xy_vel_d, gains.z_vel_d], dtype=float) / dt_s,
+        int_lim=np.array([gains.xy_int_limit_m_s2, gains.xy_int_limit_m_s2, gains.z_int_limit_m_s2],
+                         dtype=float),
+        xy_vel_max=float(gains.xy_vel_max_m_s), z_up=float(gains.z_vel_max_up_m_s),
+        z_dn=float(gains.z_vel_max_dn_m_s), xy_acc_max=float(gains.xy_acc_max_m_s2),
+        cos_max=math.cos(gains.tilt_max_rad), sin_max=math.sin(gains.tilt_max_rad),
+        thr_min=float(gains.thr_min), thr_max=float(gains.thr_max), grav=float(G0_M_S2))
 
 
-def _position_control_kernel(state, pos, vel, sp, hover, gains: PositionGains, dt_s: float):
+def _position_control_kernel(state, pos, vel, sp, hover, c: kernels.PositionConsts):
     n = pos.shape[0]
     quat = np.empty((n, 4))
     thrust = np.empty(n)
     integral = np.empty((n, 3))
-    vel = _f64(vel, (n, 3))
+    vel = as_c(vel, (n, 3))
     kernels.position_kernel(
-        _f64(pos, (n, 3)), vel, _f64(sp.pos_ned_m, (n, 3)), _f64(sp.vel_ff_ned_m_s, (n, 3)),
-        _f64(sp.yaw_rad, (n,)), _f64(sp.pos_weight, (n, 3)), _f64(hover, (n,)),
-        _f64(state.integral_m_s2, (n, 3)), _f64(state.vel_prev_ned_m_s, (n, 3)),
-        np.array([gains.xy_p_1_s, gains.xy_p_1_s, gains.z_p_1_s]),
-        np.array([gains.xy_vel_p_1_s, gains.xy_vel_p_1_s, gains.z_vel_p_1_s]),
-        np.array([gains.xy_vel_i_1_s2, gains.xy_vel_i_1_s2, gains.z_vel_i_1_s2]) * dt_s,
-        np.array([gains.xy_vel_d, gains.xy_vel_d, gains.z_vel_d]) / dt_s,
-        np.array([gains.xy_int_limit_m_s2, gains.xy_int_limit_m_s2, gains.z_int_limit_m_s2]),
-        gains.xy_vel_max_m_s, gains.z_vel_max_up_m_s, gains.z_vel_max_dn_m_s, gains.xy_acc_max_m_s2,
-        math.cos(gains.tilt_max_rad), math.sin(gains.tilt_max_rad), gains.thr_min, gains.thr_max,
-        G0_M_S2, quat, thrust, integral)
+        as_c(pos, (n, 3)), vel, as_c(sp.pos_ned_m, (n, 3)), as_c(sp.vel_ff_ned_m_s, (n, 3)),
+        as_c(sp.yaw_rad, (n,)), as_c(sp.pos_weight, (n, 3)), as_c(hover, (n,)),
+        as_c(state.integral_m_s2, (n, 3)), as_c(state.vel_prev_ned_m_s, (n, 3)), c,
+        quat, thrust, integral)
     return quat, thrust, PositionControlState(integral, vel.copy())

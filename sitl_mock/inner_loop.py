@@ -6,10 +6,12 @@ disarmed = 0 / armed idle), wind and disturbances. The attitude loop runs every
 ``att_every`` physics steps (PX4 runs mc_att_control at ~250 Hz: att_every = 2 at
 500 Hz), the rate loop and mixer every step.
 
-Two implementations of the same computation: the compiled kernels
-(``kernels.inner_loop_kernel``, used when numba is installed: one call per tick, no Python
-per step) and the vectorized numpy reference (``flight_control`` + ``physics.step_numpy``),
-tested to agree to 1e-12. Inputs are never modified.
+``InnerLoop`` holds the constants of one airframe (built once, e.g. per world) and runs
+ticks; ``run_inner_loop`` is the one-call form. Two implementations of the same
+computation, chosen by the ``compiled`` parameter: the compiled kernels
+(``kernels.inner_loop_kernel``, the default when numba is installed: one call per tick, no
+Python per step) and the vectorized numpy reference (``flight_control`` +
+``physics.step_numpy``), tested to agree to 1e-12. Inputs are never modified.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ import numpy as np
 
 from sitl_mock import flight_control as fc
 from sitl_mock import kernels, physics
-from sitl_mock._jit import HAVE_JIT
+from sitl_mock._jit import use_compiled
+from sitl_mock.arrays import as_c
 from sitl_mock.params import PhysicsConfig
 
 
@@ -65,24 +68,80 @@ class InnerLoopResult:
     rate_sp_frd_rad_s: np.ndarray
 
 
-def _c(a: np.ndarray, n: int, shape: tuple, dtype=np.float64) -> np.ndarray:
-    """C-contiguous (n, *shape) array of ``dtype`` from ``a``, copying only if needed."""
-    full = (n, *shape)
-    if type(a) is np.ndarray and a.shape == full and a.dtype == dtype and a.flags.c_contiguous:
-        return a
-    out = np.empty(full, dtype=dtype)
-    out[...] = a
-    return out
+class InnerLoop:
+    """The inner loop of vehicles flying one airframe, its constants built once.
 
+    ``physics_cfg`` and ``gains`` at physics step ``dt_s`` [s], ``substeps`` steps per
+    tick, the attitude loop every ``att_every`` steps. ``compiled``: True the compiled
+    kernels, False the numpy reference, None the default (``sitl_mock._jit.use_compiled``:
+    compiled when numba is installed; True without numba runs the kernels as plain Python).
+    """
 
-def _control_consts(gains: fc.FlightControlConfig, physics_cfg: PhysicsConfig, dt_s: float) -> tuple:
-    af = physics_cfg.airframe
-    att = gains.attitude
-    rc = fc._rate_const(gains.rate, af, dt_s)  # noqa: SLF001 - same package, shared constants
-    mc = fc._mix_const(af)  # noqa: SLF001
-    yaw_w = min(max(att.yaw_p_1_s / att.roll_p_1_s, 0.0), 1.0)
-    return (att.roll_p_1_s, yaw_w, fc._rate_limits(att), rc.p, rc.i_dt, rc.d_dt, rc.ff,  # noqa: SLF001
-            rc.lim, rc.inertia, np.ascontiguousarray(mc.b_inv), mc.t_max)
+    def __init__(self, physics_cfg: PhysicsConfig, gains: fc.FlightControlConfig, dt_s: float,
+                 substeps: int, att_every: int = 1, compiled: bool | None = None) -> None:
+        if substeps < 1 or att_every < 1:
+            raise ValueError("substeps and att_every must be >= 1")
+        af = physics_cfg.airframe
+        self.physics_cfg = physics_cfg
+        self.gains = gains
+        self.dt_s = dt_s
+        self.substeps = substeps
+        self.att_every = att_every
+        self.compiled = use_compiled(compiled)
+        self.plant = physics.plant_constants(physics_cfg, dt_s)
+        self.inner = fc.inner_constants(gains, af, dt_s)
+        self.rate = fc.rate_constants(gains.rate, af, dt_s)
+        self.mix = fc.mix_constants(af)
+
+    def run(self, states: physics.BodyStates, rate_state: fc.RateControlState,
+            command: InnerLoopCommand, wind_ned_m_s: np.ndarray, fdist_ned_n: np.ndarray,
+            tdist_frd_nm: np.ndarray) -> InnerLoopResult:
+        """Advance one tick under ``command`` (held); wind_ned_m_s, fdist_ned_n,
+        tdist_frd_nm (N, 3) or (3,), held over the tick. Inputs are not modified."""
+        if self.compiled:
+            return self._run_kernel(states, rate_state, command, wind_ned_m_s, fdist_ned_n,
+                                    tdist_frd_nm)
+        return self._run_numpy(states, rate_state, command, wind_ned_m_s, fdist_ned_n, tdist_frd_nm)
+
+    def _run_kernel(self, states, rate_state, command, wind, fdist, tdist) -> InnerLoopResult:
+        n = states.n
+        pos, vel = states.pos_ned_m.copy(), states.vel_ned_m_s.copy()
+        quat, omega = states.quat_wxyz.copy(), states.omega_frd_rad_s.copy()
+        thrust, ground = states.rotor_thrust_n.copy(), states.on_ground.copy()
+        sf = np.zeros((n, 3))
+        integral = rate_state.integral_rad_s2.copy()
+        omega_prev = rate_state.omega_prev_frd_rad_s.copy()
+        rate_sp = np.zeros((n, 3))
+        n3, n4, n1 = (n, 3), (n, 4), (n,)
+        kernels.inner_loop_kernel(
+            self.substeps, self.att_every, pos, vel, quat, omega, thrust, ground, sf,
+            as_c(wind, n3), as_c(fdist, n3), as_c(tdist, n3),
+            as_c(command.quat_sp_wxyz, n4), as_c(command.rate_ff_frd_rad_s, n3),
+            as_c(command.rate_sp_frd_rad_s, n3), as_c(command.use_rate_sp, n1, np.bool_),
+            as_c(command.thrust_n, n1), as_c(command.motor_override, n1, np.bool_),
+            as_c(command.motor_override_cmd, n1),
+            integral, omega_prev, rate_sp, self.inner, self.plant.kernel, self.dt_s)
+        return InnerLoopResult(physics.BodyStates(pos, vel, quat, omega, thrust, ground),
+                               fc.RateControlState(integral, omega_prev), sf, rate_sp)
+
+    def _run_numpy(self, states, rate_state, command, wind, fdist, tdist) -> InnerLoopResult:
+        af, gains, dt_s = self.physics_cfg.airframe, self.gains, self.dt_s
+        override = np.asarray(command.motor_override, bool)
+        use_direct = np.asarray(command.use_rate_sp, bool)
+        sf = np.zeros((states.n, 3))
+        rate_sp = np.zeros((states.n, 3))
+        for k in range(self.substeps):
+            if k % self.att_every == 0:
+                rate_sp = fc.attitude_control(states.quat_wxyz, command.quat_sp_wxyz, gains.attitude,
+                                              command.rate_ff_frd_rad_s)
+                rate_sp = np.where(use_direct[:, None], command.rate_sp_frd_rad_s, rate_sp)
+            torque, rate_state = fc.rate_control(rate_state, states.omega_frd_rad_s, rate_sp,
+                                                 gains.rate, af, dt_s, constants=self.rate)
+            cmd = fc.mix(np.asarray(command.thrust_n, float), torque, af, constants=self.mix)
+            cmd = np.where(override[:, None], np.asarray(command.motor_override_cmd, float)[:, None], cmd)
+            states, sf = physics.step_numpy(states, cmd, wind, fdist, tdist, self.physics_cfg, dt_s,
+                                            constants=self.plant)
+        return InnerLoopResult(states, rate_state, sf, rate_sp)
 
 
 def run_inner_loop(
@@ -99,60 +158,12 @@ def run_inner_loop(
     att_every: int = 1,
     compiled: bool | None = None,
 ) -> InnerLoopResult:
-    """Advance ``substeps`` physics steps of ``dt_s`` under ``command`` (held).
+    """Advance ``substeps`` physics steps of ``dt_s`` under ``command`` (held): one
+    ``InnerLoop(...).run(...)``, its constants built for this call (a caller that steps
+    every tick keeps an ``InnerLoop``).
 
     wind_ned_m_s, fdist_ned_n, tdist_frd_nm: (N, 3) or (3,), held over the tick.
     ``compiled`` None = the compiled kernels when numba is available; True / False forces
     one implementation (True without numba runs the kernels as plain Python)."""
-    if substeps < 1 or att_every < 1:
-        raise ValueError("substeps and att_every must be >= 1")
-    use_kernel = HAVE_JIT if compiled is None else compiled
-    if use_kernel:
-        return _run_kernel(states, rate_state, command, wind_ned_m_s, fdist_ned_n, tdist_frd_nm,
-                           physics_cfg, gains, dt_s, substeps, att_every)
-    return _run_numpy(states, rate_state, command, wind_ned_m_s, fdist_ned_n, tdist_frd_nm,
-                      physics_cfg, gains, dt_s, substeps, att_every)
-
-
-def _run_kernel(states, rate_state, command, wind, fdist, tdist, physics_cfg, gains, dt_s,
-                substeps, att_every) -> InnerLoopResult:
-    n = states.n
-    pos, vel = states.pos_ned_m.copy(), states.vel_ned_m_s.copy()
-    quat, omega = states.quat_wxyz.copy(), states.omega_frd_rad_s.copy()
-    thrust, ground = states.rotor_thrust_n.copy(), states.on_ground.copy()
-    sf = np.zeros((n, 3))
-    integral = rate_state.integral_rad_s2.copy()
-    omega_prev = rate_state.omega_prev_frd_rad_s.copy()
-    rate_sp = np.zeros((n, 3))
-    pc = physics._compiled(physics_cfg, dt_s)  # noqa: SLF001 - same package
-    kernels.inner_loop_kernel(
-        substeps, att_every, pos, vel, quat, omega, thrust, ground, sf,
-        _c(wind, n, (3,)), _c(fdist, n, (3,)), _c(tdist, n, (3,)),
-        _c(command.quat_sp_wxyz, n, (4,)), _c(command.rate_ff_frd_rad_s, n, (3,)),
-        _c(command.rate_sp_frd_rad_s, n, (3,)), _c(command.use_rate_sp, n, (), np.bool_),
-        _c(command.thrust_n, n, ()), _c(command.motor_override, n, (), np.bool_),
-        _c(command.motor_override_cmd, n, ()),
-        integral, omega_prev, rate_sp,
-        *_control_consts(gains, physics_cfg, dt_s), *pc.kernel, dt_s)
-    return InnerLoopResult(physics.BodyStates(pos, vel, quat, omega, thrust, ground),
-                           fc.RateControlState(integral, omega_prev), sf, rate_sp)
-
-
-def _run_numpy(states, rate_state, command, wind, fdist, tdist, physics_cfg, gains, dt_s,
-               substeps, att_every) -> InnerLoopResult:
-    af = physics_cfg.airframe
-    override = np.asarray(command.motor_override, bool)
-    use_direct = np.asarray(command.use_rate_sp, bool)
-    sf = np.zeros((states.n, 3))
-    rate_sp = np.zeros((states.n, 3))
-    for k in range(substeps):
-        if k % att_every == 0:
-            rate_sp = fc.attitude_control(states.quat_wxyz, command.quat_sp_wxyz, gains.attitude,
-                                          command.rate_ff_frd_rad_s)
-            rate_sp = np.where(use_direct[:, None], command.rate_sp_frd_rad_s, rate_sp)
-        torque, rate_state = fc.rate_control(rate_state, states.omega_frd_rad_s, rate_sp,
-                                             gains.rate, af, dt_s)
-        cmd = fc.mix(np.asarray(command.thrust_n, float), torque, af)
-        cmd = np.where(override[:, None], np.asarray(command.motor_override_cmd, float)[:, None], cmd)
-        states, sf = physics.step_numpy(states, cmd, wind, fdist, tdist, physics_cfg, dt_s)
-    return InnerLoopResult(states, rate_state, sf, rate_sp)
+    loop = InnerLoop(physics_cfg, gains, dt_s, substeps, att_every, compiled)
+    return loop.run(states, rate_state, command, wind_ned_m_s, fdist_ned_n, tdist_frd_nm)

@@ -1,18 +1,97 @@
-"""Compiled hot loops of the mock: one physics step, the inner flight control, and both
-fused over the physics steps of a control tick.
+"""Compiled hot loops of the mock: one physics step, the inner flight control, both fused
+over the physics steps of a control tick, the position loop, and the pairwise closest
+approach of the truth collision check.
 
-Scalar code over vehicles, compiled by numba when it is installed (``sitl_mock._jit``);
-without numba the same functions run as plain Python (used by the tests, never in the
-hot path). Each kernel computes exactly what its vectorized numpy reference computes:
-``physics.step_numpy`` and the functions of ``flight_control`` (tested to 1e-12).
+A leaf: numpy and (optionally) numba, nothing of the mock. Scalar code over vehicles,
+compiled by numba when it is installed (``COMPILED``; on-disk cache); without numba the same
+functions are plain Python (used by the tests, never in the hot path). Each kernel
+computes exactly what its vectorized numpy reference computes (``physics.step_numpy``,
+the functions of ``flight_control``, ``collision.update``; tested to 1e-12).
 Arrays are float64, C-contiguous, shaped (N, ...).
+
+The constants of each kernel come as one typed record (a NamedTuple, which numba takes
+as an argument), built once per airframe and step by ``physics.plant_constants``,
+``flight_control.inner_constants`` and ``flight_control.position_constants``.
 """
 
 from __future__ import annotations
 
+from typing import Any, Callable, NamedTuple
+
 import numpy as np
 
-from sitl_mock._jit import njit
+try:  # pragma: no cover - depends on the environment
+    import numba
+
+    COMPILED = True
+    """numba is installed: the kernels below are compiled."""
+except ImportError:  # pragma: no cover
+    numba = None
+    COMPILED = False
+
+
+def njit(*args: Any, **kwargs: Any) -> Callable:
+    """numba.njit(...) when numba is installed, else the identity decorator."""
+    if COMPILED:
+        return numba.njit(*args, **kwargs)
+    if args and callable(args[0]):
+        return args[0]
+    return lambda f: f
+
+
+class PlantConsts(NamedTuple):
+    """Constants of ``physics_kernel`` for one airframe and step, in its argument order."""
+
+    alloc: np.ndarray      # (4, 4) rotor thrusts [N] -> (collective [N], torque FRD [N m])
+    inv_j: np.ndarray      # (3,) 1 / diagonal inertia [1/(kg m^2)]
+    gyro_c: np.ndarray     # (3,) Euler coefficients (J2 - J3) / J1, cyclic
+    drag_c: np.ndarray     # (3,) FRD rotor drag at hover rotor speed [N s/m]
+    t_max: float           # rotor max thrust [N]
+    gain_up: float         # motor-lag gain 1 - exp(-dt / tau_up)
+    gain_down: float       # motor-lag gain 1 - exp(-dt / tau_down)
+    inv_mass: float        # 1 / mass [1/kg]
+    grav: float            # gravity along +z NED [m/s^2]
+    par_k: float           # parasitic drag 1/2 rho Cd A [kg/m]
+    ratio_c: float         # 0.25 / sqrt(hover rotor thrust) [1/sqrt(N)]
+    ge_on: float           # 1.0 with ground effect, else 0.0
+    rotor_h: float         # rotor plane above the body origin [m]
+    inv_r: float           # 1 / rotor radius [1/m]
+    zr_min: float          # lower bound of (rotor height / radius) in ground effect
+
+
+class InnerConsts(NamedTuple):
+    """Constants of the attitude loop, rate loop and mixer for one airframe and step."""
+
+    roll_p: float          # attitude P [1/s] (MC_ROLL_P)
+    yaw_w: float           # yaw weight MC_YAW_P / MC_ROLL_P in [0, 1]
+    rate_lim: np.ndarray   # (3,) body-rate limits [rad/s]
+    p: np.ndarray          # (3,) rate P [1/s]
+    i_dt: np.ndarray       # (3,) rate I x dt [1/s]
+    d_dt: np.ndarray       # (3,) rate D / dt [1/s]
+    ff: np.ndarray         # (3,) rate feed-forward [-]
+    lim: np.ndarray        # (3,) |integral| limit [rad/s^2]
+    inertia: np.ndarray    # (3,) diagonal inertia [kg m^2]
+    b_inv: np.ndarray      # (4, 4) inverse of the allocation matrix
+    t_max: float           # rotor max thrust [N]
+
+
+class PositionConsts(NamedTuple):
+    """Constants of ``position_kernel`` for one set of gains and control step."""
+
+    pos_p: np.ndarray      # (3,) position P [1/s]
+    vel_p: np.ndarray      # (3,) velocity P [1/s]
+    vel_i_dt: np.ndarray   # (3,) velocity I x dt [1/s]
+    vel_d_dt: np.ndarray   # (3,) velocity D / dt [1/s]
+    int_lim: np.ndarray    # (3,) |velocity integral| limit [m/s^2]
+    xy_vel_max: float      # [m/s]
+    z_up: float            # max climb rate [m/s]
+    z_dn: float            # max descent rate [m/s]
+    xy_acc_max: float      # [m/s^2]
+    cos_max: float         # cos of the tilt limit
+    sin_max: float         # sin of the tilt limit
+    thr_min: float         # normalized thrust bounds
+    thr_max: float
+    grav: float            # [m/s^2]
 
 
 @njit(cache=True)
@@ -20,8 +99,9 @@ def physics_kernel(pos, vel, quat, omega, thrust, cmd, wind, fdist, tdist,
                    alloc, inv_j, gyro_c, drag_c, t_max, gain_up, gain_down, inv_mass, grav,
                    par_k, ratio_c, ge_on, rotor_h, inv_r, zr_min, dt,
                    pos_o, vel_o, quat_o, omega_o, thrust_o, ground_o, sf_o):  # pragma: no cover - compiled
-    """The same step as ``step_numpy``, one vehicle at a time in compiled code; writes the
-    new state into the ``*_o`` arrays (which may be the inputs themselves)."""
+    """The same step as ``physics.step_numpy``, one vehicle at a time in compiled code;
+    writes the new state into the ``*_o`` arrays (which may be the inputs themselves).
+    ``alloc`` .. ``zr_min`` are the fields of a ``PlantConsts`` in order (``*consts``)."""
     n = pos.shape[0]
     for i in range(n):
         # motors: exact first-order lag towards the saturated command
@@ -166,8 +246,10 @@ def physics_kernel(pos, vel, quat, omega, thrust, cmd, wind, fdist, tdist,
 
 
 @njit(cache=True)
-def attitude_kernel(quat, quat_sp, rate_ff, roll_p, yaw_w, rate_lim, rate_o):  # pragma: no cover - compiled
-    """flight_control.attitude_control (without the world yaw-rate feed-forward)."""
+def attitude_kernel(quat, quat_sp, rate_ff, c, rate_o):  # pragma: no cover - compiled
+    """flight_control.attitude_control (without the world yaw-rate feed-forward);
+    ``c`` an InnerConsts."""
+    roll_p, yaw_w, rate_lim = c.roll_p, c.yaw_w, c.rate_lim
     n = quat.shape[0]
     for i in range(n):
         w, x, y, z = quat[i, 0], -quat[i, 1], -quat[i, 2], -quat[i, 3]  # q^-1
@@ -216,9 +298,12 @@ def attitude_kernel(quat, quat_sp, rate_ff, roll_p, yaw_w, rate_lim, rate_o):  #
 
 @njit(cache=True)
 def rate_mix_kernel(omega, rate_sp, integral, omega_prev, thrust_n, override, override_cmd,
-                    p, i_dt, d_dt, ff, lim, inertia, b_inv, t_max, cmd_o):  # pragma: no cover - compiled
-    """flight_control.rate_control then flight_control.mix; updates integral and
-    omega_prev in place; vehicles with ``override`` get ``override_cmd`` on every rotor."""
+                    c, cmd_o):  # pragma: no cover - compiled
+    """flight_control.rate_control then flight_control.mix (``c`` an InnerConsts);
+    updates integral and omega_prev in place; vehicles with ``override`` get
+    ``override_cmd`` on every rotor."""
+    p, i_dt, d_dt, ff, lim = c.p, c.i_dt, c.d_dt, c.ff, c.lim
+    inertia, b_inv, t_max = c.inertia, c.b_inv, c.t_max
     n = omega.shape[0]
     tq = np.empty(3)
     base = np.empty(4)
@@ -271,35 +356,35 @@ def inner_loop_kernel(substeps, att_every,
                       pos, vel, quat, omega, thrust, ground, sf,
                       wind, fdist, tdist,
                       quat_sp, rate_ff, rate_direct, use_direct, thrust_n, override, override_cmd,
-                      integral, omega_prev, rate_sp,
-                      roll_p, yaw_w, rate_lim, p, i_dt, d_dt, ff, lim, inertia, b_inv, t_max_mix,
-                      alloc, inv_j, gyro_c, drag_c, t_max, gain_up, gain_down, inv_mass, grav,
-                      par_k, ratio_c, ge_on, rotor_h, inv_r, zr_min, dt):  # pragma: no cover - compiled
+                      integral, omega_prev, rate_sp, ctrl, plant, dt):  # pragma: no cover - compiled
     """``substeps`` physics steps with the attitude loop every ``att_every`` steps (from
-    the first) and rate loop + mixer every step; all state arrays updated in place."""
+    the first) and rate loop + mixer every step; all state arrays updated in place.
+    ``ctrl`` an InnerConsts, ``plant`` a PlantConsts."""
     n = pos.shape[0]
     cmd = np.empty((n, 4))
     for k in range(substeps):
         if k % att_every == 0:
-            attitude_kernel(quat, quat_sp, rate_ff, roll_p, yaw_w, rate_lim, rate_sp)
+            attitude_kernel(quat, quat_sp, rate_ff, ctrl, rate_sp)
             for i in range(n):
                 if use_direct[i]:
                     for a in range(3):
                         rate_sp[i, a] = rate_direct[i, a]
         rate_mix_kernel(omega, rate_sp, integral, omega_prev, thrust_n, override, override_cmd,
-                        p, i_dt, d_dt, ff, lim, inertia, b_inv, t_max_mix, cmd)
+                        ctrl, cmd)
         physics_kernel(pos, vel, quat, omega, thrust, cmd, wind, fdist, tdist,
-                       alloc, inv_j, gyro_c, drag_c, t_max, gain_up, gain_down, inv_mass, grav,
-                       par_k, ratio_c, ge_on, rotor_h, inv_r, zr_min, dt,
+                       plant.alloc, plant.inv_j, plant.gyro_c, plant.drag_c, plant.t_max,
+                       plant.gain_up, plant.gain_down, plant.inv_mass, plant.grav, plant.par_k,
+                       plant.ratio_c, plant.ge_on, plant.rotor_h, plant.inv_r, plant.zr_min, dt,
                        pos, vel, quat, omega, thrust, ground, sf)
 
 
 @njit(cache=True)
-def position_kernel(pos, vel, pos_sp, vel_ff, yaw, weight, hover, integral, vel_prev,
-                    pos_p, vel_p, vel_i_dt, vel_d_dt, int_lim, xy_vel_max, z_up, z_dn,
-                    xy_acc_max, cos_max, sin_max, thr_min, thr_max, grav,
+def position_kernel(pos, vel, pos_sp, vel_ff, yaw, weight, hover, integral, vel_prev, c,
                     quat_o, thrust_o, integral_o):  # pragma: no cover - compiled
-    """flight_control.position_control (numpy reference) per vehicle."""
+    """flight_control.position_control (numpy reference) per vehicle; ``c`` a PositionConsts."""
+    pos_p, vel_p, vel_i_dt, vel_d_dt, int_lim = c.pos_p, c.vel_p, c.vel_i_dt, c.vel_d_dt, c.int_lim
+    xy_vel_max, z_up, z_dn, xy_acc_max = c.xy_vel_max, c.z_up, c.z_dn, c.xy_acc_max
+    cos_max, sin_max, thr_min, thr_max, grav = c.cos_max, c.sin_max, c.thr_min, c.thr_max, c.grav
     n = pos.shape[0]
     vsp = np.empty(3)
     acc = np.empty(3)
@@ -348,23 +433,55 @@ def position_kernel(pos, vel, pos_sp, vel_ff, yaw, weight, hover, integral, vel_
         quat_o[i, 3] = sign * (cr * cp * sh - sr * sp * ch)
 
 
+@njit(cache=True)
+def closest_approach_kernel(prev, pos, iu, ju, dist_o, frac_o, now_o):  # pragma: no cover - compiled
+    """collision.update's pair loop: for each pair (iu[k], ju[k]) the distance now
+    (``now_o``) and the closest approach over straight-line motion prev -> pos
+    (``dist_o``, at fraction ``frac_o`` of the interval)."""
+    for k in range(iu.shape[0]):
+        i, j = iu[k], ju[k]
+        d1x = pos[i, 0] - pos[j, 0]
+        d1y = pos[i, 1] - pos[j, 1]
+        d1z = pos[i, 2] - pos[j, 2]
+        d0x = prev[i, 0] - prev[j, 0]
+        d0y = prev[i, 1] - prev[j, 1]
+        d0z = prev[i, 2] - prev[j, 2]
+        rx, ry, rz = d1x - d0x, d1y - d0y, d1z - d0z
+        a = rx * rx + ry * ry + rz * rz
+        b = d0x * rx + d0y * ry + d0z * rz
+        s = min(max(-b / max(a, 1e-300), 0.0), 1.0)
+        cx, cy, cz = d0x + s * rx, d0y + s * ry, d0z + s * rz
+        dist_o[k] = np.sqrt(cx * cx + cy * cy + cz * cz)
+        frac_o[k] = s
+        now_o[k] = np.sqrt(d1x * d1x + d1y * d1y + d1z * d1z)
+
+
+def _warm_up_consts() -> tuple[PlantConsts, InnerConsts, PositionConsts]:
+    """Records of the argument types the builders produce (values irrelevant, finite)."""
+    v3, m4 = np.ones(3), np.eye(4)
+    plant = PlantConsts(m4, v3, v3, v3, 8.0, 0.1, 0.1, 1.0, 9.8, 0.01, 0.1, 1.0, 0.05, 8.0, 0.5)
+    inner = InnerConsts(6.5, 0.4, v3, v3, v3, v3, v3, v3, v3, m4, 8.0)
+    pos = PositionConsts(v3, v3, v3, v3, v3, 12.0, 3.0, 1.5, 5.0, 0.7, 0.7, 0.1, 1.0, 9.8)
+    return plant, inner, pos
+
+
 def warm_up() -> None:
-    """Compile (or load from numba's on-disk cache) every kernel once, on one vehicle.
+    """Compile (or load from numba's on-disk cache) every kernel once, on one vehicle, with
+    the argument types the mock passes.
 
     The first compile in a fresh checkout takes seconds; a process that must answer
     quickly after start (the mock's MAVLink links) can call this before it starts
     serving. Without numba this is a cheap pure-Python call."""
-    from sitl_mock import flight_control as fc
-    from sitl_mock import inner_loop, physics
-    from sitl_mock.params import PhysicsConfig
-
-    cfg = PhysicsConfig()
-    s = physics.BodyStates.at_rest(np.zeros((1, 3)))
-    z = np.zeros((1, 3))
-    physics.step(s, np.zeros((1, 4)), z, z, z, cfg, cfg.dt_s)
-    gains = fc.FlightControlConfig()
-    q_sp, thr, _ = fc.position_control(fc.PositionControlState.zeros(1), s.pos_ned_m, s.vel_ned_m_s,
-                                       fc.PositionSetpoint.hold(s.pos_ned_m, np.zeros(1)), 0.5,
-                                       gains.position, 0.02)
-    cmd = inner_loop.InnerLoopCommand.attitude(q_sp, fc.thrust_norm_to_n(thr, cfg.airframe))
-    inner_loop.run_inner_loop(s, fc.RateControlState.zeros(1), cmd, z, z, z, cfg, gains, cfg.dt_s, 1)
+    plant, inner, pc = _warm_up_consts()
+    z3, z4, z1 = np.zeros((1, 3)), np.zeros((1, 4)), np.zeros(1)
+    q = np.array([[1.0, 0.0, 0.0, 0.0]])
+    no = np.zeros(1, dtype=np.bool_)
+    physics_kernel(z3, z3, q, z3, z4, z4, z3, z3, z3, *plant, 0.002,
+                   z3.copy(), z3.copy(), q.copy(), z3.copy(), z4.copy(), no.copy(), z3.copy())
+    inner_loop_kernel(2, 1, z3.copy(), z3.copy(), q.copy(), z3.copy(), z4.copy(), no.copy(),
+                      z3.copy(), z3, z3, z3, q, z3, z3, no, z1, no, z1, z3.copy(), z3.copy(),
+                      z3.copy(), inner, plant, 0.002)
+    position_kernel(z3, z3, z3, z3, z1, z3, z1, z3, z3, pc, q.copy(), z1.copy(), z3.copy())
+    iu = np.zeros(1, dtype=np.int64)
+    closest_approach_kernel(np.zeros((2, 3)), np.ones((2, 3)), iu, iu + 1, z1.copy(), z1.copy(),
+                            z1.copy())
