@@ -174,6 +174,9 @@ class World:
         self.collision_cfg = collision.CollisionConfig(cfg.contact_distance_m)
         self.collisions = collision.CollisionState.initial(self.n)
         self.control = _FlightControl(self.airframes, cfg.flight_control, TICK_US / 1e6)
+        att_every = max(1, cfg.physics_hz // cfg.attitude_hz)
+        self._inner = tuple(inner_loop.InnerLoop(g.physics, cfg.flight_control, self.plan.dt_s,
+                                                 self.plan.substeps, att_every) for g in self._groups)
         self.hover_thrust = np.asarray(hover_thrust, dtype=float)
         self.fdist_ned_n = np.zeros((self.n, 3))
         self.tdist_frd_nm = np.zeros((self.n, 3))
@@ -210,23 +213,20 @@ class World:
         self.control.set_commands(commands, self.states, self.hover_thrust, np.asarray(landed, bool))
         ctl = self.control
         command = ctl.inner_command()
-        att_every = max(1, self.cfg.physics_hz // self.cfg.attitude_hz)
         if len(self._groups) == 1:
-            res = inner_loop.run_inner_loop(
-                self.states, ctl.rate_state, command, self.wind_ned_m_s, self.fdist_ned_n,
-                self.tdist_frd_nm, self._groups[0].physics, self.cfg.flight_control,
-                self.plan.dt_s, self.plan.substeps, att_every)
+            res = self._inner[0].run(self.states, ctl.rate_state, command, self.wind_ned_m_s,
+                                     self.fdist_ned_n, self.tdist_frd_nm)
             self.states, ctl.rate_state = res.states, res.rate_state
             self.specific_force_frd = res.specific_force_frd_m_s2
         else:
-            self._tick_groups(command, att_every)
+            self._tick_groups(command)
         self.t_us += TICK_US
         if self.n > 1:
             self.collisions, _ = collision.update(self.collisions, self.states.pos_ned_m,
                                                   self.t_us / 1e6, self.collision_cfg)
         self._environment()
 
-    def _tick_groups(self, command: inner_loop.InnerLoopCommand, att_every: int) -> None:
+    def _tick_groups(self, command: inner_loop.InnerLoopCommand) -> None:
         """One inner-loop call per airframe on its vehicles' rows, results written back."""
         ctl = self.control
         s = self.states
@@ -235,14 +235,12 @@ class World:
         integral = np.empty_like(ctl.rate_state.integral_rad_s2)
         omega_prev = np.empty_like(ctl.rate_state.omega_prev_frd_rad_s)
         sf = np.empty_like(self.specific_force_frd)
-        for g in self._groups:
+        for g, loop in zip(self._groups, self._inner):
             idx = g.index
             rate = fcl.RateControlState(ctl.rate_state.integral_rad_s2[idx],
                                         ctl.rate_state.omega_prev_frd_rad_s[idx])
-            res = inner_loop.run_inner_loop(
-                _rows(s, idx), rate, _command_rows(command, idx), self.wind_ned_m_s,
-                self.fdist_ned_n[idx], self.tdist_frd_nm[idx], g.physics, self.cfg.flight_control,
-                self.plan.dt_s, self.plan.substeps, att_every)
+            res = loop.run(_rows(s, idx), rate, _command_rows(command, idx), self.wind_ned_m_s,
+                           self.fdist_ned_n[idx], self.tdist_frd_nm[idx])
             r = res.states
             for out, part in zip(new, (r.pos_ned_m, r.vel_ned_m_s, r.quat_wxyz, r.omega_frd_rad_s,
                                        r.rotor_thrust_n, r.on_ground)):
