@@ -73,6 +73,7 @@ from sitl_mock.land_detector import LandInput, MulticopterLandDetector
 from sitl_mock.link import MAV
 from sitl_mock.navigator import Navigator, NavSetpoint
 from sitl_mock.offboard_input import ControlCommand, ControlKind, OffboardInput, yaw_of
+from sitl_mock.rotation import euler_zyx_rad
 
 __all__ = ["Autopilot", "ControlCommand", "ControlKind", "LandedState", "VehicleView"]
 
@@ -199,9 +200,7 @@ def _in(x: float, lo: float, hi: float) -> bool:
 
 def _roll_pitch_deg(q: np.ndarray) -> tuple[float, float]:
     """Roll and pitch [deg] of a body->NED quaternion (ZYX Euler angles)."""
-    w, x, y, z = (float(v) for v in q)
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    roll, pitch, _ = euler_zyx_rad([float(v) for v in q])
     return math.degrees(roll), math.degrees(pitch)
 
 

@@ -29,6 +29,7 @@ from typing import Any, Callable, Sequence
 
 from companion.link.wire import AttitudeTargetTypeMask
 from sitl_mock.link import MAV
+from sitl_mock.rotation import yaw_of
 
 ON_GROUND_MARGIN_M = 0.3
 """A position target less than this above a landed vehicle keeps it on the ground."""
@@ -60,12 +61,6 @@ def _rotate_axes(q_wxyz: Sequence[float], values: Sequence[float], mask: int,
     # v_ned = q v q*, expanded (Hamilton, body -> NED)
     tx, ty, tz = 2.0 * (qy * z - qz * y), 2.0 * (qz * x - qx * z), 2.0 * (qx * y - qy * x)
     return (x + w * tx + qy * tz - qz * ty, y + w * ty + qz * tx - qx * tz, z + w * tz + qx * ty - qy * tx)
-
-
-def yaw_of(q_wxyz: Sequence[float]) -> float:
-    """Heading [rad] of a body->NED quaternion [w, x, y, z] (ZYX yaw)."""
-    w, x, y, z = (float(v) for v in q_wxyz)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 class ControlKind(enum.IntEnum):

@@ -24,6 +24,7 @@ from typing import Any, Callable
 
 from sitl_mock.clock import TICK_US
 from sitl_mock.link import MAV
+from sitl_mock.rotation import euler_zyx_rad, yaw_of
 
 # --- stream profiles [Hz] ---------------------------------------------------------
 M = MAV
@@ -364,11 +365,8 @@ def _f_odometry(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
 
 
 def _f_attitude(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
-    w, x, y, z = s.q_wxyz
     m.time_boot_ms = _ms(s)
-    m.roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    m.pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    m.yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    m.roll, m.pitch, m.yaw = euler_zyx_rad(s.q_wxyz)
     m.rollspeed, m.pitchspeed, m.yawspeed = s.rates_frd
 
 
@@ -415,8 +413,7 @@ def _i16(x: float) -> int:
 
 
 def _yaw_deg(q: tuple[float, float, float, float]) -> float:
-    w, x, y, z = q
-    return math.degrees(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    return math.degrees(yaw_of(q))
 
 
 def timesync_reply(msg: Any, now_us: int) -> Any | None:
