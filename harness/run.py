@@ -186,8 +186,9 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     sysids = tuple(sorted(mission.sysids))
     n = len(sysids)
     airframes = wcfg.vehicle_airframes()
-    vehicles = [EmulatedVehicle(i, airframes[i].hover_throttle, wcfg.origin_lla, run_cfg.params, wire_float32)
-                for i in range(n)]
+    origins = wcfg.estimator_origins()  # each vehicle's local frame, as sitl_mock.runner.Sim gives it
+    vehicles = [EmulatedVehicle(i, airframes[i].hover_throttle, wcfg.origin_lla, run_cfg.params, wire_float32,
+                                origins[i]) for i in range(n)]
     world = World(wcfg, [float(v.params.get_float("MPC_THR_HOVER")) for v in vehicles])
     o = mission.origin
     start_utc = float(utc_epoch_s + timing.mission_start_sim_s) if start == "operator" else None

@@ -10,6 +10,10 @@ mock would have packed), and it hands the agent's answer (COMMAND_LONGs, one
 SET_ATTITUDE_TARGET) to the commander as decoded messages, exactly as the mock's
 ``VehicleNode`` routes them. Replies (COMMAND_ACK) reach the agent at its next tick.
 
+Frames as the mock's: each vehicle publishes about its own estimator origin, its spawn
+point (LOCAL_POSITION_NED and HOME_POSITION's x/y/z), and flies local position targets
+about it.
+
 What the wire would do and this does not: no bytes, no sequence numbers, no loss. With
 ``wire_float32`` (default) the float fields the MAVLink messages carry as ``float`` are
 rounded to float32 both ways (HIGHRES_IMU, ATTITUDE_QUATERNION, LOCAL_POSITION_NED and
@@ -31,7 +35,14 @@ from sitl_mock.autopilot import Autopilot, ControlCommand, VehicleView
 from sitl_mock.link import MAV
 from sitl_mock.navigator import Navigator
 from sitl_mock.param_server import ParamServer
-from sitl_mock.telemetry import ONBOARD_RATES_HZ, STATUS_IDS, Telemetry, TelemetrySample, VehicleStatus
+from sitl_mock.telemetry import (
+    ONBOARD_RATES_HZ,
+    STATUS_IDS,
+    EstimatorOrigin,
+    Telemetry,
+    TelemetrySample,
+    VehicleStatus,
+)
 from sitl_mock.vehicle import param_getter
 
 DECODED_IDS = frozenset({
@@ -59,15 +70,20 @@ class EmulatedVehicle:
     """The autopilot of vehicle ``index`` (sysid index + 1) as the companion sees it."""
 
     def __init__(self, index: int, hover_throttle: float, origin_lla: tuple[float, float, float],
-                 params: dict[str, float | int] | None = None, wire_float32: bool = True) -> None:
+                 params: dict[str, float | int] | None = None, wire_float32: bool = True,
+                 estimator_origin: EstimatorOrigin | None = None) -> None:
+        """``estimator_origin``: the vehicle's local frame (sitl_mock.world.WorldConfig.
+        estimator_origins; default the world origin), as the mock's links publish it."""
         self.index = index
         self.sysid = index + 1
         # MPC_THR_HOVER starts at the airframe's own hover throttle, as in sitl_mock.runner.Sim
         self.params = ParamServer(sysid=self.sysid, compid=COMPID_AUTOPILOT,
                                   overrides={"MPC_THR_HOVER": hover_throttle, **(params or {})})
         get = param_getter(self.params)
-        self.autopilot = Autopilot(self.sysid, get, Navigator(get, lambda: [], origin_lla))
-        self.telemetry = Telemetry(ONBOARD_RATES_HZ)
+        origin = estimator_origin or EstimatorOrigin()
+        self.autopilot = Autopilot(self.sysid, get, Navigator(get, lambda: [], origin_lla),
+                                   origin_ned_m=origin.ned_m)
+        self.telemetry = Telemetry(ONBOARD_RATES_HZ, origin=origin)
         self.wire_float32 = wire_float32
         self._pending_acks: list[tuple[int, int]] = []
 

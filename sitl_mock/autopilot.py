@@ -25,7 +25,7 @@ Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
   offboardCheck.cpp; no hysteresis on gaining the signal); attitude setpoints without
   thrust are not proof of life (PX4 PR 27627). SET_ATTITUDE_TARGET
   (attitude or body rates + thrust) and SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED
-  position and/or velocity, yaw) are flown. In OFFBOARD, no
+  position about the vehicle's own estimator origin and/or velocity, yaw) are flown. In OFFBOARD, no
   setpoint for COM_OF_LOSS_T s triggers COM_OBL_RC_ACT at once (PX4's mode fallback has
   no COM_FAIL_ACT_T hold). The mock has no RC, so the stick modes 0 Position,
   1 Altitude, 2 Stabilized become the manual-control-loss action NAV_RCL_ACT (default
@@ -208,7 +208,10 @@ class Autopilot:
     """Commander + offboard handling of one vehicle (sysid, compid 1)."""
 
     def __init__(self, sysid: int, params: ParamGetter, navigator: Navigator,
-                 compid: int = 1) -> None:
+                 compid: int = 1, origin_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """``origin_ned_m``: the vehicle's estimator origin in the world frame [m], which
+        SET_POSITION_TARGET_LOCAL_NED's LOCAL_NED positions are measured from (PX4: the
+        vehicle's own local frame, GPS_GLOBAL_ORIGIN)."""
         self.sysid = sysid
         self.compid = compid
         self._param = params
@@ -225,7 +228,7 @@ class Autopilot:
         self._armed_at = 0.0
         self._took_off = False
         self._landed_at: float | None = None
-        self.offboard = OffboardInput(sysid, compid)
+        self.offboard = OffboardInput(sysid, compid, origin_ned_m)
         self.failsafe_events: list[tuple[float, str]] = []
         self.statustexts: list[tuple[int, str]] = []
         """(MAV_SEVERITY, text) STATUSTEXT lines to send on every link, drained by the shell

@@ -24,7 +24,8 @@ Encoding: :func:`encode_frame` builds the same bytes as pymavlink's ``msg.pack``
 payload ``Struct``, MAVLink 2 trailing-zero truncation, header, CRC-16/MCRF4XX with the
 message's CRC extra) at C speed: the CRC is the reflected form of CRC-16/CCITT, so it is
 ``binascii.crc_hqx`` over bit-reversed bytes, bit-reversed back. Messages with char
-fields and signed links go through pymavlink itself.
+fields and signed links go through pymavlink itself. A message sent on both links of a
+vehicle is packed once (:func:`frame_parts`), each link adding its header and CRC.
 """
 
 from __future__ import annotations
@@ -91,9 +92,14 @@ def _field_getter(cls: type) -> Callable[[Any], tuple] | None:
 _GETTERS: dict[type, tuple[Callable[[Any], tuple], int, bytes, struct.Struct] | None] = {}
 
 
-def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
-    """MAVLink 2 frame of ``msg`` (unsigned), byte-identical to pymavlink's ``pack``;
-    None for types this path does not cover (char fields)."""
+FrameParts = tuple[int, bytes, bytes]
+"""(message id, CRC extra byte, MAVLink 2 payload): a frame without its header and CRC,
+which depend on the link (sequence number); one message sent on two links is packed once."""
+
+
+def frame_parts(msg: Any) -> FrameParts | None:
+    """The header-free parts of ``msg``'s frame (payload with MAVLink 2's trailing zeros
+    cut), or None for types this path does not cover (char fields)."""
     cls = type(msg)
     spec = _GETTERS.get(cls, False)
     if spec is False:
@@ -103,11 +109,23 @@ def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
     if spec is None:
         return None
     getter, msgid, crc_extra, packer = spec
-    payload = packer.pack(*getter(msg)).rstrip(b"\0") or b"\0"  # MAVLink 2: trailing zeros cut, >= 1 byte
+    return msgid, crc_extra, packer.pack(*getter(msg)).rstrip(b"\0") or b"\0"  # >= 1 byte
+
+
+def frame_from_parts(parts: FrameParts, seq: int, sysid: int, compid: int) -> bytes:
+    """The unsigned MAVLink 2 frame of ``parts`` from (sysid, compid) with sequence ``seq``."""
+    msgid, crc_extra, payload = parts
     header = _HEADER_V2.pack(_MAGIC_V2, len(payload), 0, 0, seq, sysid, compid, msgid & 0xFFFF,
                              msgid >> 16)
     body = header[1:] + payload
     return header[:1] + body + _CRC.pack(crc_mcrf4xx(body + crc_extra))
+
+
+def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
+    """MAVLink 2 frame of ``msg`` (unsigned), byte-identical to pymavlink's ``pack``;
+    None for types this path does not cover (char fields)."""
+    parts = frame_parts(msg)
+    return None if parts is None else frame_from_parts(parts, seq, sysid, compid)
 
 
 def _decoder(cls: type) -> tuple | None:
@@ -232,6 +250,16 @@ class Codec:
         buf = None if self.signed else encode_frame(msg, mav.seq, mav.srcSystem, mav.srcComponent)
         if buf is None:
             buf = msg.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF
+        self.stats.sent += 1
+        return buf
+
+    def encode_parts(self, parts: FrameParts) -> bytes:
+        """Frame ``parts`` (:func:`frame_parts`) from this vehicle, unsigned (advances the
+        sequence); a signed link packs the message itself (:meth:`encode`)."""
+        assert not self.signed, "a signed frame signs its header: encode the message"
+        mav = self.mav
+        buf = frame_from_parts(parts, mav.seq, mav.srcSystem, mav.srcComponent)
         mav.seq = (mav.seq + 1) & 0xFF
         self.stats.sent += 1
         return buf

@@ -91,9 +91,13 @@ class ControlCommand:
 class OffboardInput:
     """The latest offboard setpoint of vehicle (sysid, compid) and its stream timing."""
 
-    def __init__(self, sysid: int, compid: int = 1) -> None:
+    def __init__(self, sysid: int, compid: int = 1,
+                 origin_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """``origin_ned_m``: the vehicle's estimator origin in the frame it flies in [m]; a
+        LOCAL_NED position target is about it (PX4's local frame)."""
         self.sysid = sysid
         self.compid = compid
+        self.origin_ned_m = origin_ned_m
         self.last_s: float | None = None
         """Sim time of the last setpoint taken [s], None before the first."""
         self.kind = ControlKind.ATTITUDE
@@ -162,7 +166,8 @@ class OffboardInput:
         frame = int(msg.coordinate_frame)
         mask = int(msg.type_mask)
         if frame == MAV.MAV_FRAME_LOCAL_NED:
-            pos = _axes((msg.x, msg.y, msg.z), mask, _POS_BITS)
+            pos = tuple(None if v is None else v + o for v, o in
+                        zip(_axes((msg.x, msg.y, msg.z), mask, _POS_BITS), self.origin_ned_m))
             vel = _axes((msg.vx, msg.vy, msg.vz), mask, _VEL_BITS)
             acc = _axes((msg.afx, msg.afy, msg.afz), mask, _ACC_BITS)
         elif frame == MAV.MAV_FRAME_BODY_NED:

@@ -69,6 +69,7 @@ class Sim:
         self.params: list[ParamServer] = []
         self.autopilots: list[Autopilot] = []
         airframes = w.vehicle_airframes()
+        origins = w.estimator_origins()
         try:
             for i in range(self.n):
                 sysid = i + 1
@@ -79,7 +80,7 @@ class Sim:
                 mission = MissionServer(sysid=sysid, compid=1)
                 get = param_getter(ps)
                 nav = Navigator(get, mission.items, w.origin_lla)
-                ap = Autopilot(sysid, get, nav)
+                ap = Autopilot(sysid, get, nav, origin_ned_m=origins[i].ned_m)
                 api = self._open(sysid, cfg.api_port_base + i,
                                  cfg.api_local_port_base + i if cfg.api_local_port_base else 0)
                 gcs = self._open(sysid, cfg.gcs_port,
@@ -87,8 +88,8 @@ class Sim:
                 nz = w.noise
                 sigmas = ((nz.position_sigma_m, nz.attitude_sigma_rad, nz.velocity_sigma_m_s)
                           if nz.enabled else (0.0, 0.0, 0.0))
-                node = VehicleNode(i, ap, ps, mission, api, gcs, Telemetry(ONBOARD_RATES_HZ, sigmas),
-                                   Telemetry(GCS_RATES_HZ, sigmas), self.lockstep)
+                node = VehicleNode(i, ap, ps, mission, api, gcs, Telemetry(ONBOARD_RATES_HZ, sigmas, origins[i]),
+                                   Telemetry(GCS_RATES_HZ, sigmas, origins[i]), self.lockstep)
                 self.nodes.append(node)
                 self.params.append(ps)
                 self.autopilots.append(ap)
@@ -140,9 +141,16 @@ class Sim:
                  + (f" .. {last.links['api'].local_port}->{c.api_port_base + self.n - 1}" if self.n > 1 else "")
                  + f", gcs ->{c.gcs_port}")
         return (f"sitl-mock: {self.n} vehicle(s) sysid 1..{self.n}, {ports}, clock {clock}, "
-                f"physics {c.world.physics_hz} Hz, noise {'on' if c.world.noise.enabled else 'off'}, "
+                f"physics {c.world.physics_hz} Hz, noise {'on' if c.world.noise.enabled else 'off'}"
+                f"{self._position_noise_text()}, "
                 f"seed {c.world.seed}, {self._time_text()}"
                 + (f", truth log {c.truth_log}" if c.truth_log else ""))
+
+    def _position_noise_text(self) -> str:
+        nz = self.cfg.world.noise
+        if not nz.enabled or nz.position_model == "white":
+            return ""
+        return f" (position error {nz.position_model}, tau {nz.position_tau_s:g} s)"
 
     def _time_text(self) -> str:
         c = self.cfg

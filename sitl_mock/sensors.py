@@ -14,6 +14,18 @@ exact truth and draws no random numbers):
   (the estimator's rates are bias-corrected).
 - Position / velocity (LOCAL_POSITION_NED): truth + N(0, sigma^2) per axis, 1.0 m and
   0.1 m/s (the paper's figures, applied to what PX4 publishes after its estimator).
+  ``position_model = "gauss_markov"`` (sitl-mock --position-noise, mission
+  ``sensors.position_noise``) replaces the white position error by a smooth, correlated
+  one, as an estimator that follows GPS gives: a first-order Gauss-Markov process per
+  axis, e_k+1 = phi e_k + sqrt(1 - phi^2) sigma w_k with phi = exp(-dt / tau), started
+  from its stationary law N(0, sigma^2). Same sigma (the paper's 1.0 m), so only the
+  spectrum changes; tau = 60 s is the correlation time of PX4 SITL's simulated GPS error
+  (PX4-SITL_gazebo-classic gazebo_gps_plugin.h ``gps_corellation_time_``), which PX4's
+  EKF2 fuses and follows. The default stays the paper's white noise.
+- ESTIMATOR_STATUS: test ratios of the published error as EKF2 forms them, innovation^2 /
+  (gate^2 innovation variance), with the innovation variance sigma^2 and EKF2's default
+  gates (EKF2_GPS_P_GATE, EKF2_GPS_V_GATE 5 sigma); accuracies sqrt(P_nn + P_ee) and
+  sqrt(P_dd) of that sigma (EKF2 get_ekf_lpos_accuracy).
 """
 
 from __future__ import annotations
@@ -24,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.units import RAD_PER_DEG
+from sitl_mock.clock import TICK_US
 from sitl_mock.physics import quat_exp, quat_mul
 
 
@@ -41,6 +54,25 @@ class SensorNoise:
     attitude_sigma_rad: float = 0.5 * RAD_PER_DEG       # paper: 0.5 deg
     position_sigma_m: float = 1.0                       # paper: 1.0 m per axis
     velocity_sigma_m_s: float = 0.1                     # brief: 0.1 m/s per axis
+    position_model: str = "white"                       # paper: white; or "gauss_markov"
+    position_tau_s: float = 60.0                        # PX4 SITL GPS correlation time (module doc)
+
+    def __post_init__(self) -> None:
+        if self.position_model not in POSITION_MODELS:
+            raise ValueError(f"position noise model {self.position_model!r}: expected one of "
+                             f"{', '.join(POSITION_MODELS)}")
+        if not (math.isfinite(self.position_tau_s) and self.position_tau_s > 0.0):
+            raise ValueError(f"position noise correlation time {self.position_tau_s!r}: expected seconds > 0")
+
+
+POSITION_MODELS = ("white", "gauss_markov")
+"""Published position error: the paper's white noise, or an estimator-like first-order
+Gauss-Markov error (module docstring)."""
+
+GPS_POS_GATE_SIGMA = 5.0
+"""EKF2_GPS_P_GATE default: GPS position innovation gate [sigma] (PX4 ekf2 params)."""
+GPS_VEL_GATE_SIGMA = 5.0
+"""EKF2_GPS_V_GATE default: GPS velocity innovation gate [sigma] (PX4 ekf2 params)."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +153,32 @@ def noisy_velocity(vel_ned_m_s: np.ndarray, noise: SensorNoise, rng: np.random.G
     return vel_ned_m_s + rng.normal(0.0, noise.velocity_sigma_m_s, vel_ned_m_s.shape)
 
 
+def gauss_markov_step(err: np.ndarray, dt_s: float, sigma: float, tau_s: float,
+                      rng: np.random.Generator) -> np.ndarray:
+    """One exact step of a first-order Gauss-Markov process of stationary std ``sigma`` and
+    correlation time ``tau_s``: phi e + sqrt(1 - phi^2) sigma w, phi = exp(-dt/tau)."""
+    phi = math.exp(-dt_s / tau_s)
+    return phi * err + math.sqrt(1.0 - phi * phi) * sigma * rng.standard_normal(err.shape)
+
+
+def estimator_health(pos_err_ned_m: np.ndarray, vel_err_ned_m_s: np.ndarray,
+                     noise: SensorNoise) -> np.ndarray:
+    """(N, 5) ESTIMATOR_STATUS figures of the published error: velocity, horizontal and
+    vertical position test ratios, horizontal and vertical accuracy [m] (module docstring)."""
+    n = pos_err_ned_m.shape[0]
+    out = np.zeros((n, 5))
+    if not noise.enabled:
+        return out
+    sp, sv = noise.position_sigma_m, noise.velocity_sigma_m_s
+    pos_r = pos_err_ned_m ** 2 / (GPS_POS_GATE_SIGMA ** 2 * sp ** 2)
+    out[:, 0] = (vel_err_ned_m_s ** 2).max(axis=1) / (GPS_VEL_GATE_SIGMA ** 2 * sv ** 2)
+    out[:, 1] = pos_r[:, :2].max(axis=1)
+    out[:, 2] = pos_r[:, 2]
+    out[:, 3] = math.sqrt(2.0) * sp
+    out[:, 4] = sp
+    return out
+
+
 class SensorSuite:
     """Thin stateful wrapper: holds the IMU biases and the Generator for N vehicles."""
 
@@ -128,6 +186,11 @@ class SensorSuite:
         self.noise = noise
         self._rng = rng
         self.bias = initial_bias(n, noise, rng)
+        self._gm = noise.enabled and noise.position_model == "gauss_markov"
+        self.position_error_ned_m = (rng.normal(0.0, noise.position_sigma_m, (n, 3)) if self._gm
+                                     else np.zeros((n, 3)))
+        """Gauss-Markov position error (N, 3) [m], started from its stationary law (zero and
+        unused with white noise, which draws no numbers here)."""
 
     def imu(self, omega_frd_rad_s: np.ndarray, specific_force_frd_m_s2: np.ndarray, dt_s: float) -> ImuSample:
         """IMU sample for an interval dt_s (advances the bias random walk)."""
@@ -143,9 +206,15 @@ class SensorSuite:
         """Published body rates (N, 3)."""
         return noisy_rates(omega_frd_rad_s, dt_s, self.noise, self._rng)
 
-    def position(self, pos_ned_m: np.ndarray) -> np.ndarray:
-        """Published position (N, 3)."""
-        return noisy_position(pos_ned_m, self.noise, self._rng)
+    def position(self, pos_ned_m: np.ndarray, dt_s: float = TICK_US / 1e6) -> np.ndarray:
+        """Published position (N, 3) for a sample ``dt_s`` after the previous one (one
+        control tick by default)."""
+        if not self._gm:
+            return noisy_position(pos_ned_m, self.noise, self._rng)
+        nz = self.noise
+        self.position_error_ned_m = gauss_markov_step(self.position_error_ned_m, dt_s, nz.position_sigma_m,
+                                                      nz.position_tau_s, self._rng)
+        return pos_ned_m + self.position_error_ned_m
 
     def velocity(self, vel_ned_m_s: np.ndarray) -> np.ndarray:
         """Published velocity (N, 3)."""

@@ -1,15 +1,35 @@
 """Telemetry streams of one vehicle link at PX4's rates, stamped with sim time.
 
-Rates (PX4_NOTES "Streams PX4 sends on the onboard link"; DESIGN §5): the API link
-uses PX4's onboard profile, the GCS link a reduced "normal" profile. Streams are sent
-only on control ticks (every 20 ms, the lockstep contract): a stream of rate f is due
-on the ticks where a multiple of 1/f s has passed since the previous tick (30 Hz ->
-30 sends per second on 50 Hz ticks). Each tick's messages go out in one datagram,
-ATTITUDE_QUATERNION last (PX4 also batches a loop's messages into one UDP datagram).
+Rates: the API link uses PX4's onboard profile, the GCS link PX4's "normal" profile with
+the SITL start-up script's raises (PX4 src/modules/mavlink/mavlink_main.cpp
+``streams_mode_onboard`` / ``streams_mode_normal``; ROMFS/px4fmu_common/init.d-posix/
+px4-rc.mavlink raises POSITION_TARGET_LOCAL_NED, LOCAL_POSITION_NED, GLOBAL_POSITION_INT,
+ATTITUDE, ATTITUDE_QUATERNION and ATTITUDE_TARGET to 50 Hz on the GCS link). Streams are
+sent only on control ticks (every 20 ms, the lockstep contract): a stream of rate f is due
+on the ticks where a multiple of 1/f s has passed since the previous tick (30 Hz -> 30
+sends per second on 50 Hz ticks), so no stream runs faster than 50 Hz: PX4's 100 Hz
+onboard ATTITUDE is sent at 50 Hz (``MAX_RATE_HZ``). Each tick's messages go out in one
+datagram, ATTITUDE_QUATERNION last (PX4 also batches a loop's messages into one UDP
+datagram).
 
-SYSTEM_TIME (1 Hz on both links, as PX4's onboard and normal profiles) pairs the
-world's simulated UTC with the vehicle's time_boot_ms, so companions with different boot
-clocks can agree on one mission time (DESIGN §2).
+Some streams send only when PX4 has something new, as its stream classes do (their
+``send()`` returns false otherwise): POSITION_TARGET_LOCAL_NED while the position
+controller runs (POSITION_TARGET_LOCAL_NED.hpp: on a vehicle_local_position_setpoint
+update), ATTITUDE_TARGET while the flight controller runs (ATTITUDE_TARGET.hpp: on a
+vehicle_attitude_setpoint update), GPS_GLOBAL_ORIGIN once and then only when the origin
+moves, which it never does here (GPS_GLOBAL_ORIGIN.hpp; REQUEST_MESSAGE sends it again).
+NAV_CONTROLLER_OUTPUT is not sent at all: PX4 fills it from position_controller_status,
+which only the fixed-wing and rover position controllers publish
+(NAV_CONTROLLER_OUTPUT.hpp), so a PX4 multicopter never sends it.
+
+Frames: the world runs in the mission frame; each link publishes about its vehicle's
+:class:`EstimatorOrigin` (PX4 SITL: every instance's EKF origin is where it booted),
+which GPS_GLOBAL_ORIGIN announces. LOCAL_POSITION_NED, ODOMETRY, HOME_POSITION's x/y/z
+and POSITION_TARGET_LOCAL_NED are local to it; the geodetic fields are absolute.
+
+SYSTEM_TIME (1 Hz on both links) pairs the world's simulated UTC with the vehicle's
+time_boot_ms, so companions with different boot clocks can agree on one mission time
+(DESIGN §2).
 
 Message objects are built once and their fields overwritten each tick; each is packed
 once per send. Clients may change rates with SET_MESSAGE_INTERVAL (interval_us: -1
@@ -28,6 +48,9 @@ from sitl_mock.rotation import euler_zyx_rad, yaw_of
 
 # --- stream profiles [Hz] ---------------------------------------------------------
 M = MAV
+MAX_RATE_HZ = 1e6 / TICK_US
+"""The fastest a stream can run: once per 20 ms control tick (50 Hz)."""
+
 ONBOARD_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
@@ -35,31 +58,52 @@ ONBOARD_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,  # PX4 sends GPS_RAW_INT on change; the GPS runs at 5 Hz
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 1.0,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+    M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 1.0,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
     M.MAVLINK_MSG_ID_ODOMETRY: 30.0,
+    M.MAVLINK_MSG_ID_ALTITUDE: 10.0,
+    M.MAVLINK_MSG_ID_VFR_HUD: 10.0,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 10.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: MAX_RATE_HZ,  # PX4 100 Hz; the mock publishes once a tick
     M.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0,
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
 }
-"""PX4 onboard-link defaults (PX4_NOTES); ATTITUDE (100 Hz in PX4) is off by default here
-because MAVSDK and the companion read ATTITUDE_QUATERNION; a client may enable it."""
+"""PX4's onboard-link defaults (mavlink_main.cpp ``streams_mode_onboard``) for the messages
+the mock produces. A companion switches off what it does not read (companion.app)."""
 
 GCS_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,  # PX4's normal (GCS) profile sends it at 1 Hz too
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,  # not in PX4's normal list; kept: one UTC for the GCS too
     M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
-    M.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 1.0,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
-    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
-    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 5.0,
-    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 10.0,
+    M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 0.5,
+    M.MAVLINK_MSG_ID_ALTITUDE: 1.0,
+    M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+    # raised to 50 Hz by SITL's px4-rc.mavlink (normal profile: 5, 1, 15, 10, 2, 1.5 Hz)
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: 50.0,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0,
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 50.0,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
 }
-"""Reduced rates for the GCS link (PX4's "normal" mode sends position at ~5 Hz)."""
+"""PX4 SITL's GCS link: mavlink_main.cpp ``streams_mode_normal`` with px4-rc.mavlink's
+``mavlink stream -r 50`` raises, for the messages the mock produces."""
+
+_CONDITIONAL = frozenset({
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, M.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+})
+"""Streams sent only when PX4 has something new (module docstring)."""
 
 STATUS_IDS = frozenset({
     M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, M.MAVLINK_MSG_ID_SYS_STATUS,
@@ -95,6 +139,14 @@ CAPABILITIES = (
 PX4_NOTES; fence and rally plans are stored and served by the mission server). Not FTP:
 the mock answers MAVLink FTP with a NAK only (sitl_mock.ftp_server)."""
 
+ESTIMATOR_FLAGS = (
+    M.ESTIMATOR_ATTITUDE | M.ESTIMATOR_VELOCITY_HORIZ | M.ESTIMATOR_VELOCITY_VERT
+    | M.ESTIMATOR_POS_HORIZ_REL | M.ESTIMATOR_POS_HORIZ_ABS | M.ESTIMATOR_POS_VERT_ABS
+    | M.ESTIMATOR_PRED_POS_HORIZ_REL | M.ESTIMATOR_PRED_POS_HORIZ_ABS
+)
+"""ESTIMATOR_STATUS.flags of a healthy GPS-aided EKF2 (attitude, velocity and absolute
+position good; no terrain estimate without a range finder, so no POS_VERT_AGL)."""
+
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
 """PX4 v1.15.0 release, encoded major<<24 | minor<<16 | patch<<8 | type (255 = release)."""
 
@@ -108,11 +160,63 @@ SEA_LEVEL_HPA = 1013.25
 
 
 @dataclass(frozen=True)
+class AttitudeSetpoint:
+    """The attitude loop's input: q body->NED [w, x, y, z], body rates FRD [rad/s] (the
+    setpoint's rates: feed-forward with an attitude target, the target itself in rate
+    mode), collective thrust normalized 0..1 (|thrust_body| in PX4)."""
+
+    q_wxyz: tuple[float, float, float, float]
+    rates_frd: tuple[float, float, float]
+    thrust_norm: float
+
+
+@dataclass(frozen=True)
+class PositionSetpointSample:
+    """The position loop's input in the world (mission) NED frame: position [m] (NaN on an
+    axis flown by velocity only), velocity feed-forward [m/s], yaw [rad]."""
+
+    pos_ned: tuple[float, float, float]
+    vel_ned: tuple[float, float, float]
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class EstimatorHealth:
+    """ESTIMATOR_STATUS contents: innovation test ratios (1 = at the gate) and 1-sigma
+    accuracies [m]."""
+
+    vel_ratio: float = 0.0
+    pos_horiz_ratio: float = 0.0
+    pos_vert_ratio: float = 0.0
+    pos_horiz_accuracy_m: float = 0.0
+    pos_vert_accuracy_m: float = 0.0
+
+
+_NO_ESTIMATOR_ERROR = EstimatorHealth()
+
+
+@dataclass(frozen=True)
+class EstimatorOrigin:
+    """A vehicle's estimator origin: the point its local frame is measured from.
+
+    ``ned_m`` is that point in the world (mission) NED frame [m], ``lla`` its geodetic
+    position (lat deg, lon deg, alt m AMSL), published as GPS_GLOBAL_ORIGIN. The local
+    frame is the world frame moved to ``ned_m`` (axes kept): over a swarm's extent this
+    differs from the tangent plane at ``lla`` by |origin| * |offset| / R_earth, below a
+    millimetre for a few hundred metres."""
+
+    ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    lla: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
 class TelemetrySample:
     """Everything one vehicle publishes at one tick (what PX4's estimator would output).
 
-    Frames: NED position/velocity [m, m/s], attitude q body->NED [w, x, y, z], rates and
-    IMU in FRD [rad/s, m/s^2 specific force]. Geodetic from the world's NED origin.
+    Frames: NED position/velocity [m, m/s] in the world (mission) frame, attitude q
+    body->NED [w, x, y, z], rates and IMU in FRD [rad/s, m/s^2 specific force]. Geodetic
+    from the world's NED origin. A link publishes the position about the vehicle's
+    :class:`EstimatorOrigin`.
     """
 
     t_us: int
@@ -131,6 +235,12 @@ class TelemetrySample:
     time_unix_us: int = 0
     """The world's simulated UTC [us since 1970] at ``t_us`` (SYSTEM_TIME.time_unix_usec):
     the same for every vehicle of the world (clock.py)."""
+    att_sp: AttitudeSetpoint | None = None
+    """What the attitude loop is given (ATTITUDE_TARGET); None with the motors off."""
+    pos_sp: PositionSetpointSample | None = None
+    """What the position loop is given (POSITION_TARGET_LOCAL_NED); None when it does not run."""
+    estimator: EstimatorHealth = _NO_ESTIMATOR_ERROR
+    """Test ratios and accuracies of the published estimate (ESTIMATOR_STATUS)."""
 
 
 @dataclass(frozen=True)
@@ -155,13 +265,23 @@ class Telemetry:
     """Stream scheduler and message builder for one vehicle on one link."""
 
     def __init__(self, rates_hz: dict[int, float],
-                 sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+                 sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 origin: EstimatorOrigin | None = None) -> None:
         """``sigmas``: the published position [m], attitude [rad] and velocity [m/s] noise
-        (1 sigma), reported as ODOMETRY's covariance diagonal (PX4 sends its EKF variances)."""
-        self._default_us = {mid: _interval_us(hz) for mid, hz in rates_hz.items()}
+        (1 sigma), reported as ODOMETRY's covariance diagonal (PX4 sends its EKF variances).
+        ``origin``: the vehicle's estimator origin (default: the world origin, and no
+        GPS_GLOBAL_ORIGIN, which needs its geodetic position)."""
+        self.origin = origin or EstimatorOrigin()
+        self.sigmas = sigmas
+        self._fillers = dict(_FILLERS)
+        self._fillers.update(_local_fillers(self.origin.ned_m))
+        if self.origin.lla is None:
+            del self._fillers[M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN]
+        self._default_us = {mid: _interval_us(hz) for mid, hz in rates_hz.items() if mid in self._fillers}
         self._interval_us = dict(self._default_us)
         self._next_us: dict[int, int] = {mid: 0 for mid in self._interval_us}
-        self._msgs = _prebuilt(sigmas)
+        self._msgs = _prebuilt(sigmas, self.origin)
+        self._origin_sent = False
         self._order: list[int] = []
         self._reorder()
 
@@ -173,9 +293,13 @@ class Telemetry:
             ids.append(LAST_ID)
         self._order = ids
 
+    def same_content(self, other: "Telemetry") -> bool:
+        """True when ``other`` fills every message as this does (same origin and sigmas)."""
+        return self.origin == other.origin and tuple(self.sigmas) == tuple(other.sigmas)
+
     def supports(self, msgid: int) -> bool:
         """True when this link can produce ``msgid``."""
-        return msgid in _FILLERS
+        return msgid in self._fillers
 
     def set_interval(self, msgid: int, interval_us: float, now_us: int) -> int:
         """SET_MESSAGE_INTERVAL: -1 disables, 0 restores the default, else the interval asked.
@@ -185,7 +309,7 @@ class Telemetry:
         set_message_interval fails for a stream it has not); DENIED, nothing changed, for an
         interval shorter than the 20 ms control tick the mock publishes on (it cannot send
         faster than 50 Hz, and would otherwise deliver less than it acknowledged)."""
-        if msgid not in _FILLERS or msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+        if msgid not in self._fillers or msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return M.MAV_RESULT_FAILED
         if 0 < interval_us < TICK_US:
             return M.MAV_RESULT_DENIED
@@ -214,6 +338,7 @@ class Telemetry:
         nxt = self._next_us
         for mid in self._order:
             if t_us >= nxt[mid]:
+
                 iv = self._interval_us[mid]
                 n = nxt[mid] + iv
                 nxt[mid] = n if n > t_us else t_us + iv
@@ -221,10 +346,20 @@ class Telemetry:
         return out
 
     # ------------------------------------------------------------------ messages
-    def build(self, msgid: int, s: TelemetrySample, st: VehicleStatus) -> Any:
-        """The (reused) message object for ``msgid`` filled from this tick's data."""
+    def build(self, msgid: int, s: TelemetrySample, st: VehicleStatus | None,
+              requested: bool = False) -> Any | None:
+        """The (reused) message object for ``msgid`` filled from this tick's data, or None
+        when PX4 would have nothing new to send (module docstring); ``requested``: for
+        REQUEST_MESSAGE, which sends GPS_GLOBAL_ORIGIN again."""
+        if msgid in _CONDITIONAL:
+            if msgid == M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
+                if self._origin_sent and not requested:
+                    return None
+                self._origin_sent = True
+            elif (s.pos_sp if msgid == M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED else s.att_sp) is None:
+                return None
         msg = self._msgs[msgid]
-        _FILLERS[msgid](msg, s, st)
+        self._fillers[msgid](msg, s, st)
         return msg
 
 
@@ -251,8 +386,10 @@ def _covariance(var_xyz: float, var_rpy: float) -> list[float]:
     return out
 
 
-def _prebuilt(sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[int, Any]:
+def _prebuilt(sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0),
+              origin: EstimatorOrigin | None = None) -> dict[int, Any]:
     nan = float("nan")
+    lat0, lon0, alt0 = (origin.lla if origin is not None and origin.lla is not None else (0.0, 0.0, 0.0))
     q0 = [1.0, 0.0, 0.0, 0.0]
     pos_s, att_s, vel_s = sigmas
     gyro_var = 0.0  # body-rate variance: the gyro noise is far below the other terms, not reported
@@ -279,6 +416,15 @@ def _prebuilt(sigmas: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[int,
             0.0, 0.0, 0.0, _covariance(pos_s ** 2, att_s ** 2), _covariance(vel_s ** 2, gyro_var),
             0, M.MAV_ESTIMATOR_TYPE_GPS_INS, 100),
         M.MAVLINK_MSG_ID_ATTITUDE: M.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: M.MAVLink_gps_global_origin_message(
+            round(lat0 * 1e7), round(lon0 * 1e7), round(alt0 * 1000), 0),
+        M.MAVLINK_MSG_ID_ALTITUDE: M.MAVLink_altitude_message(0, 0.0, 0.0, 0.0, 0.0, nan, nan),
+        M.MAVLINK_MSG_ID_VFR_HUD: M.MAVLink_vfr_hud_message(nan, 0.0, 0, 0, 0.0, 0.0),
+        M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: M.MAVLink_estimator_status_message(
+            0, ESTIMATOR_FLAGS, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        M.MAVLINK_MSG_ID_ATTITUDE_TARGET: M.MAVLink_attitude_target_message(0, 0, q0, 0.0, 0.0, 0.0, 0.0),
+        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: M.MAVLink_position_target_local_ned_message(
+            0, M.MAV_FRAME_LOCAL_NED, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, nan, nan, nan, 0.0, nan),
         M.MAVLINK_MSG_ID_HIGHRES_IMU: M.MAVLink_highres_imu_message(
             0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4, SEA_LEVEL_HPA, 0.0, 0.0, 20.0, 0x1FFF, 0),
         M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: M.MAVLink_attitude_quaternion_message(
@@ -320,11 +466,92 @@ def _f_ext_state(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
     m.landed_state = st.landed_state
 
 
-def _f_home(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
-    lat, lon, alt = st.home_lla
-    m.latitude, m.longitude, m.altitude = round(lat * 1e7), round(lon * 1e7), round(alt * 1000)
-    m.x, m.y, m.z = st.home_ned
+def _local_fillers(origin_ned: tuple[float, float, float]) -> dict[int, Callable[[Any, TelemetrySample, Any], None]]:
+    """Fillers of the messages in the vehicle's local frame: world NED minus ``origin_ned``."""
+    on, oe, od = origin_ned
+
+    def local(m: Any, s: TelemetrySample, st: Any) -> None:
+        m.time_boot_ms = _ms(s)
+        x, y, z = s.pos_ned
+        m.x, m.y, m.z = x - on, y - oe, z - od
+        m.vx, m.vy, m.vz = s.vel_ned
+
+    def odometry(m: Any, s: TelemetrySample, st: Any) -> None:
+        m.time_usec = s.t_us
+        x, y, z = s.pos_ned
+        m.x, m.y, m.z = x - on, y - oe, z - od
+        m.q = list(s.q_wxyz)
+        m.vx, m.vy, m.vz = s.vel_frd  # pose in frame_id LOCAL_NED, twist in child_frame_id BODY_FRD (PX4)
+        m.rollspeed, m.pitchspeed, m.yawspeed = s.rates_frd
+
+    def home(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
+        lat, lon, alt = st.home_lla
+        m.latitude, m.longitude, m.altitude = round(lat * 1e7), round(lon * 1e7), round(alt * 1000)
+        x, y, z = st.home_ned
+        m.x, m.y, m.z = x - on, y - oe, z - od
+        m.time_usec = s.t_us
+
+    def altitude(m: Any, s: TelemetrySample, st: Any) -> None:
+        # ALTITUDE.hpp: monotonic = baro altitude (the mock's baro is its published
+        # altitude), amsl = ref_alt - z, local = -z (about the estimator origin), relative =
+        # above home; terrain and bottom clearance need a distance sensor: NaN
+        m.time_usec = s.t_us
+        m.altitude_monotonic = m.altitude_amsl = s.alt_amsl_m
+        m.altitude_local = od - s.pos_ned[2]
+        m.altitude_relative = s.rel_alt_m
+
+    def position_target(m: Any, s: TelemetrySample, st: Any) -> None:
+        sp = s.pos_sp
+        assert sp is not None  # Telemetry.build sends it only while the position loop runs
+        x, y, z = sp.pos_ned
+        m.time_boot_ms = _ms(s)
+        m.x, m.y, m.z = x - on, y - oe, z - od
+        m.vx, m.vy, m.vz = sp.vel_ned
+        m.yaw = sp.yaw_rad
+        # PX4 marks each field it has no value for (NaN) as ignored; the mock has no
+        # acceleration or yaw-rate setpoint
+        mask = _PT_NO_ACC_YAW_RATE
+        for value, bit in zip((x, y, z), _PT_POS_BITS):
+            if not math.isfinite(value):
+                mask |= bit
+        m.type_mask = mask
+
+    return {M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local, M.MAVLINK_MSG_ID_ODOMETRY: odometry,
+            M.MAVLINK_MSG_ID_HOME_POSITION: home, M.MAVLINK_MSG_ID_ALTITUDE: altitude,
+            M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target}
+
+
+_PT_POS_BITS = (M.POSITION_TARGET_TYPEMASK_X_IGNORE, M.POSITION_TARGET_TYPEMASK_Y_IGNORE,
+                M.POSITION_TARGET_TYPEMASK_Z_IGNORE)
+_PT_NO_ACC_YAW_RATE = (M.POSITION_TARGET_TYPEMASK_AX_IGNORE | M.POSITION_TARGET_TYPEMASK_AY_IGNORE
+                       | M.POSITION_TARGET_TYPEMASK_AZ_IGNORE | M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+
+
+def _f_vfr_hud(m: Any, s: TelemetrySample, st: Any) -> None:
+    # VFR_HUD.hpp: no airspeed sensor -> NaN; groundspeed |v_xy|; heading deg [0, 360);
+    # throttle 100 |thrust setpoint| while armed (0 with the motors off); alt AMSL; climb -vz
+    vn, ve, vd = s.vel_ned
+    m.groundspeed = math.hypot(vn, ve)
+    m.heading = int(_yaw_deg(s.q_wxyz) % 360.0)
+    m.throttle = 0 if s.att_sp is None else round(100.0 * s.att_sp.thrust_norm)
+    m.alt = s.alt_amsl_m
+    m.climb = -vd
+
+
+def _f_estimator(m: Any, s: TelemetrySample, st: Any) -> None:
+    e = s.estimator
     m.time_usec = s.t_us
+    m.vel_ratio, m.pos_horiz_ratio, m.pos_vert_ratio = e.vel_ratio, e.pos_horiz_ratio, e.pos_vert_ratio
+    m.pos_horiz_accuracy, m.pos_vert_accuracy = e.pos_horiz_accuracy_m, e.pos_vert_accuracy_m
+
+
+def _f_attitude_target(m: Any, s: TelemetrySample, st: Any) -> None:
+    sp = s.att_sp
+    assert sp is not None  # Telemetry.build sends it only while the flight controller runs
+    m.time_boot_ms = _ms(s)
+    m.q = list(sp.q_wxyz)
+    m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate = sp.rates_frd
+    m.thrust = sp.thrust_norm
 
 
 def _f_mission_current(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
@@ -348,20 +575,6 @@ def _f_global(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
     vn, ve, vd = s.vel_ned
     m.vx, m.vy, m.vz = _i16(vn * 100), _i16(ve * 100), _i16(vd * 100)
     m.hdg = round(_yaw_deg(s.q_wxyz) % 360.0 * 100) % 36000
-
-
-def _f_local(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
-    m.time_boot_ms = _ms(s)
-    m.x, m.y, m.z = s.pos_ned
-    m.vx, m.vy, m.vz = s.vel_ned
-
-
-def _f_odometry(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
-    m.time_usec = s.t_us
-    m.x, m.y, m.z = s.pos_ned
-    m.q = list(s.q_wxyz)
-    m.vx, m.vy, m.vz = s.vel_frd  # pose in frame_id LOCAL_NED, twist in child_frame_id BODY_FRD (PX4)
-    m.rollspeed, m.pitchspeed, m.yawspeed = s.rates_frd
 
 
 def _f_attitude(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
@@ -390,16 +603,19 @@ def _f_none(m: Any, s: TelemetrySample, st: VehicleStatus) -> None:
 
 
 _FILLERS: dict[int, Callable[[Any, TelemetrySample, VehicleStatus], None]] = {
+    # LOCAL_POSITION_NED, ODOMETRY, HOME_POSITION and POSITION_TARGET_LOCAL_NED: per link
+    # (_local_fillers, about the vehicle's estimator origin)
     M.MAVLINK_MSG_ID_HEARTBEAT: _f_heartbeat,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: _f_system_time,
     M.MAVLINK_MSG_ID_SYS_STATUS: _f_sys_status,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _f_ext_state,
-    M.MAVLINK_MSG_ID_HOME_POSITION: _f_home,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: _f_mission_current,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: _f_gps_raw,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: _f_global,
-    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _f_local,
-    M.MAVLINK_MSG_ID_ODOMETRY: _f_odometry,
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: _f_none,  # constant: the origin never moves
+    M.MAVLINK_MSG_ID_VFR_HUD: _f_vfr_hud,
+    M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: _f_estimator,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: _f_attitude_target,
     M.MAVLINK_MSG_ID_ATTITUDE: _f_attitude,
     M.MAVLINK_MSG_ID_HIGHRES_IMU: _f_imu,
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _f_att_q,

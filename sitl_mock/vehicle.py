@@ -7,7 +7,8 @@ to the lockstep tracker and the commander, commands to the commander; replies go
 on the link the request came from. The commander's STATUSTEXT lines go out on both
 links with the next tick (PX4's mavlink_log reaches every link). What is not addressed
 to the vehicle alone is forwarded to the other link, as PX4 SITL forwards. Once per tick it sends the streams due on each
-link, one datagram per link, ATTITUDE_QUATERNION last.
+link, one datagram per link, ATTITUDE_QUATERNION last; a message due on both links at a
+tick is filled and packed once.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any, Callable
 
 from sitl_mock.autopilot import COMMAND_TYPES, Autopilot, command_target_ok
 from sitl_mock.ftp_server import ftp_reply
-from sitl_mock.link import MAV, UdpLink
+from sitl_mock.link import MAV, UdpLink, frame_parts
 from sitl_mock.lockstep import LockstepTracker
 from sitl_mock.mission_server import MissionServer
 from sitl_mock.param_server import ParamServer, UnknownParamError
@@ -30,6 +31,10 @@ from sitl_mock.telemetry import (
 )
 
 _OTHER_LINK = {"api": "gcs", "gcs": "api"}
+
+_UNPACKED = object()
+_PER_LINK = frozenset({MAV.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN})
+"""Sent once per link (Telemetry.build keeps that per link): never shared between links."""
 
 IGNORED_TYPES = frozenset({"HEARTBEAT", "SYSTEM_TIME", "STATUSTEXT", "PING", "RADIO_STATUS"})
 """Messages a vehicle receives and does not answer."""
@@ -60,6 +65,10 @@ class VehicleNode:
         self.links = {"api": api, "gcs": gcs}
         self.tel = {"api": api_tel, "gcs": gcs_tel}
         self.lockstep = lockstep
+        self._share_payloads = (not api.codec.signed and not gcs.codec.signed
+                                and api_tel.same_content(gcs_tel))
+        """Both links publish the same messages (same origin and covariances, unsigned): a
+        message due on both at a tick is packed once."""
         self._status_fn: Callable[[], VehicleStatus] | None = None
         self.sample: TelemetrySample | None = None
         self._srv_seq = 0
@@ -171,12 +180,13 @@ class VehicleNode:
         for msgid, req in self.ap.requests:
             cmd = req.command
             src = req.get_srcSystem(), req.get_srcComponent()
-            ok = tel.supports(msgid) and self.sample is not None and self._status_fn is not None
-            result = MAV.MAV_RESULT_ACCEPTED if ok else MAV.MAV_RESULT_UNSUPPORTED
+            reply = None
+            if tel.supports(msgid) and self.sample is not None and self._status_fn is not None:
+                reply = tel.build(msgid, self.sample, self._status_fn(), requested=True)
+            result = MAV.MAV_RESULT_ACCEPTED if reply is not None else MAV.MAV_RESULT_UNSUPPORTED
             out = [MAV.MAVLink_command_ack_message(cmd, result, 0, 0, src[0], src[1])]
-            if ok:
-                assert self.sample is not None and self._status_fn is not None
-                out.append(tel.build(msgid, self.sample, self._status_fn()))
+            if reply is not None:
+                out.append(reply)
             link.send(out)
         self.ap.requests.clear()
 
@@ -208,6 +218,8 @@ class VehicleNode:
             extra = extra + [MAV.MAVLink_statustext_message(sev, text.encode()[:50])
                              for sev, text in self.ap.statustexts]
             self.ap.statustexts.clear()
+        shared: dict[int, Any] = {}  # this tick's FrameParts (or message), packed once for both links
+        share = self._share_payloads
         for link_id, link in self.links.items():
             tel = self.tel[link_id]
             codec = link.codec
@@ -215,7 +227,21 @@ class VehicleNode:
             if st is None and not STATUS_IDS.isdisjoint(ids):
                 st = status()
             parts = [codec.encode(m) for m in extra]
-            parts.extend(codec.encode(tel.build(mid, sample, st)) for mid in ids)  # type: ignore[arg-type]
+            for mid in ids:
+                if share:
+                    packed = shared.get(mid, _UNPACKED)
+                    if packed is _UNPACKED:
+                        msg = tel.build(mid, sample, st)
+                        packed = None if msg is None else (frame_parts(msg) or msg)
+                        if mid not in _PER_LINK:
+                            shared[mid] = packed
+                    if packed is not None:  # None: nothing new to send (a setpoint stream without setpoint)
+                        parts.append(codec.encode_parts(packed) if isinstance(packed, tuple)
+                                     else codec.encode(packed))
+                else:
+                    msg = tel.build(mid, sample, st)
+                    if msg is not None:
+                        parts.append(codec.encode(msg))
             if parts:
                 link.send_bytes(b"".join(parts))
             if link_id == "api" and ids and ids[-1] == LAST_ID:

@@ -5,6 +5,11 @@ Pure (no sockets, no wall clock): ``World.tick(commands)`` advances every vehicl
 each vehicle publishes (its estimator output with the sensor noise of COMMON.md),
 ``World.truth_rows()`` the truth log rows (DESIGN §7).
 
+Frames: the world, its truth log and every sample's ``pos_ned`` are in the mission frame
+(NED about ``origin_lla``, DESIGN §7). Each vehicle's estimator origin is its spawn point
+(:meth:`WorldConfig.estimator_origins`; PX4 SITL: every instance's EKF takes its origin
+where it booted), and its links publish local positions about it (sitl_mock.telemetry).
+
 The autopilots' setpoints (``ControlCommand`` per vehicle) are turned into rotor
 commands by the vectorized flight controller; the world owns wind, disturbances and
 truth collision detection between vehicles, and the one simulated UTC of all its
@@ -31,12 +36,18 @@ from sitl_mock import collision
 from sitl_mock import flight_control as fcl
 from sitl_mock import inner_loop, physics
 from sitl_mock.disturbance import DisturbanceEvent, DisturbanceSchedule
-from sitl_mock.sensors import SensorNoise, SensorSuite
+from sitl_mock.sensors import SensorNoise, SensorSuite, estimator_health
 from sitl_mock.wind import WindConfig, WindField
 from sitl_mock.autopilot import ControlCommand, ControlKind
 from sitl_mock.clock import TICK_US, TickPlan
 from sitl_mock.params import Airframe, PhysicsConfig
-from sitl_mock.telemetry import TelemetrySample
+from sitl_mock.telemetry import (
+    AttitudeSetpoint,
+    EstimatorHealth,
+    EstimatorOrigin,
+    PositionSetpointSample,
+    TelemetrySample,
+)
 
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
 """PX4 SITL's default home (Zurich, lat deg, lon deg, alt m AMSL), used without a mission."""
@@ -115,6 +126,17 @@ class WorldConfig:
         yaw = np.radians(np.array(self.start_yaw_deg, dtype=float)) if self.start_yaw_deg \
             else np.zeros(n)
         return pos, yaw
+
+    def estimator_origins(self) -> tuple[EstimatorOrigin, ...]:
+        """(N,) each vehicle's estimator origin: its spawn point, in the world frame and
+        geodetic (pymap3d about ``origin_lla``). PX4 SITL multi-vehicle: each instance's EKF
+        sets its origin from its first GPS fix, where the vehicle booted."""
+        pos, _ = self.start_positions()
+        lat, lon, alt = pymap3d.ned2geodetic(pos[:, 0], pos[:, 1], pos[:, 2], *self.origin_lla)
+        lat, lon, alt = np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(alt)
+        return tuple(EstimatorOrigin(tuple(float(v) for v in pos[i]),  # type: ignore[arg-type]
+                                     (float(lat[i]), float(lon[i]), float(alt[i])))
+                     for i in range(self.n_vehicles))
 
 
 def grid_start(i: int, n: int) -> tuple[float, float, float]:
@@ -263,7 +285,7 @@ class World:
         dt = TICK_US / 1e6
         sens = self.sensors
         imu = sens.imu(s.omega_frd_rad_s, self.specific_force_frd, dt)
-        pos = sens.position(s.pos_ned_m)
+        pos = sens.position(s.pos_ned_m, dt)
         vel = sens.velocity(s.vel_ned_m_s)
         q = sens.attitude(s.quat_wxyz)
         rates = sens.rates(s.omega_frd_rad_s, dt)
@@ -278,11 +300,13 @@ class World:
         vel_frd = (vel[:, None, :] @ physics.quat_to_dcm(q))[:, 0, :]  # R^T v (body FRD)
         pl, vl, ql, rl, bl = pos.tolist(), vel.tolist(), q.tolist(), rates.tolist(), vel_frd.tolist()
         gl, al = gyro.tolist(), acc.tolist()
+        est = estimator_health(pos - s.pos_ned_m, vel - s.vel_ned_m_s, sens.noise).tolist()
+        att_sp, pos_sp = self.control.setpoints()
         for i in range(n):
             out.append(TelemetrySample(
                 self.t_us, tuple(pl[i]), tuple(vl[i]), tuple(ql[i]), tuple(rl[i]), tuple(al[i]),
                 tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), rel[i], tuple(bl[i]),
-                utc))
+                utc, att_sp[i], pos_sp[i], EstimatorHealth(*est[i])))
         return out
 
     def commanded_thrust_norm(self) -> np.ndarray:
@@ -392,6 +416,27 @@ class _FlightControl:
         """(N,) collective thrust commanded on the last tick, normalized (0 with the motors
         off or at idle)."""
         return np.where(self.off | self.idle, 0.0, self.thrust_norm)
+
+    def setpoints(self) -> tuple[list[AttitudeSetpoint | None], list[PositionSetpointSample | None]]:
+        """Per vehicle, what the attitude loop and the position loop were given on the last
+        tick (world NED); None where that loop does not run (motors off; no position
+        setpoint). Rates: the target's in rate mode, else the feed-forward."""
+        thrust = self.commanded_thrust_norm().tolist()
+        rates = np.where(self.rates_mode[:, None], self.rates_sp, self.rates_ff).tolist()
+        q = self.q_sp.tolist()
+        kind = self.kind.tolist()
+        att: list[AttitudeSetpoint | None] = [None] * self.n
+        pos: list[PositionSetpointSample | None] = [None] * self.n
+        pos_idx = [i for i, k in enumerate(kind) if k == _KIND_POSITION]
+        if pos_idx:
+            p_sp = np.where(self._weight > 0.0, self._pos_sp, np.nan).tolist()
+            v_ff, yaw = self._vel_ff.tolist(), self._yaw.tolist()
+            for i in pos_idx:
+                pos[i] = PositionSetpointSample(tuple(p_sp[i]), tuple(v_ff[i]), yaw[i])  # type: ignore[arg-type]
+        for i, k in enumerate(kind):
+            if k != _KIND_OFF:
+                att[i] = AttitudeSetpoint(tuple(q[i]), tuple(rates[i]), thrust[i])  # type: ignore[arg-type]
+        return att, pos
 
     def inner_command(self) -> inner_loop.InnerLoopCommand:
         """This tick's setpoints for the compiled inner loop (attitude -> rate -> mixer)."""

@@ -62,7 +62,9 @@ def test_truth_contact_between_vehicles_is_reported(procs, free_udp_ports):
     the world must report exactly one contact between sysid 1 and 2. The contact is a
     crash: both vehicles are damaged (motors stop for good, vehicle 2 falls), each says so
     (STATUSTEXT EMERGENCY, HEARTBEAT MAV_STATE_FLIGHT_TERMINATION, disarmed) and refuses to
-    arm again; the mock's console reports it per vehicle."""
+    arm again; the mock's console reports it per vehicle. The setpoints are in vehicle 2's
+    own local frame, whose origin is where it booted (PX4 SITL: each instance's EKF origin,
+    GPS_GLOBAL_ORIGIN): vehicle 1, spawned 4 m south of it, sits at local (-4, 0, 0)."""
     api, gcs = free_udp_ports(2)
     mock = procs.start("sitl-mock", "--vehicles", "2", "--start-ned", "0,0,0", "--start-ned", "4,0,0",
                        "--noise", "off", "--speed", "4", "--duration-s", "120",
@@ -90,12 +92,12 @@ def test_truth_contact_between_vehicles_is_reported(procs, free_udp_ports):
                         said.append(m)
 
         said: list = []
-        stream(4.0, -2.0, 1.0)
+        stream(0.0, -2.0, 1.0)
         conn.mav.command_long_send(2, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
         conn.mav.command_long_send(2, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-        stream(4.0, -2.0, 2.0)   # climb to 2 m beside vehicle 1
-        stream(0.0, -2.0, 2.0)   # fly over it
-        stream(0.0, -0.3, 3.0)   # and down to 0.3 m above it
+        stream(0.0, -2.0, 2.0)   # climb to 2 m beside vehicle 1
+        stream(-4.0, -2.0, 2.0)  # fly over it (local x -4: vehicle 1's spawn point)
+        stream(-4.0, -0.3, 3.0)  # and down to 0.3 m above it
         # the crash, as vehicle 2 reports it: motors stopped for good, disarmed, terminated
         assert [(m.text, m.severity) for m in said] == \
             [("Collision with vehicle 1: motors stopped", M.MAV_SEVERITY_EMERGENCY)]

@@ -168,7 +168,9 @@ def test_timesync_version_home_and_landed_state(procs, free_udp_ports, tmp_path)
     message; AUTOPILOT_VERSION capabilities must include MISSION_INT (PX4_NOTES, MAVSDK).
     HOME_POSITION: PX4 sets home at the arming point; the vehicle starts at NED (3, -4, 0)
     and takes off straight up, so home is that point converted with pymap3d from the
-    world origin, before and after the takeoff (one degE7 / one mm of rounding).
+    world origin, before and after the takeoff (one degE7 / one mm of rounding); its x/y/z
+    are in the vehicle's own local frame, whose origin is where it booted (PX4 SITL: each
+    instance's EKF origin, GPS_GLOBAL_ORIGIN), so they are (0, 0, 0).
     EXTENDED_SYS_STATE: PX4's stream reports ON_GROUND, TAKEOFF while the takeoff
     setpoint is active, IN_AIR, LANDING under a land setpoint, ON_GROUND (MAV_LANDED_STATE);
     at 20 Hz of sim time every state lasts several samples."""
@@ -215,7 +217,7 @@ def test_timesync_version_home_and_landed_state(procs, free_udp_ports, tmp_path)
             assert h is not None, "no HOME_POSITION"
             assert abs(h.latitude - round(lat * 1e7)) <= 1 and abs(h.longitude - round(lon * 1e7)) <= 1
             assert abs(h.altitude - round(alt * 1000)) <= 1
-            assert (h.x, h.y, h.z) == pytest.approx((3.0, -4.0, 0.0), abs=1e-6)
+            assert (h.x, h.y, h.z) == pytest.approx((0.0, 0.0, 0.0), abs=1e-6)
 
         home()
 

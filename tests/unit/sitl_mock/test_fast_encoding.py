@@ -14,7 +14,17 @@ import random
 import pytest
 
 from sitl_mock.link import MAV, Codec, crc_mcrf4xx, decode_frame, encode_frame
-from sitl_mock.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, TelemetrySample, VehicleStatus
+from sitl_mock.telemetry import (
+    GCS_RATES_HZ,
+    ONBOARD_RATES_HZ,
+    AttitudeSetpoint,
+    EstimatorHealth,
+    EstimatorOrigin,
+    PositionSetpointSample,
+    Telemetry,
+    TelemetrySample,
+    VehicleStatus,
+)
 
 _INT_RANGES = {
     "uint8_t": (0, 0xFF), "int8_t": (-0x80, 0x7F), "uint16_t": (0, 0xFFFF),
@@ -89,7 +99,10 @@ def _sample(rng: random.Random, t_us: int) -> TelemetrySample:
         return tuple(rng.uniform(-s, s) for _ in range(k))
     return TelemetrySample(t_us, v(3), v(3), v(4, 1.0), v(3, 1.0), v(3), v(3, 1.0),
                            47.39 + rng.uniform(-1e-3, 1e-3), 8.54 + rng.uniform(-1e-3, 1e-3),
-                           488.0 + rng.uniform(0, 20), rng.uniform(0, 20), v(3))
+                           488.0 + rng.uniform(0, 20), rng.uniform(0, 20), v(3),
+                           att_sp=AttitudeSetpoint(v(4, 1.0), v(3, 1.0), rng.uniform(0, 1)),
+                           pos_sp=PositionSetpointSample(v(3), v(3), rng.uniform(-3, 3)),
+                           estimator=EstimatorHealth(*(rng.uniform(0, 1) for _ in range(5))))
 
 
 def test_telemetry_stream_bytes_equal_pymavlink_over_seq_wrap():
@@ -97,7 +110,7 @@ def test_telemetry_stream_bytes_equal_pymavlink_over_seq_wrap():
     rng = random.Random(5)
     status = VehicleStatus(157, 0x04030000, 4, 2, (47.39, 8.54, 488.0), (0.0, 0.0, 0.0), 2, 5, 3, 1)
     for rates in (ONBOARD_RATES_HZ, GCS_RATES_HZ):
-        tel = Telemetry(rates, (1.0, 0.0087, 0.1))
+        tel = Telemetry(rates, (1.0, 0.0087, 0.1), EstimatorOrigin((4.0, -2.0, 0.0), (47.39, 8.54, 488.0)))
         codec = Codec(3)
         ref = MAV.MAVLink(None, srcSystem=3, srcComponent=1)
         for k in range(3000):
@@ -105,6 +118,8 @@ def test_telemetry_stream_bytes_equal_pymavlink_over_seq_wrap():
             s = _sample(rng, t_us)
             for mid in tel.due(t_us):
                 msg = tel.build(mid, s, status)
+                if msg is None:  # GPS_GLOBAL_ORIGIN after its first send (PX4 sends it on change)
+                    continue
                 expected = msg.pack(ref)
                 ref.seq = (ref.seq + 1) & 0xFF
                 assert codec.encode(msg) == expected, (k, mid)

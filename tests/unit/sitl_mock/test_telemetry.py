@@ -69,7 +69,8 @@ def test_set_message_interval_changes_and_disables():
     tel = Telemetry(ONBOARD_RATES_HZ)
     assert tel.set_interval(MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 100_000, 0) == ok  # 10 Hz
     assert tel.set_interval(MAV.MAVLINK_MSG_ID_ODOMETRY, -1, 0) == ok
-    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20_000, 0) == ok  # enable ATTITUDE at 50 Hz
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, -1, 0) == ok
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 20_000, 0) == ok  # back on at 50 Hz
     counts, _ = run_minute(tel)
     assert counts[MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE] == 600
     assert counts[MAV.MAVLINK_MSG_ID_ODOMETRY] == 0
@@ -78,11 +79,14 @@ def test_set_message_interval_changes_and_disables():
     assert tel.interval_us(MAV.MAVLINK_MSG_ID_ODOMETRY) == 33_333
 
 
-@pytest.mark.parametrize("msgid", [999, MAV.MAVLINK_MSG_ID_VFR_HUD, MAV.MAVLINK_MSG_ID_ALTITUDE,
+@pytest.mark.parametrize("msgid", [999, MAV.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
                                    MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION])
 def test_interval_for_a_message_never_sent_fails(msgid: int):
     """Acknowledged only for what the link sends: PX4's set_message_interval fails (ACK
-    FAILED) for a stream it has not; a stream the mock lacks is no stream either."""
+    FAILED) for a stream it has not; a stream the mock lacks is no stream either.
+    NAV_CONTROLLER_OUTPUT: a PX4 multicopter has the stream but never sends it (its data,
+    position_controller_status, comes from the fixed-wing and rover controllers only:
+    PX4 src/modules/mavlink/streams/NAV_CONTROLLER_OUTPUT.hpp), so it is refused here."""
     tel = Telemetry(ONBOARD_RATES_HZ)
     assert tel.set_interval(msgid, 100_000, 0) == MAV.MAV_RESULT_FAILED
     counts, _ = run_minute(tel)
@@ -93,6 +97,7 @@ def test_interval_faster_than_the_tick_is_denied_not_shortchanged():
     """The mock publishes on 20 ms ticks: a 100 Hz ATTITUDE request would get 50 Hz, so it
     is DENIED and nothing changes, instead of ACCEPTED and sent at half the rate asked."""
     tel = Telemetry(ONBOARD_RATES_HZ)
+    assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, -1, 0) == MAV.MAV_RESULT_ACCEPTED
     assert tel.set_interval(MAV.MAVLINK_MSG_ID_ATTITUDE, 10_000, 0) == MAV.MAV_RESULT_DENIED
     assert tel.interval_us(MAV.MAVLINK_MSG_ID_ATTITUDE) == 0
 
