@@ -105,6 +105,21 @@ class Vehicle:
         return pose
 
 
+POSITION_NOISE_MODELS = ("white", "gauss_markov")
+"""The mock's published position error (sitl_mock.sensors): the paper's white noise, or an
+estimator-like first-order Gauss-Markov error."""
+
+
+@dataclass(frozen=True)
+class SensorOptions:
+    """How the mock vehicle publishes its estimate (``sensors:`` in the file)."""
+
+    position_noise: str = "white"
+    """'white' (the paper's) or 'gauss_markov' (smooth, correlated, as PX4's EKF output)."""
+    position_noise_tau_s: float | None = None
+    """Correlation time of the Gauss-Markov error [s]; None: the mock's default."""
+
+
 @dataclass(frozen=True)
 class Mission:
     name: str
@@ -121,6 +136,7 @@ class Mission:
     """Distance at which two airframes physically touch (truth collision in the mock)."""
     ground_tolerance_m: float
     """A pose at most this high above the origin's ground is on the ground (takeoff/land)."""
+    sensors: SensorOptions = field(default_factory=SensorOptions)
     source: SourceMap = field(compare=False, repr=False, hash=False, default_factory=lambda: SourceMap(""))
 
     def vehicle(self, sysid: int) -> Vehicle:
@@ -168,6 +184,7 @@ _TOP = {
     "controller": "the controller parameters",
     "disturbances": "a mapping with wind and wrenches",
     "safety": "a mapping with contact_distance_m, ground_tolerance_m",
+    "sensors": "a mapping with position_noise, position_noise_tau_s",
 }
 _ORIGIN = {"lat_deg": "latitude in degrees [-90, 90]", "lon_deg": "longitude in degrees [-180, 180]",
            "alt_m": "altitude of the local ground (z = 0) above mean sea level in metres"}
@@ -189,6 +206,8 @@ _VEHICLE = {"sysid": "MAVLink system id 1..254", "name": "a label", "airframe": 
             "start": "a pose or a point name", "route": "a list of targets (point names or poses)",
             "repeat": "true to fly the route again and again until schedule.end_s",
             "connection": "the companion's connection string, e.g. udpin:0.0.0.0:14540"}
+_SENSORS = {"position_noise": "the mock's position error: white or gauss_markov",
+            "position_noise_tau_s": "correlation time of the gauss_markov error in seconds"}
 _SAFETY = {"contact_distance_m": "distance at which airframes touch, metres",
            "ground_tolerance_m": "height below which a pose is on the ground, metres"}
 
@@ -240,9 +259,24 @@ def parse_mission(text: str, path: str = "<string>") -> Mission:
             contact_m = sf["contact_distance_m"].as_float("metres", min_value=0, min_inclusive=False)
         if "ground_tolerance_m" in sf:
             ground_m = sf["ground_tolerance_m"].as_float("metres", min_value=0)
+    sensors = _read_sensors(top["sensors"]) if "sensors" in top else SensorOptions()
     return Mission(name=name, description=description, path=path, origin=origin, start_s=start_s,
                    end_s=end_s, vehicles=vehicles, controller=controller, disturbances=disturbances,
-                   contact_distance_m=contact_m, ground_tolerance_m=ground_m, source=smap)
+                   contact_distance_m=contact_m, ground_tolerance_m=ground_m, sensors=sensors, source=smap)
+
+
+def _read_sensors(node: Node) -> SensorOptions:
+    m = node.as_mapping(_SENSORS)
+    model = m["position_noise"].as_str("position noise model", choices=POSITION_NOISE_MODELS) \
+        if "position_noise" in m else "white"
+    tau = None
+    if "position_noise_tau_s" in m:
+        if model != "gauss_markov":
+            raise m["position_noise_tau_s"].error("position_noise_tau_s needs position_noise: gauss_markov",
+                                                  "position_noise: gauss_markov beside it, or no tau")
+        tau = m["position_noise_tau_s"].as_float("seconds", min_value=0, min_inclusive=False,
+                                                 example="position_noise_tau_s: 60")
+    return SensorOptions(position_noise=model, position_noise_tau_s=tau)
 
 
 def _read_airframes(node: Node) -> dict[str, Airframe]:

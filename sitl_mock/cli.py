@@ -27,7 +27,7 @@ from companion.link.signing import PX4_UNSIGNED_ALLOWLIST, SigningKeyError, pars
 from sitl_mock.clock import UTC_EPOCH_MAX_S, ClockError, parse_seconds_us, parse_utc_epoch
 from sitl_mock.link import MAV, MockSigning
 from sitl_mock.param_server import ParamError, parse_param_overrides
-from sitl_mock.sensors import SensorNoise
+from sitl_mock.sensors import POSITION_MODELS, SensorNoise
 from sitl_mock.world import WorldConfig, WorldError
 
 EXIT_BAD_ARGS = 2
@@ -100,6 +100,13 @@ def _parser() -> _Parser:
     p.add_argument("--seed", type=int, default=0, help="seeds sensor noise and turbulence")
     p.add_argument("--noise", choices=("on", "off"), default="on",
                    help="off: published sensors are exact truth")
+    p.add_argument("--position-noise", choices=POSITION_MODELS, default=None,
+                   help="published position error: white (the paper's, default) or gauss_markov "
+                        "(smooth and correlated, as PX4's EKF output); default: the mission's "
+                        "sensors.position_noise, else white")
+    p.add_argument("--position-noise-tau-s", type=float, default=None, metavar="S",
+                   help=f"correlation time of the gauss_markov error [s] (default: the mission's, "
+                        f"else {SensorNoise().position_tau_s:g} s, PX4 SITL's GPS error)")
     p.add_argument("--physics-hz", type=int, default=500, help="physics rate, a multiple of 50 Hz")
     p.add_argument("--duration-s", type=float, default=None, help="stop after this much sim time")
     p.add_argument("--api-port-base", type=int, default=API_PORT_BASE)
@@ -183,6 +190,7 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         signing = MockSigning(parse_signing_key(a.signing_key)) if a.signing_key is not None else None
     except SigningKeyError as exc:
         raise CliError(str(exc)) from None
+    noise = _sensor_noise(a, mission)
     world_kwargs: dict = {}
     if mission is not None:
         m_starts, m_yaws, world_kwargs = _mission_world(mission, mission_start_us or 0)
@@ -193,7 +201,7 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
     try:
         world = WorldConfig(
             n_vehicles=n, start_ned=tuple(starts), start_yaw_deg=tuple(yaws),
-            physics_hz=a.physics_hz, seed=a.seed, noise=SensorNoise(enabled=a.noise == "on"),
+            physics_hz=a.physics_hz, seed=a.seed, noise=noise,
             utc_epoch_us=utc_epoch_us, **world_kwargs)
     except (WorldError, ClockError) as exc:
         raise CliError(str(exc)) from None
@@ -204,6 +212,23 @@ def parse_args(argv: Sequence[str] | None) -> RunConfig:
         truth_log=a.truth_log, lockstep_timeout_s=a.lockstep_timeout_s,
         lockstep_wait_clients=a.lockstep_wait_clients, params=params,
         mission_path=a.mission, mission=mission, mission_start_us=mission_start_us, signing=signing)
+
+
+def _sensor_noise(a: argparse.Namespace, mission: object | None) -> SensorNoise:
+    """--noise, and the position error model: the command line's, else the mission's
+    ``sensors:``, else the paper's white noise."""
+    opts = getattr(mission, "sensors", None)
+    model = a.position_noise or (opts.position_noise if opts is not None else "white")
+    tau = a.position_noise_tau_s
+    if tau is None and opts is not None:
+        tau = opts.position_noise_tau_s
+    if tau is not None and model != "gauss_markov":
+        raise CliError("--position-noise-tau-s needs --position-noise gauss_markov")
+    kwargs = {} if tau is None else {"position_tau_s": tau}
+    try:
+        return SensorNoise(enabled=a.noise == "on", position_model=model, **kwargs)
+    except ValueError as exc:
+        raise CliError(f"--position-noise-tau-s: {exc}") from None
 
 
 def _mission_start_us(a: argparse.Namespace, mission: object | None, utc_epoch_us: int) -> int | None:
