@@ -512,13 +512,39 @@ def position_constants(gains: PositionGains, dt_s: float) -> kernels.PositionCon
         thr_min=float(gains.thr_min), thr_max=float(gains.thr_max), grav=float(G0_M_S2))
 
 
-def _position_control_kernel(state, pos, vel, sp, hover, c: kernels.PositionConsts):
+class PositionController:
+    """``position_control`` with its gains and step fixed and its constants built once
+    (the world's per-tick position loop). ``compiled`` as in ``position_control``."""
+
+    def __init__(self, gains: PositionGains, dt_s: float, compiled: bool | None = None) -> None:
+        self.gains = gains
+        self.dt_s = dt_s
+        self.compiled = use_compiled(compiled)
+        self.constants = position_constants(gains, dt_s)
+        z3, z1 = np.zeros((1, 3)), np.zeros(1)
+        self._kernel = kernels.specialize(
+            kernels.position_kernel, z3, z3, z3, z3, z1, z3, z1, z3, z3, self.constants,
+            np.zeros((1, 4)), z1, z3) if self.compiled else None
+
+    def run(self, state: PositionControlState, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
+            setpoint: PositionSetpoint, hover_throttle: np.ndarray | float,
+            ) -> tuple[np.ndarray, np.ndarray, PositionControlState]:
+        """(attitude setpoint (N, 4), normalized collective thrust (N,), new state)."""
+        if self.compiled:
+            return _position_control_kernel(state, pos_ned_m, vel_ned_m_s, setpoint, hover_throttle,
+                                            self.constants, self._kernel)
+        return position_control(state, pos_ned_m, vel_ned_m_s, setpoint, hover_throttle,
+                                self.gains, self.dt_s, compiled=False)
+
+
+def _position_control_kernel(state, pos, vel, sp, hover, c: kernels.PositionConsts,
+                             kernel=kernels.position_kernel):
     n = pos.shape[0]
     quat = np.empty((n, 4))
     thrust = np.empty(n)
     integral = np.empty((n, 3))
     vel = as_c(vel, (n, 3))
-    kernels.position_kernel(
+    kernel(
         as_c(pos, (n, 3)), vel, as_c(sp.pos_ned_m, (n, 3)), as_c(sp.vel_ff_ned_m_s, (n, 3)),
         as_c(sp.yaw_rad, (n,)), as_c(sp.pos_weight, (n, 3)), as_c(hover, (n,)),
         as_c(state.integral_m_s2, (n, 3)), as_c(state.vel_prev_ned_m_s, (n, 3)), c,

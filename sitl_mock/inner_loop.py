@@ -84,14 +84,22 @@ class InnerLoop:
         af = physics_cfg.airframe
         self.physics_cfg = physics_cfg
         self.gains = gains
-        self.dt_s = dt_s
-        self.substeps = substeps
-        self.att_every = att_every
+        self.dt_s = float(dt_s)
+        self.substeps = int(substeps)
+        self.att_every = int(att_every)
         self.compiled = use_compiled(compiled)
         self.plant = physics.plant_constants(physics_cfg, dt_s)
         self.inner = fc.inner_constants(gains, af, dt_s)
         self.rate = fc.rate_constants(gains.rate, af, dt_s)
         self.mix = fc.mix_constants(af)
+        self._kernel = kernels.specialize(kernels.inner_loop_kernel, *self._example_args()) \
+            if self.compiled else None
+
+    def _example_args(self) -> tuple:
+        """Arguments of ``kernels.inner_loop_kernel`` of the types ``_run_kernel`` passes."""
+        v3, v4, v1, b1 = np.zeros((1, 3)), np.zeros((1, 4)), np.zeros(1), np.zeros(1, np.bool_)
+        return (self.substeps, self.att_every, v3, v3, v4, v3, v4, b1, v3, v3, v3, v3, v4, v3, v3,
+                b1, v1, b1, v1, v3, v3, v3, self.inner, self.plant.kernel, self.dt_s)
 
     def run(self, states: physics.BodyStates, rate_state: fc.RateControlState,
             command: InnerLoopCommand, wind_ned_m_s: np.ndarray, fdist_ned_n: np.ndarray,
@@ -105,22 +113,23 @@ class InnerLoop:
 
     def _run_kernel(self, states, rate_state, command, wind, fdist, tdist) -> InnerLoopResult:
         n = states.n
-        pos, vel = states.pos_ned_m.copy(), states.vel_ned_m_s.copy()
-        quat, omega = states.quat_wxyz.copy(), states.omega_frd_rad_s.copy()
-        thrust, ground = states.rotor_thrust_n.copy(), states.on_ground.copy()
+        f64, c = np.float64, "C"  # fresh C-contiguous copies: the kernel works in place
+        pos, vel = np.array(states.pos_ned_m, f64, order=c), np.array(states.vel_ned_m_s, f64, order=c)
+        quat, omega = np.array(states.quat_wxyz, f64, order=c), np.array(states.omega_frd_rad_s, f64, order=c)
+        thrust = np.array(states.rotor_thrust_n, f64, order=c)
+        ground = np.array(states.on_ground, np.bool_, order=c)
         sf = np.zeros((n, 3))
-        integral = rate_state.integral_rad_s2.copy()
-        omega_prev = rate_state.omega_prev_frd_rad_s.copy()
+        integral = np.array(rate_state.integral_rad_s2, f64, order=c)
+        omega_prev = np.array(rate_state.omega_prev_frd_rad_s, f64, order=c)
         rate_sp = np.zeros((n, 3))
         n3, n4, n1 = (n, 3), (n, 4), (n,)
-        kernels.inner_loop_kernel(
-            self.substeps, self.att_every, pos, vel, quat, omega, thrust, ground, sf,
-            as_c(wind, n3), as_c(fdist, n3), as_c(tdist, n3),
-            as_c(command.quat_sp_wxyz, n4), as_c(command.rate_ff_frd_rad_s, n3),
-            as_c(command.rate_sp_frd_rad_s, n3), as_c(command.use_rate_sp, n1, np.bool_),
-            as_c(command.thrust_n, n1), as_c(command.motor_override, n1, np.bool_),
-            as_c(command.motor_override_cmd, n1),
-            integral, omega_prev, rate_sp, self.inner, self.plant.kernel, self.dt_s)
+        self._kernel(self.substeps, self.att_every, pos, vel, quat, omega, thrust, ground, sf,
+                     as_c(wind, n3), as_c(fdist, n3), as_c(tdist, n3),
+                     as_c(command.quat_sp_wxyz, n4), as_c(command.rate_ff_frd_rad_s, n3),
+                     as_c(command.rate_sp_frd_rad_s, n3), as_c(command.use_rate_sp, n1, np.bool_),
+                     as_c(command.thrust_n, n1), as_c(command.motor_override, n1, np.bool_),
+                     as_c(command.motor_override_cmd, n1),
+                     integral, omega_prev, rate_sp, self.inner, self.plant.kernel, self.dt_s)
         return InnerLoopResult(physics.BodyStates(pos, vel, quat, omega, thrust, ground),
                                fc.RateControlState(integral, omega_prev), sf, rate_sp)
 

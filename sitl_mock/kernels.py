@@ -39,6 +39,17 @@ def njit(*args: Any, **kwargs: Any) -> Callable:
     return lambda f: f
 
 
+def specialize(kernel: Callable, *example_args: Any) -> Callable:
+    """``kernel`` compiled (or loaded from the cache) for the argument types of
+    ``example_args``, as a function that skips numba's type dispatch on every call (which
+    costs ~10 us per NamedTuple argument). Only for callers that always pass exactly these
+    types (float64 / bool C-contiguous arrays of the same ndim, the same records): the
+    entry point does not check them. Without numba, ``kernel`` itself."""
+    if not COMPILED:
+        return kernel
+    return kernel.compile(tuple(numba.typeof(a) for a in example_args))
+
+
 class PlantConsts(NamedTuple):
     """Constants of ``physics_kernel`` for one airframe and step, in its argument order."""
 

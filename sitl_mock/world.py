@@ -357,6 +357,7 @@ class _FlightControl:
         self.idle = np.zeros(n, dtype=bool)
         self.rate_state = fcl.RateControlState.zeros(n)
         self.pos_state = fcl.PositionControlState.zeros(n)
+        self._position = fcl.PositionController(fc.position, tick_dt_s)
         self._pos_sp = np.zeros((n, 3))
         self._vel_ff = np.zeros((n, 3))
         self._yaw = np.zeros(n)
@@ -406,9 +407,8 @@ class _FlightControl:
             self.rate_state = fcl.reset_rate_integral(self.rate_state, grounded)
         if pos_idx:
             sp = fcl.PositionSetpoint(self._pos_sp, self._vel_ff, self._yaw, self._weight)
-            q, thrust, self.pos_state = fcl.position_control(
-                self.pos_state, s.pos_ned_m, s.vel_ned_m_s, sp, hover, self.fc.position,
-                self.tick_dt_s)
+            q, thrust, self.pos_state = self._position.run(self.pos_state, s.pos_ned_m, s.vel_ned_m_s,
+                                                           sp, hover)
             self.q_sp[pos_idx] = q[pos_idx]
             self.thrust_norm[pos_idx] = thrust[pos_idx]
 
