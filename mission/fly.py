@@ -40,6 +40,10 @@ LANDING_MARGIN_S = 40.0
 """Sim time after the schedule's end for the final descents and landings [s]."""
 TAKEOFF_SPEED_M_S = 1.5
 """The companions' mean climb speed to their start poses (companion.config.MissionFlightConfig)."""
+UPLOAD_WAIT_S = 120.0
+"""Wall time the upload waits for the vehicles' heartbeats: the mock's first start after its
+kernels changed compiles them (numba), which took over 20 s here on a loaded machine; a
+mock already compiled answers within a second, so the wait costs nothing then."""
 COMPANION_GIVE_UP_S = 120.0
 """Wall time without a vehicle message after which a companion of a run exits
 (``companion --exit-on-link-loss-s``). A field companion never gives up; here the mock is
@@ -182,8 +186,8 @@ def _fly_sitl(opt: FlyOptions, progress: Callable[[dict], None] | None, key_path
         procs["sitl-mock"] = _Proc("sitl-mock", mock_cmd, out / "sitl-mock.log", pass_fds)
         time.sleep(0.5)
         up = subprocess.run([*script_command("mission"), "upload", str(opt.mission_file), "--connect",
-                             f"udpin:127.0.0.1:{gcs}", "--wait-s", "20", *signing], capture_output=True, text=True,
-                            timeout=120, pass_fds=pass_fds)
+                             f"udpin:127.0.0.1:{gcs}", "--wait-s", f"{UPLOAD_WAIT_S:g}", *signing], capture_output=True,
+                            text=True, timeout=UPLOAD_WAIT_S + 120.0, pass_fds=pass_fds)
         (out / "upload.log").write_text(up.stdout + up.stderr)
         if up.returncode != 0:
             raise FlyError(f"mission upload failed (exit {up.returncode}): {(up.stdout + up.stderr).strip()[-500:]}")
