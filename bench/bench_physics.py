@@ -6,10 +6,13 @@ Figures for 1 and 7 hovering vehicles (struct-of-arrays, one call for all vehicl
 - ``inner``: the vehicle's whole inner loop per 20 ms control tick: position loop at
   50 Hz, then inner_loop.InnerLoop.run (attitude every step, rate loop, mixer and
   physics every step) compiled, and the numpy reference with the attitude loop at 250 Hz.
+- ``--world-tick N ...``: instead, CPU time of one ``World.tick`` (position loop, inner
+  loop, physics, truth collision check; no sensors, no MAVLink) for N vehicles holding
+  5 m, best of 3 x 500 ticks.
 Real-time factor = simulated seconds / seconds; both wall time and this process's CPU
 time are shown (the CPU figure is less disturbed by other load on the machine).
 
-Run: python bench/bench_physics.py [--sim-s 20] [--hz 500 250]
+Run: python bench/bench_physics.py [--sim-s 20] [--hz 500 250] [--world-tick 1 7 50]
 """
 
 from __future__ import annotations
@@ -77,12 +80,38 @@ def bench_inner(n: int, hz: float, sim_s: float, compiled: bool) -> tuple[float,
     return sim_s / (time.perf_counter() - w0), sim_s / (time.process_time() - c0)
 
 
+def bench_world_tick(n: int, ticks: int = 500) -> float:
+    """CPU time of one World.tick [us], n vehicles holding 5 m (best of 3 x ``ticks``)."""
+    from sitl_mock.autopilot import ControlCommand, ControlKind
+    from sitl_mock.world import World, WorldConfig
+
+    world = World(WorldConfig(n), [0.5] * n)
+    start, _ = world.cfg.start_positions()
+    cmds = [ControlCommand(ControlKind.POSITION, pos_ned=(p[0], p[1], -5.0)) for p in start]
+    landed = np.zeros(n, dtype=bool)
+    for _ in range(400):  # climb to the hold (and compile)
+        world.tick(cmds, landed)
+    best = np.inf
+    for _ in range(3):
+        c0 = time.process_time()
+        for _ in range(ticks):
+            world.tick(cmds, landed)
+        best = min(best, (time.process_time() - c0) / ticks * 1e6)
+    return best
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sim-s", type=float, default=20.0)
     p.add_argument("--hz", type=float, nargs="+", default=[500.0, 250.0])
     p.add_argument("--vehicles", type=int, nargs="+", default=[1, 7])
+    p.add_argument("--world-tick", type=int, nargs="+", metavar="N",
+                   help="print the CPU time of World.tick for these vehicle counts instead")
     a = p.parse_args()
+    if a.world_tick:
+        for n in a.world_tick:
+            print(f"World.tick, {n} vehicle(s): {bench_world_tick(n):7.1f} us CPU per 20 ms tick")
+        return
     print(f"numba kernels: {'compiled' if physics.HAVE_JIT else 'not available (numpy only)'}")
     for hz in a.hz:
         for n in a.vehicles:
