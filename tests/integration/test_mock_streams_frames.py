@@ -279,7 +279,7 @@ def test_each_vehicle_publishes_about_its_own_spawn_point(procs, free_udp_ports,
         assert abs(o.latitude - round(lat * 1e7)) <= 1 and abs(o.longitude - round(lon * 1e7)) <= 1
         assert abs(o.altitude - round(alt * 1000)) <= 1
         origin = (o.latitude * 1e-7, o.longitude * 1e-7, o.altitude * 1e-3)
-        m = _by_type(v2.ticks(1)[0] + v2.ticks(1)[0])
+        m = _by_type([x for t in v2.ticks(2) for x in t])  # two consecutive ticks: LOCAL_POSITION_NED (30 Hz) in one
         lpn = m["LOCAL_POSITION_NED"]
         assert (lpn.x, lpn.y, lpn.z) == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)  # at rest where it booted
         assert v2.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION) == M.MAV_RESULT_ACCEPTED
@@ -307,7 +307,7 @@ def test_each_vehicle_publishes_about_its_own_spawn_point(procs, free_udp_ports,
                 break
         assert last is not None
         assert (last.x, last.y, last.z) == pytest.approx(target, abs=0.05), "did not settle at the local target"
-        m = _by_type(v2.ticks(1)[0] + v2.ticks(1)[0])
+        m = _by_type([x for t in v2.ticks(2) for x in t])  # two consecutive ticks: LOCAL_POSITION_NED (30 Hz) in one
         gpi, lpn = m["GLOBAL_POSITION_INT"], m["LOCAL_POSITION_NED"]
         assert gpi.time_boot_ms == lpn.time_boot_ms or abs(gpi.time_boot_ms - lpn.time_boot_ms) <= 40
         n, e, d = pymap3d.geodetic2ned(gpi.lat * 1e-7, gpi.lon * 1e-7, gpi.alt * 1e-3, *origin)
