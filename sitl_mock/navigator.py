@@ -6,7 +6,8 @@ velocity feed-forward + yaw) for the position controller:
   command's AMSL altitude), then hold there (the commander switches to AUTO.LOITER).
 - AUTO.LAND: descend at MPC_LAND_SPEED at the entry position until landed.
 - AUTO.LOITER / POSCTL / ALTCTL: hold the position at mode entry (idle when landed).
-- AUTO.RTL: climb to RTL_RETURN_ALT above home, fly home at MPC_XY_CRUISE, land.
+- AUTO.RTL: climb to the return height (:func:`return_height_m`, PX4's cone rule), fly
+  home at MPC_XY_CRUISE, land.
 - AUTO.MISSION: fly the mission items (global frames, converted to local NED with
   pymap3d from the world's geodetic origin); MISSION_ITEM_REACHED events and the
   current item are exposed for the shell to publish.
@@ -49,6 +50,32 @@ REACHED_ALT_M = 0.3
 CMD_WAYPOINT, CMD_LOITER_UNLIM, CMD_LOITER_TIME, CMD_RTL, CMD_LAND, CMD_TAKEOFF = 16, 17, 19, 20, 21, 22
 FRAME_GLOBAL, FRAME_GLOBAL_REL, FRAME_GLOBAL_INT, FRAME_GLOBAL_REL_INT = 0, 3, 5, 6
 NAV_COMMANDS = {CMD_WAYPOINT, CMD_LOITER_UNLIM, CMD_LOITER_TIME, CMD_RTL, CMD_LAND, CMD_TAKEOFF}
+
+
+def return_height_m(dist_m: float, height_m: float, params: ParamGetter) -> float:
+    """Height above home that AUTO.RTL returns at, from the horizontal distance to home and
+    the height now [m]: PX4's RTL::calculate_return_alt_from_cone_half_angle
+    (src/modules/navigator/rtl.cpp) with home as the destination.
+
+    - RTL_CONE_ANG 0: RTL_RETURN_ALT, or the height now if higher.
+    - Within NAV_ACC_RAD of home: twice the distance (no climb straight above home).
+    - Within RTL_MIN_DIST: the height of the cone of half-angle RTL_CONE_ANG over home at
+      this distance, capped at RTL_RETURN_ALT; outside NAV_ACC_RAD never below
+      2 NAV_ACC_RAD (so the way home does not graze the ground).
+    - Never below the height now: RTL does not descend before it is home.
+    """
+    ret = max_ret = params("RTL_RETURN_ALT", 60.0)
+    cone_deg = params("RTL_CONE_ANG", 45.0)
+    if cone_deg > 0.0:
+        acc = params("NAV_ACC_RAD", 10.0)
+        if dist_m <= acc:
+            ret = 2.0 * dist_m
+        else:
+            if dist_m <= params("RTL_MIN_DIST", 10.0):
+                cone = math.radians(min(max(cone_deg, 1.0), 89.0))
+                ret = min(dist_m / math.tan(cone), max_ret)
+            ret = max(ret, 2.0 * acc)
+    return max(ret, height_m)
 
 
 @dataclass(frozen=True)
@@ -184,8 +211,8 @@ class Navigator:
         elif mode == MODE_RTL:
             self._phase = "climb"
             target = p.copy()
-            rtl_alt = self._param("RTL_RETURN_ALT", 60.0)
-            target[2] = min(p[2], self.home_ned[2] - rtl_alt)
+            dist = float(np.hypot(*(p[:2] - self.home_ned[:2])))
+            target[2] = self.home_ned[2] - return_height_m(dist, float(self.home_ned[2] - p[2]), self._param)
             self._seg = self._segment(p, target, t_s, self._param("MPC_Z_V_AUTO_UP", 3.0))
         elif mode == MODE_MISSION:
             self._item_seq_started = -1

@@ -92,6 +92,8 @@ _DEFS: tuple[ParamDef, ...] = (
     _f("NAV_MC_ALT_RAD", 0.8, "m", "Multicopter altitude acceptance radius", 0.05, 200),
     _f("RTL_RETURN_ALT", 60.0, "m", "Return altitude above home", 0, 150),
     _f("RTL_DESCEND_ALT", 30.0, "m", "Return descend altitude above home", 2, 100),
+    _i("RTL_CONE_ANG", 45, "deg", "Half-angle of the return cone over home; 0 always climbs to RTL_RETURN_ALT", 0, 90),
+    _f("RTL_MIN_DIST", 10.0, "m", "Radius about home within which the cone sets the return height", 0.5, 100),
     # --- multicopter position control (src/modules/mc_pos_control/*_params.c) ---
     _f("MPC_THR_HOVER", 0.5, "norm", "Hover thrust (collective, 0..1); PX4 also estimates it online", 0.1, 0.8),
     _f("MPC_THR_MIN", 0.12, "norm", "Minimum collective thrust in auto modes", 0.05, 1.0),

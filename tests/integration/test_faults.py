@@ -634,9 +634,6 @@ def test_default_offboard_loss_returns_home_and_lands_as_px4(default_loss):
            min_separation_m=sep, peak_alt_m=float(-d.pos[d.t > d.lost_s, 2].min()))
 
 
-@pytest.mark.xfail(strict=True, reason="the mock's AUTO.RTL always climbs to RTL_RETURN_ALT (60 m); PX4 returns at "
-                   "RTL::computeReturnAltitude's height (RTL_CONE_ANG 45, RTL_MIN_DIST 10, NAV_ACC_RAD): near home "
-                   "it does not climb at all (sitl_mock/navigator.py Navigator.enter, MODE_RTL)")
 def test_default_offboard_loss_returns_at_px4s_cone_altitude(default_loss):
     """The height of the return, from truth: PX4 climbs in place to
     ``px4_return_altitude_m(distance to home, height now)`` at the moment of RTL and returns

@@ -30,7 +30,7 @@ from companion.link.wire import (
 )
 from sitl_mock.autopilot import ARM_DENIED_TEXT, Autopilot, ControlKind, LandedState, VehicleView
 from sitl_mock.link import MAV, Codec
-from sitl_mock.navigator import Navigator
+from sitl_mock.navigator import Navigator, return_height_m
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
 NAN = float("nan")
@@ -281,11 +281,13 @@ def test_stick_mode_choice_without_rc_can_terminate_or_disarm(rcl: int):
 
 
 def test_return_failsafe_climbs_flies_home_and_lands():
-    """COM_OBL_RC_ACT 3: PX4 Return mode (docs, flight_modes_mc/return): climb to
-    RTL_RETURN_ALT above home at MPC_Z_V_AUTO_UP, fly home, land. Home is the arming
-    point (0, 0, 0), the vehicle 5 m straight above it, RTL_RETURN_ALT 8 m: the climb
-    to -8 m takes 3 m / 3 m/s = 1 s; then the way home is 0 m and the landing follows."""
-    ap, last = _flying_offboard({"COM_OBL_RC_ACT": 3, "RTL_RETURN_ALT": 8.0, "MPC_Z_V_AUTO_UP": 3.0})
+    """COM_OBL_RC_ACT 3: PX4 Return mode (docs, flight_modes_mc/return): climb to the
+    return height at MPC_Z_V_AUTO_UP, fly home, land. RTL_CONE_ANG 0 makes that height
+    RTL_RETURN_ALT wherever the vehicle is (rtl.cpp). Home is the arming point (0, 0, 0),
+    the vehicle 5 m straight above it, RTL_RETURN_ALT 8 m: the climb to -8 m takes
+    3 m / 3 m/s = 1 s; then the way home is 0 m and the landing follows."""
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": 3, "RTL_RETURN_ALT": 8.0, "MPC_Z_V_AUTO_UP": 3.0,
+                                 "RTL_CONE_ANG": 0})
     t_fail = last + 1.1
     ap.update(t_fail, AIR)
     assert ap.mode == MODE_RTL
@@ -299,6 +301,37 @@ def test_return_failsafe_climbs_flies_home_and_lands():
     assert sp.pos_ned[:2] == pytest.approx((0.0, 0.0))
     ap.update(t_fail + 1.2, top)
     assert ap.landed_state == LandedState.LANDING
+
+
+def test_return_straight_above_home_does_not_climb():
+    """With PX4's default cone (RTL_CONE_ANG 45) a vehicle within NAV_ACC_RAD of home returns
+    at twice its distance, never below where it is (rtl.cpp,
+    calculate_return_alt_from_cone_half_angle): 5 m straight above home it does not climb
+    to RTL_RETURN_ALT but descends there at once."""
+    ap, last = _flying_offboard({"COM_OBL_RC_ACT": 3, "RTL_RETURN_ALT": 8.0})
+    t_fail = last + 1.1
+    ap.update(t_fail, AIR)
+    assert ap.mode == MODE_RTL
+    sp = ap.update(t_fail + 0.5, AIR)
+    assert sp.vel_ned[2] >= 0.0 and sp.pos_ned[2] >= AIR.pos_ned[2] - 1e-9  # no climb
+
+
+# Return heights worked by hand from rtl.cpp's rule with PX4's defaults (RTL_RETURN_ALT 60,
+# RTL_CONE_ANG 45, RTL_MIN_DIST 10, NAV_ACC_RAD 10) unless the case sets its own.
+@pytest.mark.parametrize("dist_m,height_m,params,expected_m", [
+    (3.0, 2.0, {}, 6.0),           # within NAV_ACC_RAD: 2 x 3 m
+    (3.0, 9.0, {}, 9.0),           # ... never below the height now
+    (15.0, 5.0, {}, 60.0),         # beyond RTL_MIN_DIST: RTL_RETURN_ALT
+    (15.0, 80.0, {}, 80.0),        # ... or higher if already higher
+    (15.0, 5.0, {"RTL_MIN_DIST": 20.0, "NAV_ACC_RAD": 2.0}, 15.0),  # cone: 15 / tan 45
+    (15.0, 5.0, {"RTL_MIN_DIST": 20.0, "NAV_ACC_RAD": 2.0, "RTL_CONE_ANG": 65}, 15.0 / math.tan(math.radians(65))),
+    (15.0, 1.0, {"RTL_MIN_DIST": 20.0, "NAV_ACC_RAD": 9.0, "RTL_CONE_ANG": 80}, 18.0),  # floor 2 NAV_ACC_RAD
+    (3.0, 2.0, {"RTL_CONE_ANG": 0}, 60.0),  # no cone: always RTL_RETURN_ALT
+])
+def test_return_height_follows_px4s_cone(dist_m, height_m, params, expected_m):
+    defaults = {"RTL_RETURN_ALT": 60.0, "RTL_CONE_ANG": 45.0, "RTL_MIN_DIST": 10.0, "NAV_ACC_RAD": 10.0}
+    got = return_height_m(dist_m, height_m, lambda name, d: {**defaults, **params}.get(name, d))
+    assert got == pytest.approx(expected_m, rel=1e-12)
 
 
 def test_terminate_failsafe_cuts_motors_for_good():
