@@ -144,6 +144,9 @@ def run_hover(altitude_m: float, hold_s: float, noise: str, out_dir: Path, seed:
             # a first start of the mock compiles its numba kernels (tens of seconds on a loaded
             # machine, cached afterwards): wait for its heartbeat longer than the field default
             "--heartbeat-timeout-s", "120",
+            # the run ends when the mock's --duration-s does: its silence is the end, not a
+            # radio loss to wait out as a field companion would
+            "--exit-on-link-loss-s", "3",
         ], "companion", sink)
         deadline = time.monotonic() + wall_limit_s
         while time.monotonic() < deadline and mock.poll() is None:

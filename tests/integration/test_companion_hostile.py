@@ -79,6 +79,7 @@ def test_hostile_datagrams_mid_hover(procs, free_udp_ports, tmp_path):
         "companion", "--connect", f"udpin:127.0.0.1:{api}", "--altitude-m", str(ALT_M),
         "--heartbeat-timeout-s", "120",  # a fresh clone's first mock start compiles its numba kernels
         "--hold-s", "30", "--log-csv", str(tmp_path / "companion.csv"),
+        "--exit-on-link-loss-s", "3",  # the mock's end (--duration-s) ends the run
     )
     comp_out = tmp_path / "1-companion.stdout"
     assert _wait_for(comp_out, "mission", comp, 120.0), procs.output(comp)

@@ -54,7 +54,9 @@ def fly_hover(procs, free_udp_ports, tmp_path: Path, noise: str, mock_args: tupl
         "companion", "--connect", f"udpin:127.0.0.1:{api}", "--altitude-m", str(ALT_M),
         "--heartbeat-timeout-s", "120",  # a fresh clone's first mock start compiles its numba kernels
         "--hold-s", str(HOLD_S + 8.0), "--log-csv", str(tmp_path / "companion.csv"),
-        "--tlog", str(tmp_path / "companion.tlog"), *companion_args,
+        "--tlog", str(tmp_path / "companion.tlog"),
+        "--exit-on-link-loss-s", "3",  # the mock's end (--duration-s) ends the run, as in mission.sitl hover
+        *companion_args,
     )
     deadline = time.monotonic() + 240.0  # wall bound; lockstep runs faster than real time
     while time.monotonic() < deadline and mock.poll() is None:
