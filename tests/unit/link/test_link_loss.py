@@ -64,27 +64,38 @@ class FakeCompanion:
         self.lines.append(line)
 
 
-def run_pump(cfg: CompanionConfig, link: FakeLink, stop_after_s: float | None) -> tuple[int, list[str], float]:
+def run_pump(cfg: CompanionConfig, link: FakeLink, stop_after_s: float | None) -> tuple[int, list[str], float, int]:
+    """Run the pump; returns its exit code, its lines, its wall time and how many times it
+    polled the link after the stop request (-1 without one)."""
     comp = FakeCompanion(cfg)
+    polls_at_stop = [-1]
+
+    def stop() -> None:
+        polls_at_stop[0] = link.recv_calls
+        comp.stop_event.set()
+
     if stop_after_s is not None:
-        threading.Timer(stop_after_s, comp.stop_event.set).start()
+        threading.Timer(stop_after_s, stop).start()
     t0 = time.monotonic()
     code = Pump(comp, link, None, None, None, 0.5, FlightConfig()).run()  # type: ignore[arg-type]
-    return code, comp.lines, time.monotonic() - t0
+    wall = time.monotonic() - t0
+    return code, comp.lines, wall, (link.recv_calls - polls_at_stop[0] if polls_at_stop[0] >= 0 else -1)
 
 
 def test_silent_vehicle_is_reported_once_and_the_pump_keeps_listening_until_stopped():
     """Silent for 1 s with a 0.1 s timeout: one LOST line, still listening (heartbeats out
     at 1 Hz, recv polled) until the stop request, which ends it at once (no agent yet)."""
     link = FakeLink(talk=[])
-    code, lines, wall = run_pump(CompanionConfig(link_timeout_s=0.1), link, stop_after_s=1.0)
+    code, lines, wall, polls_after_stop = run_pump(CompanionConfig(link_timeout_s=0.1), link, stop_after_s=1.0)
     assert code == EXIT_OK
     lost = [ln for ln in lines if "vehicle link LOST" in ln]
     assert len(lost) == 1 and "listening" in lost[0], lines
     assert not any("BACK" in ln for ln in lines)
     # it kept polling: recv(0.05) about 20 times in 1 s (at least 10 on a loaded machine)
     assert link.recv_calls >= 10 and link.heartbeats_sent >= 1
-    assert 1.0 <= wall < 3.0
+    assert wall >= 1.0  # it did not return before the stop request
+    # ... and returned at once after it: at most the poll already under way, counted, not timed
+    assert 0 <= polls_after_stop <= 1
     assert any("lost 1 time(s)" in ln and "still lost" in ln for ln in lines), lines
 
 
@@ -92,7 +103,7 @@ def test_vehicle_heard_again_is_reported_back_and_a_second_loss_again():
     """Talk 0-0.2 s, silent 0.2-0.8 s, talk 0.8-1.0 s, silent after: LOST, BACK, LOST, each
     once per loss; BACK gives the silence, at least the timeout."""
     link = FakeLink(talk=[(0.0, 0.2), (0.8, 1.0)])
-    code, lines, _ = run_pump(CompanionConfig(link_timeout_s=0.2), link, stop_after_s=1.6)
+    code, lines, _, _ = run_pump(CompanionConfig(link_timeout_s=0.2), link, stop_after_s=1.6)
     assert code == EXIT_OK
     kinds = [("LOST" if "LOST" in ln else "BACK") for ln in lines if "vehicle link LOST" in ln or "vehicle link BACK" in ln]
     assert kinds == ["LOST", "BACK", "LOST"], lines
@@ -104,7 +115,10 @@ def test_vehicle_heard_again_is_reported_back_and_a_second_loss_again():
 def test_exit_on_link_loss_restores_giving_up():
     """``exit_on_link_loss_s`` (``--exit-on-link-loss-s``): exit 3 after that long, without a stop request."""
     link = FakeLink(talk=[])
-    code, lines, wall = run_pump(CompanionConfig(link_timeout_s=0.1, exit_on_link_loss_s=0.3), link, stop_after_s=None)
+    code, lines, wall, _ = run_pump(CompanionConfig(link_timeout_s=0.1, exit_on_link_loss_s=0.3), link, stop_after_s=None)
     assert code == EXIT_NO_VEHICLE
-    assert 0.3 <= wall < 2.0
+    assert wall >= 0.3  # not before the limit
+    # ... and on the first poll past it: each poll waits >= 0.05 s, so at most 0.3 / 0.05 = 6
+    # polls fit before the limit and the 7th sees it passed (counted, not timed)
+    assert link.recv_calls <= 7
     assert any("exiting after 0.3 s" in ln for ln in lines) and any("companion exiting" in ln for ln in lines), lines
