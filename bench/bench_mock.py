@@ -27,7 +27,7 @@ from pathlib import Path
 
 from companion.link.wire import MODE_LOITER, MODE_TAKEOFF
 from sitl_mock.cli import parse_args
-from sitl_mock.runner import Sim
+from sitl_mock.io.runner import Sim
 
 
 def _free_ports(k: int) -> list[int]:
@@ -51,7 +51,7 @@ def _last_att_q_ms(data: bytes) -> int | None:
     ATTITUDE_QUATERNION is checked and read (its time_boot_ms is the first payload field)."""
     import struct
 
-    from sitl_mock.link import crc_mcrf4xx
+    from sitl_mock.io.link import crc_mcrf4xx
 
     i, n, found = 0, len(data), None
     while i + 12 <= n and data[i] == 0xFD:
@@ -78,7 +78,7 @@ def _client(ports: list[int], stop_after_s: float, ready: "mp.Event", fast: bool
 
     from pymavlink.dialects.v20 import common as mav2
 
-    from sitl_mock.link import encode_frame
+    from sitl_mock.io.link import encode_frame
 
     assert mav2.MAVLink_attitude_quaternion_message.crc_extra == _ATT_Q_CRC_EXTRA
     socks, mavs = [], []
@@ -180,7 +180,7 @@ def bench(n: int, sim_s: float, lockstep: bool, fast_client: bool = True) -> dic
 
 
 def _view(sim: Sim, i: int):  # type: ignore[no-untyped-def]
-    from sitl_mock.autopilot import VehicleView
+    from sitl_mock.px4.autopilot import VehicleView
 
     s = sim.world.states
     return VehicleView(s.pos_ned_m[i], s.vel_ned_m_s[i], s.quat_wxyz[i], 0.0)

@@ -22,9 +22,10 @@ import time
 
 import numpy as np
 
-from sitl_mock import flight_control as fc
-from sitl_mock import inner_loop, physics
-from sitl_mock.params import PhysicsConfig
+from sitl_mock.flight_controller import position_control as fc
+from sitl_mock.flight_controller import inner_loop
+from sitl_mock.plant import physics
+from sitl_mock.plant.airframe import PhysicsConfig
 
 
 def _hovering(n: int) -> physics.BodyStates:
@@ -82,7 +83,7 @@ def bench_inner(n: int, hz: float, sim_s: float, compiled: bool) -> tuple[float,
 
 def bench_world_tick(n: int, ticks: int = 500) -> float:
     """CPU time of one World.tick [us], n vehicles holding 5 m (best of 3 x ``ticks``)."""
-    from sitl_mock.autopilot import ControlCommand, ControlKind
+    from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
     from sitl_mock.world import World, WorldConfig
 
     world = World(WorldConfig(n), [0.5] * n)

@@ -28,7 +28,7 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl_mock.link import crc_mcrf4xx
+from sitl_mock.io.link import crc_mcrf4xx
 
 SPECIALS = (math.nan, math.inf, -math.inf, 3.0e38, -3.0e38, 1.0e9, 0.0, -0.0, 1e-45)
 """Float values no sensor produces (float32 max, denormal min, NaN, infinities, a 1e9 jump)."""

@@ -4,7 +4,7 @@ Every frame of fuzz/frames.py's ``FrameSource`` (junk, mutated, random payloads,
 implausible well-formed frames spoofing sysid 1 / compid 1 for the vehicle paths and
 sysid 1 / compid 191 for the bus) goes through:
 
-- mock: ``sitl_mock.link.Codec.parse_datagram`` -> ``ParamServer.handle`` /
+- mock: ``sitl_mock.io.link.Codec.parse_datagram`` -> ``ParamServer.handle`` /
   ``MissionServer.handle`` / ``timesync_reply`` / ``Autopilot.handle`` (as VehicleNode
   routes them);
 - companion: pymavlink's robust parser -> ``VehicleLink.recv`` (source filter) ->
@@ -134,12 +134,12 @@ class Report:
 
 class _MockTarget:
     def __init__(self, key: bytes | None = None) -> None:
-        from sitl_mock.autopilot import Autopilot, VehicleView
-        from sitl_mock.link import Codec
-        from sitl_mock.mission_server import MissionServer
-        from sitl_mock.navigator import Navigator
-        from sitl_mock.param_server import ParamServer
-        from sitl_mock.vehicle import param_getter
+        from sitl_mock.px4.autopilot import Autopilot, VehicleView
+        from sitl_mock.io.link import Codec
+        from sitl_mock.px4.mission_server import MissionServer
+        from sitl_mock.px4.navigator import Navigator
+        from sitl_mock.px4.param_server import ParamServer
+        from sitl_mock.io.vehicle import param_getter
         from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
         self.codec = Codec(1, signing_key=key)
@@ -153,9 +153,9 @@ class _MockTarget:
         self.t_s = 0.0
 
     def feed(self, data: bytes) -> None:
-        from sitl_mock.mission_server import MissionServer
-        from sitl_mock.param_server import ParamServer
-        from sitl_mock.telemetry import timesync_reply
+        from sitl_mock.px4.mission_server import MissionServer
+        from sitl_mock.px4.param_server import ParamServer
+        from sitl_mock.px4.telemetry import timesync_reply
 
         for msg in self.codec.parse_datagram(data):
             mtype = msg.get_type()

@@ -15,7 +15,7 @@ The parts are the ones SITL runs, stepped directly:
 - the swarm bus: each agent's ODOMETRY (``Agent.own_state``) and start proposal reach the
   others at their next step.
 
-Per 20 ms tick, in ``sitl_mock.runner.Sim.run``'s order: the agents answer tick k's telemetry
+Per 20 ms tick, in ``sitl_mock.io.runner.Sim.run``'s order: the agents answer tick k's telemetry
 (commands and the setpoint handled by the commander at t_k), the commanders update, the world
 advances to t_{k+1}, truth is logged, tick k+1's telemetry is built.
 
@@ -67,7 +67,7 @@ from harness.vehicle import EmulatedVehicle
 from mission.fly import LANDING_MARGIN_S, START_MARGIN_S, TAKEOFF_SPEED_M_S
 from mission.items import items_to_schedule, mission_items
 from mission.model import Mission, load_mission
-from sitl_mock.autopilot import VehicleView
+from sitl_mock.px4.autopilot import VehicleView
 from sitl_mock.cli import CliError, RunConfig, parse_args
 from sitl_mock.world import World
 
@@ -186,7 +186,7 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     sysids = tuple(sorted(mission.sysids))
     n = len(sysids)
     airframes = wcfg.vehicle_airframes()
-    origins = wcfg.estimator_origins()  # each vehicle's local frame, as sitl_mock.runner.Sim gives it
+    origins = wcfg.estimator_origins()  # each vehicle's local frame, as sitl_mock.io.runner.Sim gives it
     vehicles = [EmulatedVehicle(i, airframes[i].hover_throttle, wcfg.origin_lla, run_cfg.params, wire_float32,
                                 origins[i]) for i in range(n)]
     world = World(wcfg, [float(v.params.get_float("MPC_THR_HOVER")) for v in vehicles])

@@ -1,7 +1,7 @@
 """A harness run's directory in the SITL run's layout, so ``mission.report`` reads it unchanged.
 
-- ``truth.csv``: the mock's own writer (``sitl_mock.truthlog.TruthLog``, DESIGN §7), one row
-  per vehicle per 20 ms tick from sim time 0, as ``sitl_mock.runner.Sim`` logs it;
+- ``truth.csv``: the mock's own writer (``sitl_mock.io.truthlog.TruthLog``, DESIGN §7), one row
+  per vehicle per 20 ms tick from sim time 0, as ``sitl_mock.io.runner.Sim`` logs it;
 - ``companion_<sysid>.csv``: the companion's internals, its own columns and row format
   (``companion.app.CSV_COLUMNS`` / ``csv_row``), one row per agent step;
 - ``sitl-mock.log``: a first line and a stop line with the fields ``mission.runlogs.read_mock_log``
@@ -17,8 +17,8 @@ from typing import IO, Any
 
 from companion.agent import Status
 from companion.app import CSV_COLUMNS, csv_row
-from sitl_mock.clock import us_to_seconds_text
-from sitl_mock.truthlog import TruthLog
+from sitl_mock.base.clock import us_to_seconds_text
+from sitl_mock.io.truthlog import TruthLog
 
 CLOCK_NAME = "harness"
 """What ``sitl-mock.log``'s first line gives as the clock (a SITL run says lockstep or realtime)."""

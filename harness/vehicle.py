@@ -1,9 +1,9 @@
 """One vehicle's autopilot side without MAVLink: the mock's commander, streams and decoder.
 
-``EmulatedVehicle`` holds what ``sitl_mock.vehicle.VehicleNode`` holds for one vehicle,
-minus the sockets: the mock's own commander (``sitl_mock.autopilot.Autopilot`` with its
+``EmulatedVehicle`` holds what ``sitl_mock.io.vehicle.VehicleNode`` holds for one vehicle,
+minus the sockets: the mock's own commander (``sitl_mock.px4.autopilot.Autopilot`` with its
 ``Navigator`` and PX4 parameters), the onboard-link stream schedule
-(``sitl_mock.telemetry.Telemetry`` at ``ONBOARD_RATES_HZ``) and the message builders of the
+(``sitl_mock.px4.telemetry.Telemetry`` at ``ONBOARD_RATES_HZ``) and the message builders of the
 mock's telemetry. Each tick it turns the world's sample into the ``Observations`` the
 companion's pump would decode (``companion.app.decode_into`` on the same message objects the
 mock would have packed), and it hands the agent's answer (COMMAND_LONGs, one
@@ -31,19 +31,14 @@ from companion.agent import AttitudeTarget, Observations
 from companion.app import decode_into
 from companion.link.offboard import SendCommand
 from companion.link.wire import ATTITUDE_AND_THRUST, COMPID_AUTOPILOT, COMPID_ONBOARD_COMPUTER
-from sitl_mock.autopilot import Autopilot, ControlCommand, VehicleView
-from sitl_mock.link import MAV
-from sitl_mock.navigator import Navigator
-from sitl_mock.param_server import ParamServer
-from sitl_mock.telemetry import (
-    ONBOARD_RATES_HZ,
-    STATUS_IDS,
-    EstimatorOrigin,
-    Telemetry,
-    TelemetrySample,
-    VehicleStatus,
-)
-from sitl_mock.vehicle import param_getter
+from sitl_mock.px4.autopilot import Autopilot, VehicleView
+from sitl_mock.flight_controller.setpoint import ControlCommand
+from sitl_mock.io.link import MAV
+from sitl_mock.px4.navigator import Navigator
+from sitl_mock.px4.param_server import ParamServer
+from sitl_mock.px4.telemetry import ONBOARD_RATES_HZ, STATUS_IDS, Telemetry, VehicleStatus
+from sitl_mock.samples import EstimatorOrigin, TelemetrySample
+from sitl_mock.io.vehicle import param_getter
 
 DECODED_IDS = frozenset({
     MAV.MAVLINK_MSG_ID_HEARTBEAT, MAV.MAVLINK_MSG_ID_HIGHRES_IMU, MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
@@ -76,7 +71,7 @@ class EmulatedVehicle:
         estimator_origins; default the world origin), as the mock's links publish it."""
         self.index = index
         self.sysid = index + 1
-        # MPC_THR_HOVER starts at the airframe's own hover throttle, as in sitl_mock.runner.Sim
+        # MPC_THR_HOVER starts at the airframe's own hover throttle, as in sitl_mock.io.runner.Sim
         self.params = ParamServer(sysid=self.sysid, compid=COMPID_AUTOPILOT,
                                   overrides={"MPC_THR_HOVER": hover_throttle, **(params or {})})
         get = param_getter(self.params)
@@ -93,7 +88,7 @@ class EmulatedVehicle:
 
     # ------------------------------------------------------------------ vehicle -> companion
     def status(self) -> VehicleStatus:
-        """The commander's state for HEARTBEAT / HOME_POSITION (sitl_mock.runner.Sim._status, no mission)."""
+        """The commander's state for HEARTBEAT / HOME_POSITION (sitl_mock.io.runner.Sim._status, no mission)."""
         ap = self.autopilot
         nav = ap.nav
         return VehicleStatus(base_mode=ap.base_mode, custom_mode=ap.mode.custom_mode,

@@ -106,7 +106,7 @@ class Vehicle:
 
 
 POSITION_NOISE_MODELS = ("white", "gauss_markov")
-"""The mock's published position error (sitl_mock.sensors): the paper's white noise, or an
+"""The mock's published position error (sitl_mock.plant.sensors): the paper's white noise, or an
 estimator-like first-order Gauss-Markov error."""
 
 

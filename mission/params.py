@@ -85,7 +85,7 @@ class ControllerParams:
 class Gust:
     """A 1 - cos discrete gust as the mission file states it: rising over build_up_s to
     peak_m_s, held hold_s, then the mirror image back to 0 (MIL-F-8785C discrete gust
-    shape). The profile itself is computed where the air is simulated, sitl_mock.wind.Gust."""
+    shape). The profile itself is computed where the air is simulated, sitl_mock.plant.wind.Gust."""
 
     start_s: float
     build_up_s: float

@@ -22,12 +22,26 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-from companion.link.wire import API_LOCAL_PORT_BASE, API_PORT_BASE, GCS_LOCAL_PORT_BASE, GCS_PORT
-from companion.link.signing import PX4_UNSIGNED_ALLOWLIST, SigningKeyError, parse_signing_key
-from sitl_mock.clock import UTC_EPOCH_MAX_S, ClockError, parse_seconds_us, parse_utc_epoch
-from sitl_mock.link import MAV, MockSigning
-from sitl_mock.param_server import ParamError, parse_param_overrides
-from sitl_mock.sensors import POSITION_MODELS, SensorNoise
+from companion.link.signing import (
+    PX4_UNSIGNED_ALLOWLIST,
+    SigningKeyError,
+    parse_signing_key,
+)
+from companion.link.wire import (
+    API_LOCAL_PORT_BASE,
+    API_PORT_BASE,
+    GCS_LOCAL_PORT_BASE,
+    GCS_PORT,
+)
+from sitl_mock.base.clock import (
+    UTC_EPOCH_MAX_S,
+    ClockError,
+    parse_seconds_us,
+    parse_utc_epoch,
+)
+from sitl_mock.io.link import MAV, MockSigning
+from sitl_mock.plant.sensors import POSITION_MODELS, SensorNoise
+from sitl_mock.px4.param_server import ParamError, parse_param_overrides
 from sitl_mock.world import WorldConfig, WorldError
 
 EXIT_BAD_ARGS = 2
@@ -275,9 +289,9 @@ def _mission_world(mission: object, start_us: int = 0) -> tuple[list, list, dict
     sigma_w = 0.1 W20, so W20 = 10 x intensity) and ``length_scale_m`` the height that
     sets the Dryden scales (L_w = h at low altitude); it is stationary, not scheduled.
     """
-    from sitl_mock.disturbance import DisturbanceEvent
-    from sitl_mock.params import Airframe
-    from sitl_mock.wind import DrydenTurbulence, Gust, WindConfig
+    from sitl_mock.plant.airframe import Airframe
+    from sitl_mock.plant.disturbance import DisturbanceEvent
+    from sitl_mock.plant.wind import DrydenTurbulence, Gust, WindConfig
 
     def sim_s(mission_s: float) -> float:
         """Sim time [s] of a mission time, via integer microseconds (tick times are exact)."""
@@ -331,7 +345,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CliError as exc:
         print(f"sitl-mock: error: {exc}", file=sys.stderr)
         return EXIT_BAD_ARGS
-    from sitl_mock.runner import Sim, SimIOError
+    from sitl_mock.io.runner import Sim, SimIOError
 
     stop = {"flag": False}
 

@@ -8,14 +8,14 @@ each vehicle publishes (its estimator output with the sensor noise of COMMON.md)
 Frames: the world, its truth log and every sample's ``pos_ned`` are in the mission frame
 (NED about ``origin_lla``, DESIGN §7). Each vehicle's estimator origin is its spawn point
 (:meth:`WorldConfig.estimator_origins`; PX4 SITL: every instance's EKF takes its origin
-where it booted), and its links publish local positions about it (sitl_mock.telemetry).
+where it booted), and its links publish local positions about it (sitl_mock.px4.telemetry).
 
 The autopilots' setpoints (``ControlCommand`` per vehicle) are turned into rotor
 commands by the vectorized flight controller; the world owns wind, disturbances and
 truth collision detection between vehicles, and the one simulated UTC of all its
 vehicles (``utc_epoch_us + t_us``, clock.py).
 
-Airframes: every vehicle flies its own :class:`~sitl_mock.params.Airframe`
+Airframes: every vehicle flies its own :class:`~sitl_mock.plant.airframe.Airframe`
 (``WorldConfig.airframes``, default ``physics.airframe`` for all). Vehicles that share an
 airframe are stepped together by one call of the compiled inner loop; a world with
 several airframes makes one call per airframe on its vehicles' rows, so mass, inertia,
@@ -32,16 +32,17 @@ from typing import Sequence
 import numpy as np
 import pymap3d
 
-from sitl_mock import collision
-from sitl_mock import flight_control as fcl
-from sitl_mock import inner_loop, physics
-from sitl_mock.disturbance import DisturbanceEvent, DisturbanceSchedule
-from sitl_mock.sensors import SensorNoise, SensorSuite, estimator_health
-from sitl_mock.wind import WindConfig, WindField
-from sitl_mock.autopilot import ControlCommand, ControlKind
-from sitl_mock.clock import TICK_US, TickPlan
-from sitl_mock.params import Airframe, PhysicsConfig
-from sitl_mock.telemetry import (
+from sitl_mock.base.clock import TICK_US, TickPlan
+from sitl_mock.base.geodesy import NedToGeodetic
+from sitl_mock.flight_controller import inner_loop
+from sitl_mock.flight_controller import position_control as fcl
+from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.plant import collision, physics
+from sitl_mock.plant.airframe import Airframe, PhysicsConfig
+from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule
+from sitl_mock.plant.sensors import SensorNoise, SensorSuite, estimator_health
+from sitl_mock.plant.wind import WindConfig, WindField
+from sitl_mock.samples import (
     AttitudeSetpoint,
     EstimatorHealth,
     EstimatorOrigin,
@@ -181,6 +182,7 @@ class World:
 
     def __init__(self, cfg: WorldConfig, hover_thrust: Sequence[float]) -> None:
         self.cfg = cfg
+        self._geodetic = NedToGeodetic(cfg.origin_lla)
         self.plan = TickPlan(cfg.physics_hz)
         self.n = cfg.n_vehicles
         self.airframes = cfg.vehicle_airframes()
@@ -290,9 +292,8 @@ class World:
         q = sens.attitude(s.quat_wxyz)
         rates = sens.rates(s.omega_frd_rad_s, dt)
         gyro, acc = imu.gyro_frd_rad_s, imu.accel_frd_m_s2
-        lat0, lon0, h0 = self.cfg.origin_lla
-        lat, lon, alt = pymap3d.ned2geodetic(pos[:, 0], pos[:, 1], pos[:, 2], lat0, lon0, h0)
-        lat, lon, alt = np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(alt)
+        h0 = self.cfg.origin_lla[2]
+        lat, lon, alt = self._geodetic(pos[:, 0], pos[:, 1], pos[:, 2])
         home = np.full(n, h0) if home_alt_amsl_m is None else np.asarray(home_alt_amsl_m)
         rel = (alt - home).tolist()
         out = []
@@ -331,11 +332,11 @@ _KIND_RATES, _KIND_POSITION = int(ControlKind.RATES), int(ControlKind.POSITION)
 """Plain ints: numpy compares an int array with an IntEnum member several times slower."""
 
 class _FlightControl:
-    """Per-vehicle setpoints -> rotor commands through sitl_mock.flight_control (vectorized).
+    """Per-vehicle setpoints -> rotor commands through sitl_mock.flight_controller.position_control (vectorized).
 
     The position loop runs once per control tick (PX4's mc_pos_control runs at the
     estimator rate, ~50-100 Hz); attitude, rate control and mixing run inside
-    sitl_mock.inner_loop (attitude every ``att_every`` physics steps, rate loop and mixer
+    sitl_mock.flight_controller.inner_loop (attitude every ``att_every`` physics steps, rate loop and mixer
     every step). Integrators are reset while a vehicle is landed or its motors are off
     (PX4 does).
     """

@@ -48,7 +48,7 @@ from companion.units import G0_M_S2, RAD_PER_DEG
 class EkfConfig:
     """Noise, gates, limits and initial sigmas; defaults = what sitl_mock publishes."""
 
-    # IMU noise densities: sitl_mock/sensors.py SensorNoise = PX4 SITL iris (PX4_NOTES)
+    # IMU noise densities: sitl_mock/plant/sensors.py SensorNoise = PX4 SITL iris (PX4_NOTES)
     gyro_noise_density_rad_s_rt_hz: float = 1.8665e-4
     gyro_bias_rw_rad_s2_rt_hz: float = 3.8785e-5
     accel_noise_density_m_s2_rt_hz: float = 1.86e-3

@@ -312,7 +312,7 @@ def sign_mavfile(conn: Any, key: SigningKey, link_id: int = 0, allow_unsigned: I
     """Sign a pymavlink ``mavfile`` connection (``setup_signing``) and guard what it accepts:
     by default nothing unsigned (our clients need no HEARTBEAT or RADIO_STATUS from an
     unsigned source; a spoofed vehicle HEARTBEAT would otherwise change the mode and armed
-    state the companion believes). The vehicle side keeps PX4's allowlist (sitl_mock.link).
+    state the companion believes). The vehicle side keeps PX4's allowlist (sitl_mock.io.link).
 
     A mavfile opened in MAVLink 1 replaces its ``mav`` object (and so drops the signing
     state) when the first MAVLink 2 byte arrives (``auto_mavlink_version``); it is switched

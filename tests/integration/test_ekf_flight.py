@@ -8,7 +8,7 @@ Two flights, both real processes over UDP on 127.0.0.1:
   streams (``python -m mission.sitl`` flies only the hover job so far).
 The vehicle's HIGHRES_IMU, ATTITUDE_QUATERNION and LOCAL_POSITION_NED (source sysid 1,
 compid 1) are replayed through NavEkf in arrival order with their own timestamps:
-time_usec and time_boot_ms are both the mock's sim time (sitl_mock/telemetry.py stamps
+time_usec and time_boot_ms are both the mock's sim time (sitl_mock/px4/telemetry.py stamps
 every message of a tick from World.t_us), and the truth log's t_s is the same World.t_us
 (sitl_mock/world.py ``truth_rows``), so truth is interpolated at the estimate times
 (np.interp for position and velocity, scipy's Slerp for attitude).

@@ -557,7 +557,7 @@ PX4_RTL_DEFAULTS = {"RTL_RETURN_ALT": 60.0, "RTL_MIN_DIST": 10.0, "RTL_CONE_ANG"
                     "COM_DISARM_LAND": 2.0}
 """PX4's defaults (src/modules/navigator/rtl_params.yaml, navigator_params.yaml,
 commander_params.yaml); the mock's NAV_ACC_RAD, RTL_RETURN_ALT and COM_DISARM_LAND are
-the same (sitl_mock/px4_params.py); it has no RTL_MIN_DIST or RTL_CONE_ANG."""
+the same (sitl_mock/px4/params.py); it has no RTL_MIN_DIST or RTL_CONE_ANG."""
 
 
 def px4_return_altitude_m(dist_m: float, alt_now_m: float, p: dict[str, float] = PX4_RTL_DEFAULTS) -> float:

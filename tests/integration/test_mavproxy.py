@@ -3,7 +3,7 @@
 MAVProxy fetches parameters over MAVLink FTP first (``@PARAM/param.pck``) and falls back to
 the parameter protocol only after a NAK, or after ten unanswered retries ending in "FTP:
 request timed out". PX4 runs an FTP server (mavlink_ftp.cpp), so a real PX4 answers; the
-mock answers every FTP request with a NAK (sitl_mock.ftp_server). The test reads
+mock answers every FTP request with a NAK (sitl_mock.px4.ftp_server). The test reads
 MAVProxy's console output: it must report every parameter of the vehicle ("Received N
 parameters", N from the mock's own parameter table), with no FTP timeout and no alarm
 that is not real (a fence breach: no fence is configured).
@@ -20,7 +20,7 @@ import time
 
 import pytest
 
-from sitl_mock.param_server import ParamServer
+from sitl_mock.px4.param_server import ParamServer
 
 pytestmark = [pytest.mark.integration, pytest.mark.filterwarnings("ignore::ResourceWarning")]
 

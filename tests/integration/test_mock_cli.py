@@ -15,7 +15,7 @@ import time
 import pytest
 
 from mission.model import load_mission
-from sitl_mock.truthlog import HEADER
+from sitl_mock.io.truthlog import HEADER
 
 pytestmark = [pytest.mark.integration, pytest.mark.filterwarnings("ignore::ResourceWarning")]
 

@@ -16,7 +16,7 @@ either as ``--mission-start-s 0.2`` or as ``--mission-start-utc`` 0.2 s after a 
   changes across one 20 ms row by 2 c |v| a dt / m < 1 % of that jump at these speeds;
 - MPC_THR_HOVER read over the GCS link with pymavlink is each vehicle's hover throttle,
   m g / (4 T_max) = 1 / thrust_to_weight = 0.5 for airframes given by mass only
-  (sitl_mock.params.Airframe sizes the rotors for 2:1 thrust to weight).
+  (sitl_mock.plant.airframe.Airframe sizes the rotors for 2:1 thrust to weight).
 """
 
 from __future__ import annotations

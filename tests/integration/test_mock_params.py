@@ -17,7 +17,7 @@ import pytest
 from mavsdk.plugins.param import Param, ParamError, ParamResult
 from pymavlink import mavutil
 
-from sitl_mock.px4_params import PX4_PARAMS
+from sitl_mock.px4.params import PX4_PARAMS
 
 pytestmark = pytest.mark.integration
 

@@ -40,7 +40,7 @@ import pytest
 from pymavlink import mavutil
 from scipy.spatial.transform import Rotation
 
-from sitl_mock.truthlog import FLUSH_WALL_S
+from sitl_mock.io.truthlog import FLUSH_WALL_S
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
 pytestmark = [pytest.mark.integration, pytest.mark.filterwarnings("ignore::ResourceWarning")]

@@ -18,8 +18,8 @@ from companion.app import decode_into
 from companion.link.plausibility import InputGate
 from companion.link.swarm_bus import Received, SwarmBus, parse_swarm
 from companion.neighbours import NeighbourTable
-from sitl_mock.link import Codec, crc_mcrf4xx
-from sitl_mock.param_server import ParamServer
+from sitl_mock.io.link import Codec, crc_mcrf4xx
+from sitl_mock.px4.param_server import ParamServer
 
 DECODED_IDS = (0, 2, 23, 31, 32, 76, 77, 82, 84, 105, 242, 252, 331)
 """HEARTBEAT, SYSTEM_TIME, PARAM_SET, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, COMMAND_LONG,

@@ -1,5 +1,5 @@
 """The mission client (mission.messages) and the mock's mission server
-(sitl_mock.mission_items) each keep their own copy of the MAVLink mission enums on
+(sitl_mock.px4.mission_items) each keep their own copy of the MAVLink mission enums on
 purpose: the mock is the client's test oracle, so they share no protocol code. Both
 copies are pinned here to the reference, pymavlink's generated common.xml tables."""
 
@@ -7,7 +7,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 import mission.messages as client
-import sitl_mock.mission_items as server
+import sitl_mock.px4.mission_items as server
 
 
 def reference(enum_name: str, prefix: str) -> dict[str, int]:

@@ -8,7 +8,7 @@ Tolerances, each derived where it is used:
   (those are >= dt * 1e-3 ~ 2e-5 for the smallest entries perturbed here).
 - Statistics (Q, NEES, gate rate): the sampling distribution of the statistic, from
   scipy.stats at 95 % (or the chi-square band) with the sample count stated.
-The simulated sensors follow sitl_mock/sensors.py (what the mock publishes): instantaneous
+The simulated sensors follow sitl_mock/plant/sensors.py (what the mock publishes): instantaneous
 IMU samples at 50 Hz with white noise N/sqrt(dt) and bias random walks N_b sqrt(dt) per
 sample, attitude q (x) exp(delta) with delta ~ N(0, sigma^2 I), position and velocity
 truth + N(0, sigma^2) at 30 Hz on the 50 Hz ticks, sent before that tick's HIGHRES_IMU

@@ -23,7 +23,8 @@ from harness import HarnessError, mission_timing, run_mission
 from harness.vehicle import EmulatedVehicle
 from mission.model import load_mission
 from mission.report import write_report
-from sitl_mock.autopilot import ControlKind, VehicleView
+from sitl_mock.px4.autopilot import VehicleView
+from sitl_mock.flight_controller.setpoint import ControlKind
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
 HOVER_MISSION = """\

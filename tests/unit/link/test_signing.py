@@ -36,7 +36,7 @@ from companion.link.signing import (
 )
 from companion.link.swarm_bus import OwnState, Received, SwarmBus, parse_swarm
 from mission.fly import consecutive_free_ports
-from sitl_mock.link import Codec, MockSigning
+from sitl_mock.io.link import Codec, MockSigning
 
 KEY = bytes(range(200, 232))
 OTHER = bytes(range(7, 39))
@@ -346,7 +346,7 @@ def test_an_unsigned_heartbeat_does_not_redirect_the_mock():
     unsigned HEARTBEAT passes (PX4) but must not move where the vehicle's streams go."""
     import socket as _socket
 
-    from sitl_mock.link import UdpLink
+    from sitl_mock.io.link import UdpLink
     gcs, stranger = (_socket.socket(_socket.AF_INET, _socket.SOCK_DGRAM) for _ in range(2))
     for s in (gcs, stranger):
         s.bind(("127.0.0.1", 0))

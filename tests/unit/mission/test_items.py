@@ -4,7 +4,7 @@ References: MAVLink common.xml (NAV_WAYPOINT 16 param1 hold / param4 yaw, NAV_TA
 NAV_LAND 21, NAV_DELAY 93, DO_CHANGE_SPEED 178; x/y degE7 in *_INT frames), PX4_NOTES
 (global frames only; exactly one current = 1), pymap3d.enu2geodetic as an independent
 route to lat/lon, and the PX4-like acceptance rules the mock implements
-(``sitl_mock.mission_server.check_item``). Tolerances: degE7 is 1.1 cm of latitude, so a
+(``sitl_mock.px4.mission_server.check_item``). Tolerances: degE7 is 1.1 cm of latitude, so a
 position comes back within 1 cm; times are encoded to come back exactly (1 ms grid).
 """
 
@@ -19,7 +19,7 @@ import pytest
 from mission.items import ItemsError, Schedule, items_to_schedule, mission_items, schedule_to_items
 from mission.messages import MavCmd, MavFrame, MissionItemInt, f32
 from mission.model import Hop, Pose, load_mission
-from sitl_mock.mission_server import MissionItem, MissionResult, check_item
+from sitl_mock.px4.mission_server import MissionItem, MissionResult, check_item
 
 REPO = Path(__file__).resolve().parents[3]
 MISSIONS = [load_mission(REPO / "missions" / n) for n in ("aerial_filming.yaml", "headon_2.yaml")]

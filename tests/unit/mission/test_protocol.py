@@ -2,7 +2,7 @@
 
 References: the MAVLink mission-protocol description and PX4_NOTES.md "Mission protocol"
 (message order, ACK semantics, COUNT 0 clears, timeouts/retries), and, as an
-independent vehicle side, the mock team's PX4-like ``sitl_mock.mission_server`` driven
+independent vehicle side, the mock team's PX4-like ``sitl_mock.px4.mission_server`` driven
 in-process over the real pymavlink codec (bytes packed and parsed with CRC). Times are
 exact: the fake clock advances in fixed steps, so a timeout after N retries happens at
 a computable instant (tolerance: one clock step).
@@ -27,7 +27,7 @@ from mission.messages import (  # noqa: E402
 from mission.protocol import (  # noqa: E402
     PX4_TIMING, Clear, Download, Finished, Outcome, Output, Progress, ProtocolConfig, Upload,
 )
-from sitl_mock.mission_server import MissionServer  # noqa: E402
+from sitl_mock.px4.mission_server import MissionServer  # noqa: E402
 
 DT_S = 0.01   # fake clock step; every timing assertion is exact to one step
 FAST = ProtocolConfig(retry_timeout_s=0.25, max_retries=3)

@@ -28,9 +28,10 @@ from companion.link.wire import (
     MODE_TAKEOFF,
     Px4Mode,
 )
-from sitl_mock.autopilot import ARM_DENIED_TEXT, Autopilot, ControlKind, LandedState, VehicleView
-from sitl_mock.link import MAV, Codec
-from sitl_mock.navigator import Navigator, return_height_m
+from sitl_mock.px4.autopilot import ARM_DENIED_TEXT, Autopilot, LandedState, VehicleView
+from sitl_mock.flight_controller.setpoint import ControlKind
+from sitl_mock.io.link import MAV, Codec
+from sitl_mock.px4.navigator import Navigator, return_height_m
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
 NAN = float("nan")
@@ -676,7 +677,7 @@ def test_commander_modules_do_no_io():
     """STYLE "pure core, thin shells": the commander, navigator, offboard input, lockstep
     bookkeeping, telemetry builder and world import nothing that does I/O or reads the
     wall clock (sockets, select, time, threads, processes); sockets and pacing live in
-    link.py, runner.py and clock.py."""
+    io/link.py, io/runner.py and base/clock.py."""
     import ast
     from pathlib import Path
 
@@ -685,7 +686,7 @@ def test_commander_modules_do_no_io():
     forbidden = {"socket", "select", "selectors", "time", "threading", "subprocess", "asyncio",
                  "multiprocessing", "signal"}
     root = Path(sitl_mock.__file__).parent
-    for name in ("autopilot", "navigator", "offboard_input", "lockstep", "telemetry", "world"):
+    for name in ("px4/autopilot", "px4/navigator", "px4/offboard_input", "io/lockstep", "px4/telemetry", "world"):
         tree = ast.parse((root / f"{name}.py").read_text())
         imported = set()
         for node in ast.walk(tree):
@@ -693,7 +694,7 @@ def test_commander_modules_do_no_io():
                 imported |= {a.name.split(".")[0] for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.module:
                 imported.add(node.module.split(".")[0])
-                if node.module in ("sitl_mock.runner", "sitl_mock.cli"):
+                if node.module in ("sitl_mock.io.runner", "sitl_mock.cli"):
                     imported.add("shell")
         bad = imported & (forbidden | {"shell"})
         assert not bad, f"sitl_mock/{name}.py imports {sorted(bad)}"
@@ -707,7 +708,7 @@ def test_navigator_flies_mission_items_in_order_with_hold():
     import pymap3d
 
     from companion.link.wire import MODE_MISSION
-    from sitl_mock.mission_items import MissionItem as Item  # what the mission server stores
+    from sitl_mock.px4.mission_items import MissionItem as Item  # what the mission server stores
 
     lat0, lon0, h0 = DEFAULT_ORIGIN_LLA
     lat1, lon1, _ = pymap3d.ned2geodetic(10.0, 0.0, -5.0, lat0, lon0, h0)
@@ -767,7 +768,7 @@ def test_autopilot_capabilities_may_be_broadcast():
 
 
 def _with_mission(n_items: int = 2) -> Autopilot:
-    from sitl_mock.mission_items import MissionItem as Item
+    from sitl_mock.px4.mission_items import MissionItem as Item
 
     items = tuple(Item(k, 6, 16, int(k == 0), 1, 0.0, 1.0, 0.0, NAN, 473_977_420, 85_455_940, 5.0)
                   for k in range(n_items))

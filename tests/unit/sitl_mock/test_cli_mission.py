@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from mission.model import load_mission
-from sitl_mock.autopilot import ControlCommand, ControlKind
+from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
 from sitl_mock.cli import CliError, parse_args
-from sitl_mock.clock import TICK_US
-from sitl_mock.truthlog import HEADER
+from sitl_mock.base.clock import TICK_US
+from sitl_mock.io.truthlog import HEADER
 from sitl_mock.world import World
 
 MISSION = Path(__file__).parent / "data" / "two_airframes.yaml"

@@ -1,4 +1,4 @@
-"""sitl_mock.collision: pairwise distances (scipy), closest approach between samples
+"""sitl_mock.plant.collision: pairwise distances (scipy), closest approach between samples
 (closed form), contact events and minimum separation."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from sitl_mock import collision as col
+from sitl_mock.plant import collision as col
 
 
 def test_pairwise_distances_match_scipy() -> None:

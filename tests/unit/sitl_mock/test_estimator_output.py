@@ -4,7 +4,7 @@ frame about each vehicle's spawn point, and how both are chosen.
 References:
 - A first-order Gauss-Markov process e' = -e / tau + w of stationary std sigma has
   variance sigma^2 and autocorrelation exp(-|lag| / tau) (its exact discretisation,
-  sitl_mock.sensors); checked on the statistics of a long run, not on the formula.
+  sitl_mock.plant.sensors); checked on the statistics of a long run, not on the formula.
 - PX4 SITL multi-vehicle: each instance's EKF origin is where it booted (GPS_GLOBAL_ORIGIN,
   PX4 src/modules/mavlink/streams/GPS_GLOBAL_ORIGIN.hpp sends ref_lat/ref_lon/ref_alt
   of vehicle_local_position); LOCAL_POSITION_NED, HOME_POSITION's x/y/z and POSITION_TARGET_
@@ -26,16 +26,10 @@ from harness.vehicle import DECODED_IDS
 from mission.model import parse_mission
 from mission.source import MissionError
 from sitl_mock.cli import CliError, parse_args
-from sitl_mock.link import MAV
-from sitl_mock.sensors import SensorNoise, SensorSuite
-from sitl_mock.telemetry import (
-    ONBOARD_RATES_HZ,
-    EstimatorOrigin,
-    PositionSetpointSample,
-    Telemetry,
-    TelemetrySample,
-    VehicleStatus,
-)
+from sitl_mock.io.link import MAV
+from sitl_mock.plant.sensors import SensorNoise, SensorSuite
+from sitl_mock.px4.telemetry import ONBOARD_RATES_HZ, Telemetry, VehicleStatus
+from sitl_mock.samples import EstimatorOrigin, PositionSetpointSample, TelemetrySample
 from sitl_mock.world import World, WorldConfig
 
 REPO = Path(__file__).resolve().parents[3]
@@ -158,7 +152,7 @@ def test_estimator_origin_is_the_spawn_point_and_local_frames_follow_it():
 def test_offboard_local_target_is_about_the_vehicles_origin():
     """A LOCAL_NED position target (1, 2, -3) sent to the vehicle spawned at (6, -3, 0) is
     flown at world (7, -1, -3) (PX4: the setpoint is in the vehicle's local frame)."""
-    from sitl_mock.offboard_input import OffboardInput
+    from sitl_mock.px4.offboard_input import OffboardInput
 
     off = OffboardInput(2, 1, (6.0, -3.0, 0.0))
     msg = MAV.MAVLink_set_position_target_local_ned_message(0, 2, 1, MAV.MAV_FRAME_LOCAL_NED, 0x0DF8,

@@ -13,18 +13,9 @@ import random
 
 import pytest
 
-from sitl_mock.link import MAV, Codec, crc_mcrf4xx, decode_frame, encode_frame
-from sitl_mock.telemetry import (
-    GCS_RATES_HZ,
-    ONBOARD_RATES_HZ,
-    AttitudeSetpoint,
-    EstimatorHealth,
-    EstimatorOrigin,
-    PositionSetpointSample,
-    Telemetry,
-    TelemetrySample,
-    VehicleStatus,
-)
+from sitl_mock.io.link import MAV, Codec, crc_mcrf4xx, decode_frame, encode_frame, frame_parts
+from sitl_mock.px4.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, VehicleStatus
+from sitl_mock.samples import AttitudeSetpoint, EstimatorHealth, EstimatorOrigin, PositionSetpointSample, TelemetrySample
 
 _INT_RANGES = {
     "uint8_t": (0, 0xFF), "int8_t": (-0x80, 0x7F), "uint16_t": (0, 0xFFFF),
@@ -85,6 +76,24 @@ def test_every_dialect_message_without_strings_packs_identically(zero_tail: bool
             mav.seq = seq
             ref = msg.pack(mav)
             assert encode_frame(msg, seq, sysid, compid) == ref, cls.msgname
+
+
+def test_a_run_of_frames_equals_pymavlink_packing_each_in_turn():
+    """Codec.encode_many_parts (one call per tick's messages) against pymavlink's pack of each
+    message with its own sequence number, across the 255 -> 0 wrap."""
+    types = _covered_types()
+    rng = random.Random(5)
+    msgs = [_random_message(rng.choice(types), rng, bool(rng.randrange(2))) for _ in range(300)]
+    codec, ref = Codec(7, compid=1), MAV.MAVLink(None, srcSystem=7, srcComponent=1)
+    codec.mav.seq = ref.seq = 200
+    out = codec.encode_many_parts([frame_parts(m) for m in msgs])
+    frames = []
+    for m in msgs:  # pymavlink's pack leaves the sequence to its send(): advance it here
+        frames.append(m.pack(ref))
+        ref.seq = (ref.seq + 1) & 0xFF
+    assert out == b"".join(frames)
+    assert codec.mav.seq == ref.seq == (200 + 300) % 256
+    assert codec.stats.sent == 300
 
 
 def test_string_messages_fall_back_to_pymavlink():

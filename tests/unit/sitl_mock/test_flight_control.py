@@ -1,4 +1,4 @@
-"""sitl_mock.flight_control: attitude law (PX4 closed forms), mixer exactness and
+"""sitl_mock.flight_controller.position_control: attitude law (PX4 closed forms), mixer exactness and
 priorities, closed-loop attitude steps, position hold and the MPC_THR_HOVER contract."""
 
 from __future__ import annotations
@@ -11,8 +11,9 @@ from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
 
 from companion.units import G0_M_S2
-from sitl_mock import flight_control as fc, physics as ph
-from sitl_mock.params import Aero, PhysicsConfig
+from sitl_mock.flight_controller import position_control as fc
+from sitl_mock.plant import physics as ph
+from sitl_mock.plant.airframe import Aero, PhysicsConfig
 
 GAINS = fc.FlightControlConfig()
 CFG = PhysicsConfig(aero=Aero(ground_effect=False))

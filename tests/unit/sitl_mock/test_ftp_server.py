@@ -1,4 +1,4 @@
-"""MAVLink FTP refused as a vehicle without files refuses it (sitl_mock.ftp_server).
+"""MAVLink FTP refused as a vehicle without files refuses it (sitl_mock.px4.ftp_server).
 
 Reference: the MAVLink FTP spec (mavlink.io "File Transfer Protocol": header seq u16,
 session, opcode, size, req_opcode, burst_complete, padding, offset u32; a response's seq is
@@ -13,8 +13,8 @@ import struct
 
 import pytest
 
-from sitl_mock.ftp_server import ftp_reply
-from sitl_mock.link import MAV, Codec
+from sitl_mock.px4.ftp_server import ftp_reply
+from sitl_mock.io.link import MAV, Codec
 
 HEADER = struct.Struct("<HBBBBBBI")
 

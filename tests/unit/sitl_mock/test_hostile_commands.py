@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from sitl_mock.autopilot import Autopilot, VehicleView
-from sitl_mock.link import MAV, Codec
-from sitl_mock.mission_server import MissionServer
-from sitl_mock.navigator import Navigator
+from sitl_mock.px4.autopilot import Autopilot, VehicleView
+from sitl_mock.io.link import MAV, Codec
+from sitl_mock.px4.mission_server import MissionServer
+from sitl_mock.px4.navigator import Navigator
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
 NAN, INF = math.nan, math.inf

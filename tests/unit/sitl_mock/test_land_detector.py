@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 
 from companion.link.wire import MODE_OFFBOARD
-from sitl_mock.autopilot import Autopilot, ControlKind, VehicleView
-from sitl_mock.land_detector import LandInput, MulticopterLandDetector
-from sitl_mock.link import MAV, Codec
-from sitl_mock.navigator import Navigator
+from sitl_mock.px4.autopilot import Autopilot, VehicleView
+from sitl_mock.flight_controller.setpoint import ControlKind
+from sitl_mock.px4.land_detector import LandInput, MulticopterLandDetector
+from sitl_mock.io.link import MAV, Codec
+from sitl_mock.px4.navigator import Navigator
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
 TICK_S = 0.02

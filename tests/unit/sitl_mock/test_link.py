@@ -12,7 +12,7 @@ import socket
 import time
 
 from companion.link.signing import signing_timestamp
-from sitl_mock.link import MAV, Codec, UdpLink
+from sitl_mock.io.link import MAV, Codec, UdpLink
 
 
 def heartbeat(sysid: int = 245, compid: int = 190) -> bytes:

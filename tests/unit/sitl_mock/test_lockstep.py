@@ -7,7 +7,7 @@ dropped until they answer a tick again; other senders never hold the clock.
 
 from __future__ import annotations
 
-from sitl_mock.lockstep import LockstepTracker
+from sitl_mock.io.lockstep import LockstepTracker
 
 
 def test_registration_needs_the_latest_tick_stamp():

@@ -13,12 +13,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from companion.units import G0_M_S2
-from sitl_mock.autopilot import ControlCommand, ControlKind
-from sitl_mock.disturbance import DisturbanceEvent
-from sitl_mock.params import PhysicsConfig
-from sitl_mock.sensors import SensorNoise
-from sitl_mock.truthlog import HEADER
-from sitl_mock.wind import WindConfig
+from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.plant.disturbance import DisturbanceEvent
+from sitl_mock.plant.airframe import PhysicsConfig
+from sitl_mock.plant.sensors import SensorNoise
+from sitl_mock.io.truthlog import HEADER
+from sitl_mock.plant.wind import WindConfig
 from sitl_mock.world import World, WorldConfig
 
 OFF = ControlCommand(ControlKind.OFF)

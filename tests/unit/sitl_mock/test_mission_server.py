@@ -15,7 +15,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_mock.mission_server import (
+from sitl_mock.px4.mission_server import (
     MissionItem,
     MissionResult,
     MissionServer,
@@ -499,7 +499,7 @@ def test_global_frame_follows_the_message_kind_as_px4():
 
 @pytest.mark.parametrize("yaw_deg", [-90.0, -45.5, 0.0, 90.0, 359.9, 725.0])
 def test_stored_like_px4_wraps_yaw_and_drops_params(yaw_deg):
-    from sitl_mock.mission_server import stored_like_px4
+    from sitl_mock.px4.mission_server import stored_like_px4
     item = MissionItem(0, 3, NAV_WAYPOINT, 1, 1, 2.0, 0.5, 7.0, yaw_deg, 1, 2, 10.0)
     got = stored_like_px4(item)
     # reference: the same wrap in float64; float32 radians<->degrees costs < 1e-4 deg at 360

@@ -16,7 +16,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_mock.param_server import (
+from sitl_mock.px4.param_server import (
     ParamOverrideError,
     ParamServer,
     ParamServerConfig,
@@ -27,7 +27,7 @@ from sitl_mock.param_server import (
     raw_param_value,
     wire_float_to_int32,
 )
-from sitl_mock.px4_params import PX4_PARAMS, ParamType
+from sitl_mock.px4.params import PX4_PARAMS, ParamType
 
 INT32, REAL32 = 6, 9
 
@@ -259,7 +259,7 @@ def test_set_non_finite_float_is_refused():
     (b"NAV_RCL_ACT", int32_to_wire_float(2**31 - 1), INT32),
 ])
 def test_set_out_of_range_or_non_finite_is_refused_and_changes_nothing(name, value, ptype):
-    """Reference: PX4's parameter metadata ranges (sitl_mock.px4_params); MAVLink's
+    """Reference: PX4's parameter metadata ranges (sitl_mock.px4.params); MAVLink's
     PARAM_ERROR with MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE, then the unchanged value echoed."""
     server = ParamServer()
     seen = []

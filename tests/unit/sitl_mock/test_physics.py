@@ -1,4 +1,4 @@
-"""sitl_mock.physics against closed forms and scipy (frames, free fall, hover, rotation,
+"""sitl_mock.plant.physics against closed forms and scipy (frames, free fall, hover, rotation,
 motor lag, drag, ground contact)."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from companion.units import G0_M_S2
-from sitl_mock import aero, physics as ph
-from sitl_mock.params import Aero, Airframe, PhysicsConfig
+from sitl_mock.plant import aero, physics as ph
+from sitl_mock.plant.airframe import Aero, Airframe, PhysicsConfig
 
 Z3 = np.zeros((1, 3))
 NO_DRAG = Aero(parasitic_cd_area_m2=0.0, rotor_drag_per_mass_1_s=(0.0, 0.0, 0.0), ground_effect=False)

@@ -1,4 +1,4 @@
-"""sitl_mock.disturbance profiles (closed forms) and the applied wrench in the physics."""
+"""sitl_mock.plant.disturbance profiles (closed forms) and the applied wrench in the physics."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from sitl_mock import physics as ph
-from sitl_mock.disturbance import DisturbanceEvent, DisturbanceSchedule, Profile
-from sitl_mock.params import Aero, PhysicsConfig
+from sitl_mock.plant import physics as ph
+from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule, Profile
+from sitl_mock.plant.airframe import Aero, PhysicsConfig
 
 
 def test_profiles_closed_form() -> None:

@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from sitl_mock import flight_control as fc, inner_loop as il, kernels, physics as ph
-from sitl_mock._jit import HAVE_JIT
-from sitl_mock.params import Aero, PhysicsConfig
+from sitl_mock.flight_controller import position_control as fc, inner_loop as il
+from sitl_mock.base import kernels
+from sitl_mock.plant import physics as ph
+from sitl_mock.base.jit import HAVE_JIT
+from sitl_mock.plant.airframe import Aero, PhysicsConfig
 
 FIELDS = ("pos_ned_m", "vel_ned_m_s", "quat_wxyz", "omega_frd_rad_s", "rotor_thrust_n")
 
@@ -146,7 +148,7 @@ def test_warm_up_runs_every_kernel() -> None:
 def test_same_seed_same_flight_through_wind_and_sensors() -> None:
     """Reproducibility: the whole chain (Dryden wind, sensors, position + inner loops,
     physics) run twice with one seed gives identical arrays; another seed differs."""
-    from sitl_mock import sensors, wind
+    from sitl_mock.plant import sensors, wind
 
     def fly(seed: int) -> np.ndarray:
         rng = np.random.default_rng(seed)

@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from sitl_mock import _jit, flight_control as fc, inner_loop as il, kernels, physics as ph
-from sitl_mock.params import PhysicsConfig
+from sitl_mock.base import jit as _jit, kernels
+from sitl_mock.flight_controller import position_control as fc, inner_loop as il
+from sitl_mock.plant import physics as ph
+from sitl_mock.plant.airframe import PhysicsConfig
 
 
 def _states(n: int, seed: int) -> ph.BodyStates:
@@ -84,8 +86,8 @@ def test_the_implementation_is_a_parameter_and_its_default_is_logged(caplog, mon
     assert _jit.use_compiled(True) is True
     assert _jit.use_compiled(False) is False
     monkeypatch.setattr(_jit, "_logged", False)
-    with caplog.at_level(logging.INFO, logger="sitl_mock.kernels"):
+    with caplog.at_level(logging.INFO, logger="sitl_mock.base.kernels"):
         assert _jit.use_compiled(None) is _jit.HAVE_JIT
         _jit.use_compiled(None)
-    lines = [r.getMessage() for r in caplog.records if r.name == "sitl_mock.kernels"]
+    lines = [r.getMessage() for r in caplog.records if r.name == "sitl_mock.base.kernels"]
     assert len(lines) == 1 and lines[0].startswith("hot loops: ")

@@ -1,4 +1,4 @@
-"""sitl_mock.sensors: noise statistics against chi-square intervals, bias random walk,
+"""sitl_mock.plant.sensors: noise statistics against chi-square intervals, bias random walk,
 noise-off truth, reproducibility."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from scipy import stats
 from scipy.spatial.transform import Rotation
 
 from companion.units import RAD_PER_DEG
-from sitl_mock import physics as ph, sensors
+from sitl_mock.plant import physics as ph, sensors
 
 NOISE = sensors.SensorNoise()
 

@@ -14,16 +14,10 @@ from dataclasses import replace
 
 import pytest
 
-from sitl_mock.clock import TICK_US
-from sitl_mock.link import MAV, Codec
-from sitl_mock.telemetry import (
-    ONBOARD_RATES_HZ,
-    SENSORS_PRESENT,
-    Telemetry,
-    TelemetrySample,
-    VehicleStatus,
-    timesync_reply,
-)
+from sitl_mock.base.clock import TICK_US
+from sitl_mock.io.link import MAV, Codec
+from sitl_mock.px4.telemetry import ONBOARD_RATES_HZ, SENSORS_PRESENT, Telemetry, VehicleStatus, timesync_reply
+from sitl_mock.samples import TelemetrySample
 
 MINUTE_TICKS = 60_000_000 // TICK_US
 
@@ -210,8 +204,8 @@ def test_world_publishes_body_velocity_from_its_attitude():
     import numpy as np
     from scipy.spatial.transform import Rotation
 
-    from sitl_mock.physics import BodyStates
-    from sitl_mock.sensors import SensorNoise
+    from sitl_mock.plant.physics import BodyStates
+    from sitl_mock.plant.sensors import SensorNoise
     from sitl_mock.world import World, WorldConfig
 
     w = World(WorldConfig(1, noise=SensorNoise(enabled=False)), [0.5])

@@ -2,7 +2,7 @@
 
 Fixture ``data/trajectory_pre_restructure.npz`` was recorded at commit 121d575 (before
 the kernels' constants became typed records and the rotation helpers moved to
-sitl_mock.rotation) by running ``_fly(compiled=True)`` and ``_fly_world()`` below on that
+sitl_mock.base.rotation) by running ``_fly(compiled=True)`` and ``_fly_world()`` below on that
 code and keeping every 5th tick (20 rows of each 2 s run):
 
     plant: 4 vehicles, position loop (50 Hz) + inner loop (500 Hz physics, attitude at
@@ -26,10 +26,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sitl_mock import flight_control as fc, inner_loop as il, physics as ph
-from sitl_mock.disturbance import DisturbanceEvent, DisturbanceSchedule
-from sitl_mock.params import PhysicsConfig
-from sitl_mock.wind import DrydenTurbulence, WindConfig, WindField
+from sitl_mock.flight_controller import position_control as fc, inner_loop as il
+from sitl_mock.plant import physics as ph
+from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule
+from sitl_mock.plant.airframe import PhysicsConfig
+from sitl_mock.plant.wind import DrydenTurbulence, WindConfig, WindField
 
 FIXTURE = Path(__file__).parent / "data" / "trajectory_pre_restructure.npz"
 N = 4
@@ -72,7 +73,7 @@ def _fly(compiled: bool) -> np.ndarray:
 
 
 def _fly_world() -> np.ndarray:
-    from sitl_mock.autopilot import ControlCommand, ControlKind
+    from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
     from sitl_mock.world import World, WorldConfig
 
     w = World(WorldConfig(3, seed=4, wind=WindConfig(mean_ned_m_s=(1.0, 0.0, 0.0),

@@ -14,8 +14,8 @@ from decimal import Decimal
 import numpy as np
 import pytest
 
-from sitl_mock.autopilot import ControlCommand, ControlKind
-from sitl_mock.clock import (
+from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.base.clock import (
     TICK_US,
     UTC_EPOCH_MAX_S,
     ClockError,
@@ -23,9 +23,9 @@ from sitl_mock.clock import (
     parse_utc_epoch,
     us_to_seconds_text,
 )
-from sitl_mock.link import MAV, Codec
-from sitl_mock.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, VehicleStatus
-from sitl_mock.sensors import SensorNoise
+from sitl_mock.io.link import MAV, Codec
+from sitl_mock.px4.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, VehicleStatus
+from sitl_mock.plant.sensors import SensorNoise
 from sitl_mock.world import World, WorldConfig, WorldError
 
 SYSTEM_TIME = MAV.MAVLINK_MSG_ID_SYSTEM_TIME

@@ -1,4 +1,4 @@
-"""sitl_mock.wind: 1-cos gust closed form and peak; Dryden variance, correlation and
+"""sitl_mock.plant.wind: 1-cos gust closed form and peak; Dryden variance, correlation and
 reproducibility."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from sitl_mock.wind import DrydenTurbulence, Gust, WindConfig, WindField, shaping_filter
+from sitl_mock.plant.wind import DrydenTurbulence, Gust, WindConfig, WindField, shaping_filter
 
 
 def test_gust_has_configured_peak_and_one_minus_cos_shape() -> None:

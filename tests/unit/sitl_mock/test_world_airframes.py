@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from companion.units import G0_M_S2
-from sitl_mock import aero
-from sitl_mock.autopilot import ControlCommand, ControlKind
-from sitl_mock.disturbance import DisturbanceEvent
-from sitl_mock.params import Airframe, PhysicsConfig
-from sitl_mock.sensors import SensorNoise
+from sitl_mock.plant import aero
+from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.plant.disturbance import DisturbanceEvent
+from sitl_mock.plant.airframe import Airframe, PhysicsConfig
+from sitl_mock.plant.sensors import SensorNoise
 from sitl_mock.world import World, WorldConfig, WorldError
 
 LIGHT = Airframe(mass_kg=1.0, inertia_diag_kg_m2=(0.01, 0.012, 0.02), diagonal_m=0.35)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import struct
 from typing import Any
 
-from sitl_mock.link import MAV
+from pymavlink.dialects.v20 import common as MAV
 
 OP_TERMINATE_SESSION = 1
 OP_RESET_SESSIONS = 2

@@ -22,12 +22,12 @@ new state: R^T (a - g e_z); (0, 0, -g) for a vehicle resting level on the ground
 
 Implementations: ``step_numpy`` (vectorized numpy, the reference) and ``step_compiled``
 (``kernels.physics_kernel``, compiled by numba when installed); ``step`` takes the choice
-as its ``compiled`` parameter (default: compiled when numba is installed, sitl_mock._jit).
+as its ``compiled`` parameter (default: compiled when numba is installed, sitl_mock.base.jit).
 They agree to 1e-12 (tests/unit/sitl_mock/test_physics_kernels.py).
 For a whole control tick with the inner flight control use ``inner_loop.run_inner_loop``.
 
 The constants of a step (``plant_constants``) are built once per airframe and dt by the
-caller and handed in. The quaternion helpers live in ``sitl_mock.rotation`` (re-exported
+caller and handed in. The quaternion helpers live in ``sitl_mock.base.rotation`` (re-exported
 here).
 """
 
@@ -37,11 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sitl_mock import aero, kernels, rotors
-from sitl_mock._jit import HAVE_JIT, use_compiled
-from sitl_mock.arrays import as_c
-from sitl_mock.params import PhysicsConfig
-from sitl_mock.rotation import (  # noqa: F401 - the plant's rotation helpers, re-exported
+from sitl_mock.base import kernels
+from sitl_mock.base.arrays import as_c
+from sitl_mock.base.jit import HAVE_JIT, use_compiled
+from sitl_mock.base.rotation import (  # noqa: F401 - the plant's rotation helpers, re-exported
     DCM_COEFFS,
     quat_conj,
     quat_exp,
@@ -53,6 +52,8 @@ from sitl_mock.rotation import (  # noqa: F401 - the plant's rotation helpers, r
     quat_yaw_rad,
     rotation_to_quat_wxyz,
 )
+from sitl_mock.plant import aero, rotors
+from sitl_mock.plant.airframe import PhysicsConfig
 
 __all__ = ["HAVE_JIT", "BodyStates", "PhysicsError", "PlantConstants", "plant_constants", "step",
            "step_numpy", "step_compiled", "DCM_COEFFS", "quat_conj", "quat_exp", "quat_from_yaw",
@@ -285,7 +286,7 @@ def step(
     (N, 3) or (3,) external torque (FRD). Returns (new states, specific force (N, 3) FRD
     [m/s^2]). ``constants``: ``plant_constants(config, dt_s)`` built once by the caller
     (else built here). ``compiled``: True the kernel, False vectorized numpy, None the
-    default (``sitl_mock._jit.use_compiled``); both compute the same step (tested to 1e-12).
+    default (``sitl_mock.base.jit.use_compiled``); both compute the same step (tested to 1e-12).
     """
     stepper = step_compiled if use_compiled(compiled) else step_numpy
     return stepper(states, motor_cmd, wind_ned_m_s, fdist_ned_n, tdist_frd_nm, config, dt_s,

@@ -5,7 +5,7 @@
 in PX4's ``src/modules/mavlink/mavlink_mission.cpp``): the frames and commands it knows
 and the MISSION_ACK result it answers otherwise. :func:`stored_like_px4` is what PX4
 hands back on download after storing an item (``format_mavlink_mission_item``).
-Used by :mod:`sitl_mock.mission_server`, which re-exports these names.
+Used by :mod:`sitl_mock.px4.mission_server`, which re-exports these names.
 """
 
 from __future__ import annotations

@@ -20,11 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sitl_mock import flight_control as fc
-from sitl_mock import kernels, physics
-from sitl_mock._jit import use_compiled
-from sitl_mock.arrays import as_c
-from sitl_mock.params import PhysicsConfig
+from sitl_mock.base import kernels
+from sitl_mock.base.arrays import as_c
+from sitl_mock.base.jit import use_compiled
+from sitl_mock.flight_controller import position_control as fc
+from sitl_mock.plant import physics
+from sitl_mock.plant.airframe import PhysicsConfig
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,7 @@ class InnerLoop:
 
     ``physics_cfg`` and ``gains`` at physics step ``dt_s`` [s], ``substeps`` steps per
     tick, the attitude loop every ``att_every`` steps. ``compiled``: True the compiled
-    kernels, False the numpy reference, None the default (``sitl_mock._jit.use_compiled``:
+    kernels, False the numpy reference, None the default (``sitl_mock.base.jit.use_compiled``:
     compiled when numba is installed; True without numba runs the kernels as plain Python).
     """
 

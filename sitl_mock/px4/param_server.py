@@ -62,7 +62,7 @@ from typing import Any, Callable, Hashable, Iterable, Mapping
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_mock.px4_params import PX4_PARAMS, ParamDef, ParamType, sorted_names
+from sitl_mock.px4.params import PX4_PARAMS, ParamDef, ParamType, sorted_names
 
 ParamValue = float | int
 ParamCallback = Callable[[str, ParamValue], None]
@@ -252,6 +252,12 @@ class ParamServer:
         """Current value (int for INT32, float for FLOAT)."""
         self.definition(name)
         return self._values[name]
+
+    def value_or(self, name: str, default: float) -> float:
+        """Current value of ``name`` as a float, ``default`` when the table lacks it (the
+        commander's lookups, several per vehicle per tick: one dict read)."""
+        value = self._values.get(name)
+        return default if value is None else float(value)
 
     def get_float(self, name: str) -> float:
         """Current value of a FLOAT parameter; ParamValueError if it is INT32."""

@@ -1,5 +1,5 @@
 """Which implementation of the mock's hot loops runs: the compiled kernels
-(``sitl_mock.kernels``, numba) or the vectorized numpy references.
+(``sitl_mock.base.kernels``, numba) or the vectorized numpy references.
 
 The choice is a parameter of each entry point (``compiled=`` of ``physics.step``,
 ``flight_control.position_control``, ``inner_loop.InnerLoop`` / ``run_inner_loop``,
@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import logging
 
-from sitl_mock.kernels import COMPILED
+from sitl_mock.base.kernels import COMPILED
 
 HAVE_JIT = COMPILED
 """numba is installed and the kernels are compiled (the default implementation)."""
 
-_log = logging.getLogger("sitl_mock.kernels")
+_log = logging.getLogger("sitl_mock.base.kernels")
 _logged = False
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sitl_mock.params import Aero, Airframe
+from sitl_mock.plant.airframe import Aero, Airframe
 
 _ONES3 = np.ones(3)
 

@@ -36,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.units import RAD_PER_DEG
-from sitl_mock.clock import TICK_US
-from sitl_mock.physics import quat_exp, quat_mul
+from sitl_mock.base.clock import TICK_US
+from sitl_mock.plant.physics import quat_exp, quat_mul
 
 
 @dataclass(frozen=True)

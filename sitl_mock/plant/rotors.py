@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from sitl_mock.params import Airframe
+from sitl_mock.plant.airframe import Airframe
 
 
 def lag_gains(airframe: Airframe, dt_s: float) -> tuple[float, float]:

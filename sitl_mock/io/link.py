@@ -112,13 +112,27 @@ def frame_parts(msg: Any) -> FrameParts | None:
     return msgid, crc_extra, packer.pack(*getter(msg)).rstrip(b"\0") or b"\0"  # >= 1 byte
 
 
+def frames_from_parts(parts: Iterable[FrameParts], seq: int, sysid: int, compid: int) -> bytes:
+    """The unsigned MAVLink 2 frames of ``parts``, concatenated, from (sysid, compid) with
+    sequence numbers ``seq``, ``seq + 1``, ... (mod 256).
+
+    One loop over a tick's messages: the header and the CRC (``crc_mcrf4xx`` written out,
+    register 0xFFFF reflected is 0xFFFF) are built inline, since this runs for every frame
+    every vehicle sends."""
+    header_pack, crc_pack, rev, crc_hqx = _HEADER_V2.pack, _CRC.pack, _REV8, binascii.crc_hqx
+    out = []
+    for msgid, crc_extra, payload in parts:
+        body = header_pack(_MAGIC_V2, len(payload), 0, 0, seq, sysid, compid, msgid & 0xFFFF,
+                           msgid >> 16)[1:] + payload
+        r = crc_hqx((body + crc_extra).translate(rev), 0xFFFF)
+        out.append(b"\xfd" + body + crc_pack((rev[r & 0xFF] << 8) | rev[r >> 8]))
+        seq = (seq + 1) & 0xFF
+    return b"".join(out)
+
+
 def frame_from_parts(parts: FrameParts, seq: int, sysid: int, compid: int) -> bytes:
     """The unsigned MAVLink 2 frame of ``parts`` from (sysid, compid) with sequence ``seq``."""
-    msgid, crc_extra, payload = parts
-    header = _HEADER_V2.pack(_MAGIC_V2, len(payload), 0, 0, seq, sysid, compid, msgid & 0xFFFF,
-                             msgid >> 16)
-    body = header[1:] + payload
-    return header[:1] + body + _CRC.pack(crc_mcrf4xx(body + crc_extra))
+    return frames_from_parts((parts,), seq, sysid, compid)
 
 
 def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
@@ -257,11 +271,16 @@ class Codec:
     def encode_parts(self, parts: FrameParts) -> bytes:
         """Frame ``parts`` (:func:`frame_parts`) from this vehicle, unsigned (advances the
         sequence); a signed link packs the message itself (:meth:`encode`)."""
+        return self.encode_many_parts((parts,))
+
+    def encode_many_parts(self, parts: list[FrameParts] | tuple[FrameParts, ...]) -> bytes:
+        """Frames of every item of ``parts``, concatenated in order, unsigned (advances the
+        sequence once per frame)."""
         assert not self.signed, "a signed frame signs its header: encode the message"
         mav = self.mav
-        buf = frame_from_parts(parts, mav.seq, mav.srcSystem, mav.srcComponent)
-        mav.seq = (mav.seq + 1) & 0xFF
-        self.stats.sent += 1
+        buf = frames_from_parts(parts, mav.seq, mav.srcSystem, mav.srcComponent)
+        mav.seq = (mav.seq + len(parts)) & 0xFF
+        self.stats.sent += len(parts)
         return buf
 
     def parse_datagram(self, data: bytes) -> list[Any]:

@@ -30,12 +30,12 @@ Behaviour follows PX4 (PX4_NOTES.md, PX4 Commander):
   no COM_FAIL_ACT_T hold). The mock has no RC, so the stick modes 0 Position,
   1 Altitude, 2 Stabilized become the manual-control-loss action NAV_RCL_ACT (default
   Return), as PX4 does without manual control; 6 Terminate cuts the motors for good.
-- Landed state from PX4's multicopter land detector (sitl_mock.land_detector: thrust,
+- Landed state from PX4's multicopter land detector (sitl_mock.px4.land_detector: thrust,
   commanded descent, motion, staged hysteresis; disarmed counts as landed); with ground
   contact a position-controlled vehicle cuts its thrust, as PX4's position controller
   does; auto-disarm COM_DISARM_LAND s after landing and COM_DISARM_PRFLT s after arming
   without takeoff.
-- AUTO modes are flown by :class:`sitl_mock.navigator.Navigator`.
+- AUTO modes are flown by :class:`sitl_mock.px4.navigator.Navigator`.
 - Parameters out of their range, or infinite where a number is needed, are refused with
   MAV_RESULT_DENIED ("supported but invalid parameters; retrying will not work") and
   change nothing: mode numbers outside 0..255, altitudes outside
@@ -52,6 +52,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
+from pymavlink.dialects.v20 import common as MAV
 
 from companion.link.wire import (
     COMPID_MISSIONPLANNER,
@@ -69,13 +70,13 @@ from companion.link.wire import (
     Px4MainMode,
     Px4Mode,
 )
-from sitl_mock.land_detector import LandInput, MulticopterLandDetector
-from sitl_mock.link import MAV
-from sitl_mock.navigator import Navigator, NavSetpoint
-from sitl_mock.offboard_input import ControlCommand, ControlKind, OffboardInput, yaw_of
-from sitl_mock.rotation import euler_zyx_rad
+from sitl_mock.base.rotation import euler_zyx_rad
+from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.px4.land_detector import LandInput, MulticopterLandDetector
+from sitl_mock.px4.navigator import Navigator, NavSetpoint
+from sitl_mock.px4.offboard_input import OffboardInput, yaw_of
 
-__all__ = ["Autopilot", "ControlCommand", "ControlKind", "LandedState", "VehicleView"]
+__all__ = ["Autopilot", "LandedState", "VehicleView"]
 
 ParamGetter = Callable[[str, float], float]
 """``get(name, default)`` -> current parameter value (the param server's view)."""

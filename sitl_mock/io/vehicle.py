@@ -2,7 +2,7 @@
 
 Routes each decoded message to the piece that owns it: PARAM_* to the parameter
 server, MISSION_* to the mission server, TIMESYNC answered here, MAVLink FTP refused
-with a NAK (sitl_mock.ftp_server), SET_ATTITUDE_TARGET
+with a NAK (sitl_mock.px4.ftp_server), SET_ATTITUDE_TARGET
 to the lockstep tracker and the commander, commands to the commander; replies go back
 on the link the request came from. The commander's STATUSTEXT lines go out on both
 links with the next tick (PX4's mavlink_log reaches every link). What is not addressed
@@ -15,20 +15,14 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-from sitl_mock.autopilot import COMMAND_TYPES, Autopilot, command_target_ok
-from sitl_mock.ftp_server import ftp_reply
-from sitl_mock.link import MAV, UdpLink, frame_parts
-from sitl_mock.lockstep import LockstepTracker
-from sitl_mock.mission_server import MissionServer
-from sitl_mock.param_server import ParamServer, UnknownParamError
-from sitl_mock.telemetry import (
-    LAST_ID,
-    STATUS_IDS,
-    Telemetry,
-    TelemetrySample,
-    VehicleStatus,
-    timesync_reply,
-)
+from sitl_mock.io.link import MAV, FrameParts, UdpLink, frame_parts
+from sitl_mock.io.lockstep import LockstepTracker
+from sitl_mock.px4.autopilot import COMMAND_TYPES, Autopilot, command_target_ok
+from sitl_mock.px4.ftp_server import ftp_reply
+from sitl_mock.px4.mission_server import MissionServer
+from sitl_mock.px4.param_server import ParamServer
+from sitl_mock.px4.telemetry import LAST_ID, STATUS_IDS, Telemetry, VehicleStatus, timesync_reply
+from sitl_mock.samples import TelemetrySample
 
 _OTHER_LINK = {"api": "gcs", "gcs": "api"}
 
@@ -43,12 +37,7 @@ IGNORED_TYPES = frozenset({"HEARTBEAT", "SYSTEM_TIME", "STATUSTEXT", "PING", "RA
 def param_getter(server: ParamServer) -> Callable[[str, float], float]:
     """``get(name, default)`` over the parameter server (default when it lacks ``name``)."""
 
-    def get(name: str, default: float) -> float:
-        try:
-            return float(server.get(name))
-        except UnknownParamError:
-            return default
-    return get
+    return server.value_or
 
 
 class VehicleNode:
@@ -227,18 +216,28 @@ class VehicleNode:
             if st is None and not STATUS_IDS.isdisjoint(ids):
                 st = status()
             parts = [codec.encode(m) for m in extra]
-            for mid in ids:
-                if share:
+            if share:
+                run: list[FrameParts] = []  # consecutive FrameParts, framed in one call
+                for mid in ids:
                     packed = shared.get(mid, _UNPACKED)
                     if packed is _UNPACKED:
                         msg = tel.build(mid, sample, st)
                         packed = None if msg is None else (frame_parts(msg) or msg)
                         if mid not in _PER_LINK:
                             shared[mid] = packed
-                    if packed is not None:  # None: nothing new to send (a setpoint stream without setpoint)
-                        parts.append(codec.encode_parts(packed) if isinstance(packed, tuple)
-                                     else codec.encode(packed))
-                else:
+                    if packed is None:  # nothing new to send (a setpoint stream without setpoint)
+                        continue
+                    if isinstance(packed, tuple):
+                        run.append(packed)
+                        continue
+                    if run:
+                        parts.append(codec.encode_many_parts(run))
+                        run = []
+                    parts.append(codec.encode(packed))
+                if run:
+                    parts.append(codec.encode_many_parts(run))
+            else:
+                for mid in ids:
                     msg = tel.build(mid, sample, st)
                     if msg is not None:
                         parts.append(codec.encode(msg))

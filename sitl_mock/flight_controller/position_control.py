@@ -39,11 +39,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from companion.units import G0_M_S2, RAD_PER_DEG
-from sitl_mock import kernels
-from sitl_mock._jit import use_compiled
-from sitl_mock.arrays import as_c
-from sitl_mock.params import Airframe
-from sitl_mock.rotation import DCM_COEFFS, quat_mul, rotation_to_quat_wxyz
+from sitl_mock.base import kernels
+from sitl_mock.base.arrays import as_c
+from sitl_mock.base.jit import use_compiled
+from sitl_mock.base.rotation import DCM_COEFFS, quat_mul, rotation_to_quat_wxyz
+from sitl_mock.plant.airframe import Airframe
 
 _P1 = np.array([1, 2, 0])
 _P2 = np.array([2, 0, 1])
@@ -452,7 +452,7 @@ def position_control(
     truth): thrust along the vertical is hover_throttle * (g - a_z) / g, so a wrong
     parameter gives a wrong hover thrust until the velocity integral absorbs it.
     ``compiled``: True ``kernels.position_kernel``, False the numpy reference below, None
-    the default (sitl_mock._jit.use_compiled); both agree to 1e-12. ``constants``:
+    the default (sitl_mock.base.jit.use_compiled); both agree to 1e-12. ``constants``:
     ``position_constants(gains, dt_s)`` built once by the caller (kernel path).
     """
     if use_compiled(compiled):

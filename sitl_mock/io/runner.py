@@ -20,16 +20,21 @@ from typing import Any, Callable
 import numpy as np
 
 from companion.link.wire import MODE_MISSION, Px4Mode
-from sitl_mock.autopilot import Autopilot, VehicleView
-from sitl_mock.clock import TICK_US, Pacer, us_to_seconds_text
-from sitl_mock.link import Codec, UdpLink
-from sitl_mock.lockstep import LockstepTracker
-from sitl_mock.navigator import Navigator
-from sitl_mock.param_server import ParamServer
-from sitl_mock.telemetry import GCS_RATES_HZ, ONBOARD_RATES_HZ, Telemetry, VehicleStatus
-from sitl_mock.truthlog import TruthLog
-from sitl_mock.mission_server import MissionServer
-from sitl_mock.vehicle import VehicleNode, param_getter
+from sitl_mock.base.clock import TICK_US, Pacer, us_to_seconds_text
+from sitl_mock.io.link import Codec, UdpLink
+from sitl_mock.io.lockstep import LockstepTracker
+from sitl_mock.io.truthlog import TruthLog
+from sitl_mock.io.vehicle import VehicleNode, param_getter
+from sitl_mock.px4.autopilot import Autopilot, VehicleView
+from sitl_mock.px4.mission_server import MissionServer
+from sitl_mock.px4.navigator import Navigator
+from sitl_mock.px4.param_server import ParamServer
+from sitl_mock.px4.telemetry import (
+    GCS_RATES_HZ,
+    ONBOARD_RATES_HZ,
+    Telemetry,
+    VehicleStatus,
+)
 from sitl_mock.world import World
 
 HOLD_MAX_WALL_S = 30.0
@@ -42,8 +47,8 @@ class SimIOError(OSError):
 def _warm_up(cfg: Any) -> None:
     """Compile or load every kernel the world calls, with the argument types it uses
     (a fresh checkout compiles for seconds; a served link must not stall mid-run)."""
-    from sitl_mock import kernels
-    from sitl_mock.autopilot import ControlCommand, ControlKind
+    from sitl_mock.base import kernels
+    from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
     from sitl_mock.world import WorldConfig
 
     kernels.warm_up()

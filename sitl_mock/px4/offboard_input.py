@@ -22,14 +22,14 @@ PX4 rules (PX4_NOTES "Offboard", "SET_ATTITUDE_TARGET"):
 
 from __future__ import annotations
 
-import enum
 import math
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+from pymavlink.dialects.v20 import common as MAV
+
 from companion.link.wire import AttitudeTargetTypeMask
-from sitl_mock.link import MAV
-from sitl_mock.rotation import yaw_of
+from sitl_mock.base.rotation import yaw_of
+from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
 
 ON_GROUND_MARGIN_M = 0.3
 """A position target less than this above a landed vehicle keeps it on the ground."""
@@ -63,29 +63,8 @@ def _rotate_axes(q_wxyz: Sequence[float], values: Sequence[float], mask: int,
     return (x + w * tx + qy * tz - qz * ty, y + w * ty + qz * tx - qx * tz, z + w * tz + qx * ty - qy * tx)
 
 
-class ControlKind(enum.IntEnum):
-    """What the flight controller tracks this tick."""
-
-    OFF = 0        # disarmed: motors stopped
-    IDLE = 1       # armed on the ground: motors at idle
-    ATTITUDE = 2   # attitude quaternion + collective thrust
-    RATES = 3      # body rates + collective thrust
-    POSITION = 4   # position (+ velocity feed-forward) + yaw
-
-
-@dataclass(frozen=True)
-class ControlCommand:
-    """Setpoint for the vectorized flight controller (NED / FRD, SI)."""
-
-    kind: ControlKind
-    q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-    rates_frd: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    thrust_norm: float = 0.0
-    pos_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    yaw_rad: float = 0.0
-    pos_weight: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    """Per axis: 1 tracks pos_ned, 0 flies vel_ned only (velocity setpoints)."""
+_THROTTLE_OR_THRUST_BODY = int(AttitudeTargetTypeMask.THROTTLE_IGNORE | AttitudeTargetTypeMask.THRUST_BODY_SET)
+_ATTITUDE_IGNORE = int(AttitudeTargetTypeMask.ATTITUDE_IGNORE)
 
 
 class OffboardInput:
@@ -128,14 +107,14 @@ class OffboardInput:
         """SET_ATTITUDE_TARGET; True when taken (and counted as proof of life)."""
         if not self._for_us(msg):
             return False
-        mask = AttitudeTargetTypeMask(msg.type_mask & 0xFF)
-        if mask & AttitudeTargetTypeMask.THROTTLE_IGNORE or mask & AttitudeTargetTypeMask.THRUST_BODY_SET:
+        mask = msg.type_mask & 0xFF  # plain int tests: this runs for every vehicle every tick
+        if mask & _THROTTLE_OR_THRUST_BODY:
             return False
         rates_ignored = (mask & 7) == 7
         rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
         if not (math.isfinite(msg.thrust) and all(math.isfinite(r) for r in rates)):
             return False
-        if mask & AttitudeTargetTypeMask.ATTITUDE_IGNORE:
+        if mask & _ATTITUDE_IGNORE:
             if rates_ignored:
                 return False
             kind = ControlKind.RATES

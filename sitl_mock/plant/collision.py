@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sitl_mock import kernels
-from sitl_mock._jit import use_compiled
+from sitl_mock.base import kernels
+from sitl_mock.base.jit import use_compiled
 
 
 @dataclass(frozen=True)
@@ -96,7 +96,7 @@ def update(state: CollisionState, pos_ned_m: np.ndarray, t_s: float,
     Works on the vector of the N (N - 1) / 2 pairs; the closest approach of each pair over
     the straight-line motion since the previous call is what counts (see module doc).
     ``compiled``: the pair loop in ``kernels.closest_approach_kernel`` (True) or numpy
-    (False); None the default (sitl_mock._jit.use_compiled). Both give the same numbers."""
+    (False); None the default (sitl_mock.base.jit.use_compiled). Both give the same numbers."""
     n = pos_ned_m.shape[0]
     if n < 2:
         return CollisionState(state.min_separation_m, state.min_pair, state.min_time_s,

@@ -21,7 +21,7 @@ link a message came in on, so that retries go back out on that link)::
     server.outcomes                      # recent TransferOutcome records (tests, logs)
 
 The item record, PX4's acceptance rules and its storage normalization live in
-:mod:`sitl_mock.mission_items` (MissionItem, MissionType, MissionResult, check_item,
+:mod:`sitl_mock.px4.mission_items` (MissionItem, MissionType, MissionResult, check_item,
 stored_like_px4), re-exported here.
 
 Behaviour (PX4 ``src/modules/mavlink/mavlink_mission.cpp``; PX4_NOTES "Mission
@@ -69,7 +69,7 @@ from typing import Any, Callable, Hashable, Mapping
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_mock.mission_items import (
+from sitl_mock.px4.mission_items import (
     GLOBAL_FRAMES,
     MissionItem,
     MissionResult,

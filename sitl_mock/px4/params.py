@@ -13,7 +13,7 @@ parameters sorted by name (PX4 generates its table sorted), index 0..count-1; se
 
 Types are PX4's: ``INT32`` (also for PX4's enum/bitmask/boolean parameters, which are
 int32 on the wire) and ``FLOAT`` (REAL32). INT32 values travel bytewise in
-PARAM_VALUE.param_value (see :mod:`sitl_mock.param_server`).
+PARAM_VALUE.param_value (see :mod:`sitl_mock.px4.param_server`).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class ParamDef:
     """One PX4 parameter: wire name (<= 16 chars), type, default, unit and meaning.
 
     ``min``/``max`` are PX4's metadata (what QGroundControl shows); PX4 itself stores
-    out-of-range values sent by PARAM_SET, the mock refuses them (sitl_mock.param_server). ``reboot_required``
+    out-of-range values sent by PARAM_SET, the mock refuses them (sitl_mock.px4.param_server). ``reboot_required``
     marks parameters PX4 only applies at boot (the mock stores them and keeps running
     with the boot value).
     """
