@@ -4,10 +4,12 @@ Turns a mode and the vehicle state into a moving position setpoint (position +
 velocity feed-forward + yaw) for the position controller:
 - AUTO.TAKEOFF: climb at MPC_TKO_SPEED to MIS_TAKEOFF_ALT above home (or the
   command's AMSL altitude), then hold there (the commander switches to AUTO.LOITER).
-- AUTO.LAND: descend at MPC_LAND_SPEED at the entry position until landed.
+- AUTO.LAND (and a mission's or a return's landing): descend at the entry position until
+  landed, at PX4's height-scheduled speed (:func:`land_speed_m_s`: MPC_Z_VEL_MAX_DN above
+  MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2).
 - AUTO.LOITER / POSCTL / ALTCTL: hold the position at mode entry (idle when landed).
 - AUTO.RTL: climb to the return height (:func:`return_height_m`, PX4's cone rule), fly
-  home at MPC_XY_CRUISE, land.
+  home at MPC_XY_CRUISE, descend at MPC_Z_V_AUTO_DN to RTL_DESCEND_ALT when higher, land.
 - AUTO.MISSION: fly the mission items (global frames, converted to local NED with
   pymap3d from the world's geodetic origin); MISSION_ITEM_REACHED events and the
   current item are exposed for the shell to publish.
@@ -78,6 +80,23 @@ def return_height_m(dist_m: float, height_m: float, params: ParamGetter) -> floa
     return max(ret, height_m)
 
 
+def land_speed_m_s(height_m: float, params: ParamGetter) -> float:
+    """Descent speed of an automatic landing at ``height_m`` above the ground [m/s]: PX4's
+    FlightTaskAuto::_prepareLandSetpoints, ``math::interpolate(dist_to_ground, MPC_LAND_ALT2,
+    MPC_LAND_ALT1, MPC_LAND_SPEED, MPC_Z_VEL_MAX_DN)``: MPC_LAND_SPEED up to ALT2, the
+    maximum descent speed from ALT1 up, linear between (ALT1 is raised to ALT2 when set
+    below it, as FlightTaskAuto's updateParams does). Without a distance sensor PX4 never
+    slows to MPC_LAND_CRWL, and the mock has none."""
+    alt2 = params("MPC_LAND_ALT2", 5.0)
+    alt1 = max(params("MPC_LAND_ALT1", 10.0), alt2)
+    slow, fast = params("MPC_LAND_SPEED", 0.7), params("MPC_Z_VEL_MAX_DN", 1.5)
+    if height_m <= alt2:
+        return slow
+    if height_m >= alt1:
+        return fast
+    return slow + (fast - slow) * (height_m - alt2) / (alt1 - alt2)
+
+
 @dataclass(frozen=True)
 class NavSetpoint:
     """Position setpoint in local NED [m], velocity feed-forward [m/s], yaw [rad]."""
@@ -107,6 +126,36 @@ class _Segment:
         return t >= self.t0 + self.duration_s
 
 
+class _Descent:
+    """An automatic landing's setpoint: straight down from ``p0`` to ``p1`` (below the
+    ground), advanced tick by tick at :func:`land_speed_m_s` of the vehicle's height above
+    ``ground_z`` (PX4 schedules on the estimate's distance to ground), with that speed as
+    the velocity feed-forward."""
+
+    def __init__(self, p0: np.ndarray, p1: np.ndarray, t0: float, ground_z: float,
+                 params: ParamGetter) -> None:
+        self.p0, self.p1 = p0, p1
+        self._p = p0.copy()
+        self._t = t0
+        self._ground_z = ground_z
+        self._param = params
+        self.vehicle_z = float(p0[2])
+        """The vehicle's NED z now [m] (the navigator sets it each tick)."""
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        if self.done(t):
+            return self.p1, np.zeros(3)
+        speed = land_speed_m_s(self._ground_z - self.vehicle_z, self._param)
+        if t > self._t:
+            self._p = self._p.copy()
+            self._p[2] = min(float(self.p1[2]), float(self._p[2]) + speed * (t - self._t))
+            self._t = t
+        return self._p, np.array([0.0, 0.0, speed])
+
+    def done(self, t: float) -> bool:
+        return float(self._p[2]) >= float(self.p1[2])
+
+
 class Navigator:
     """Setpoint generation for the non-offboard modes of one vehicle."""
 
@@ -119,7 +168,7 @@ class Navigator:
         self.home_yaw_rad = 0.0
         self._home_lla = origin_lla
         self._takeoff_amsl: float | None = None
-        self._seg: _Segment | None = None
+        self._seg: _Segment | _Descent | None = None
         self._yaw = 0.0
         self._hold_idle = False
         self._phase = ""
@@ -230,7 +279,7 @@ class Navigator:
         target = p.copy()
         target[2] = self.home_ned[2] + LAND_OVERSHOOT_M
         target[2] = max(target[2], LAND_OVERSHOOT_M)
-        self._seg = self._segment(p, target, t_s, self._param("MPC_LAND_SPEED", 0.7))
+        self._seg = _Descent(p, target, t_s, float(self.home_ned[2]), self._param)
 
     def descending(self) -> bool:
         """True while an RTL or landing descent is under way."""
@@ -248,6 +297,8 @@ class Navigator:
         if landed and (self._hold_idle or self._phase == "land" or self.mission_finished):
             return None
         assert self._seg is not None
+        if isinstance(self._seg, _Descent):
+            self._seg.vehicle_z = float(pos_ned[2])
         p, v = self._seg.at(t_s)
         return NavSetpoint((float(p[0]), float(p[1]), float(p[2])),
                            (float(v[0]), float(v[1]), float(v[2])), self._yaw)
@@ -292,6 +343,16 @@ class Navigator:
             target = np.array([self.home_ned[0], self.home_ned[1], p[2]])
             self._seg = self._segment(p, target, t_s, self._param("MPC_XY_CRUISE", 5.0))
         elif self._phase == "return":
+            # RtlDirect: descend to RTL_DESCEND_ALT above home first when higher (at the
+            # auto descent speed), then land (RTL_LAND_DELAY 0: at once)
+            descend_z = self.home_ned[2] - self._param("RTL_DESCEND_ALT", 30.0)
+            if p[2] < descend_z - 1e-6:
+                self._phase = "descend"
+                target = np.array([p[0], p[1], descend_z])
+                self._seg = self._segment(p, target, t_s, self._param("MPC_Z_V_AUTO_DN", 1.5))
+            else:
+                self._start_land(p, t_s)
+        elif self._phase == "descend":
             self._start_land(p, t_s)
 
     def _mission_step(self, t_s: float, pos_ned: np.ndarray, landed: bool) -> None:

@@ -31,7 +31,7 @@ from companion.link.wire import (
 from sitl_mock.px4.autopilot import ARM_DENIED_TEXT, Autopilot, LandedState, VehicleView
 from sitl_mock.flight_controller.setpoint import ControlKind
 from sitl_mock.io.link import MAV, Codec
-from sitl_mock.px4.navigator import Navigator, return_height_m
+from sitl_mock.px4.navigator import Navigator, land_speed_m_s, return_height_m
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
 NAN = float("nan")
@@ -333,6 +333,77 @@ def test_return_height_follows_px4s_cone(dist_m, height_m, params, expected_m):
     defaults = {"RTL_RETURN_ALT": 60.0, "RTL_CONE_ANG": 45.0, "RTL_MIN_DIST": 10.0, "NAV_ACC_RAD": 10.0}
     got = return_height_m(dist_m, height_m, lambda name, d: {**defaults, **params}.get(name, d))
     assert got == pytest.approx(expected_m, rel=1e-12)
+
+
+# PX4's defaults MPC_LAND_SPEED 0.7, MPC_Z_VEL_MAX_DN 1.5, MPC_LAND_ALT1 10, MPC_LAND_ALT2 5;
+# speeds worked by hand from FlightTaskAuto::_prepareLandSetpoints' math::interpolate.
+@pytest.mark.parametrize("height_m,params,expected", [
+    (0.5, {}, 0.7), (5.0, {}, 0.7), (7.5, {}, 1.1), (10.0, {}, 1.5), (40.0, {}, 1.5),
+    (6.0, {"MPC_LAND_SPEED": 0.9, "MPC_Z_VEL_MAX_DN": 2.9}, 0.9 + 2.0 / 5.0),
+    (6.0, {"MPC_LAND_ALT1": 3.0}, 1.5),  # ALT1 below ALT2 is raised to it: a step at 5 m
+    (4.0, {"MPC_LAND_ALT1": 3.0}, 0.7),
+])
+def test_land_speed_follows_px4s_height_schedule(height_m, params, expected):
+    assert land_speed_m_s(height_m, lambda n, d: params.get(n, d)) == pytest.approx(expected, rel=1e-12)
+
+
+def _fly_perfectly(nav: Navigator, mode, p0: np.ndarray, t_end: float) -> list[tuple[float, float, str]]:
+    """(t, height, phase) of a vehicle that is where its setpoint is, every 20 ms tick."""
+    pos, out = p0.copy(), []
+    nav.enter(mode, pos, 0.0, 0.0)
+    for k in range(1, int(t_end / 0.02)):
+        t = k * 0.02
+        landed = pos[2] >= 0.0
+        sp = nav.setpoint(mode, t, pos, np.zeros(3), landed)
+        if sp is None:
+            break
+        pos = np.minimum(np.array(sp.pos_ned), [np.inf, np.inf, 0.0])  # the ground
+        out.append((t, -float(pos[2]), nav._phase))  # noqa: SLF001 - the phase is what is tested
+    return out
+
+
+def test_auto_land_from_15_m_takes_px4s_scheduled_time():
+    """AUTO.LAND from 15 m above home on a vehicle that tracks perfectly. Closed form with
+    PX4's defaults: 15 -> 10 m at 1.5 m/s (3.333 s); 10 -> 5 m at v(h) = 0.7 + 0.16 (h - 5),
+    dh/dt = -v, so t = ln(1.5 / 0.7) / 0.16 (4.763 s); 5 -> 0 m at 0.7 m/s (7.143 s); 15.24 s
+    in all. Tolerance 0.05 s: the navigator advances in 20 ms steps (explicit Euler on the
+    middle leg errs by under a tick)."""
+    nav = Navigator(lambda n, d: d, lambda: (), (47.0, 8.0, 400.0))
+    nav.set_home(np.zeros(3), 0.0)
+    track = _fly_perfectly(nav, MODE_LAND, np.array([0.0, 0.0, -15.0]), 40.0)
+    t_at = {h: next(t for t, z, _ in track if z <= h + 1e-9) for h in (10.0, 5.0, 0.0)}
+    assert t_at[10.0] == pytest.approx(5 / 1.5, abs=0.05)
+    assert t_at[5.0] - t_at[10.0] == pytest.approx(math.log(1.5 / 0.7) / 0.16, abs=0.05)
+    assert t_at[0.0] - t_at[5.0] == pytest.approx(5 / 0.7, abs=0.05)
+
+
+def test_return_from_high_descends_to_rtl_descend_alt_then_lands():
+    """RTL_CONE_ANG 0, RTL_RETURN_ALT 60: climb to 60 m, fly home, descend to RTL_DESCEND_ALT
+    (30 m) at MPC_Z_V_AUTO_DN, then land at the scheduled speed (rtl_direct.cpp: the land
+    approach at home + RTL_DESCEND_ALT when the return altitude is above it). Reference: the
+    phase order and the 30 m switch height, and the descent leg's 30 m / 1.5 m/s = 20 s."""
+    table = {"RTL_CONE_ANG": 0, "RTL_RETURN_ALT": 60.0}
+    nav = Navigator(lambda n, d: table.get(n, d), lambda: (), (47.0, 8.0, 400.0))
+    nav.set_home(np.zeros(3), 0.0)
+    track = _fly_perfectly(nav, MODE_RTL, np.array([30.0, 0.0, -20.0]), 200.0)
+    phases = [ph for i, (_, _, ph) in enumerate(track) if i == 0 or ph != track[i - 1][2]]
+    assert phases == ["climb", "return", "descend", "land"]
+    start = next(t for t, _, ph in track if ph == "descend")
+    end, h_switch = next((t, z) for t, z, ph in track if ph == "land")
+    assert h_switch == pytest.approx(30.0, abs=1e-6)
+    assert end - start == pytest.approx(30.0 / 1.5, abs=0.05)
+    assert track[-1][1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_return_below_rtl_descend_alt_lands_at_once():
+    """The default cone close to home returns at 10 m, below RTL_DESCEND_ALT: no descent
+    phase, the landing starts over home (PX4: loiter altitude min(return, descend) is the
+    return altitude itself)."""
+    nav = Navigator(lambda n, d: d, lambda: (), (47.0, 8.0, 400.0))
+    nav.set_home(np.zeros(3), 0.0)
+    track = _fly_perfectly(nav, MODE_RTL, np.array([4.0, 3.0, -3.0]), 100.0)
+    phases = [ph for i, (_, _, ph) in enumerate(track) if i == 0 or ph != track[i - 1][2]]
+    assert phases == ["climb", "return", "land"]
 
 
 def test_terminate_failsafe_cuts_motors_for_good():
