@@ -166,10 +166,6 @@ def plant_constants(config: PhysicsConfig, dt_s: float) -> PlantConstants:
         gravity_ned=np.array([0.0, 0.0, config.gravity_m_s2]), kernel=kernel)
 
 
-_compiled = plant_constants
-"""Former name of ``plant_constants`` (the kernel tests read ``.kernel`` through it)."""
-
-
 def _gyro_matrix(gyro_coeff: np.ndarray) -> np.ndarray:
     """(9, 3) G with (w w^T).flat @ G = (c_0 w_1 w_2, c_1 w_2 w_0, c_2 w_0 w_1)."""
     g = np.zeros((3, 3, 3))

@@ -63,7 +63,7 @@ def test_kernel_source_runs_as_plain_python() -> None:
     out = (np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 4)), np.empty((3, 3)), np.empty((3, 4)),
            np.empty(3, dtype=bool), np.empty((3, 3)))
     func(s.pos_ned_m, s.vel_ned_m_s, s.quat_wxyz, s.omega_frd_rad_s, s.rotor_thrust_n, cmd, z, z, z,
-         *ph._compiled(cfg, 0.002).kernel, 0.002, *out)
+         *ph.plant_constants(cfg, 0.002).kernel, 0.002, *out)
     ref, sf = ph.step_numpy(s, cmd, z, z, z, cfg, 0.002)
     _assert_states_close(ph.BodyStates(*out[:6]), ref)
     np.testing.assert_allclose(out[6], sf, atol=1e-11)
