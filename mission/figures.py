@@ -452,7 +452,8 @@ def _fig_gp(logs: RunLogs, report: dict[str, Any], path: Path, uav: int, block: 
         ax = fig.add_subplot(3, 1, k + 1)
         ax.fill_between(tm, mu[:, j] - 2 * sd[:, j], mu[:, j] + 2 * sd[:, j], color="0.8", lw=0,
                         label="mu +- 2 sigma")
-        ax.plot(tm, y[:, j], color="tab:red", lw=1.0, label="true (truth wrench)")
+        ax.plot(tm, y[:, j], color="tab:red", lw=1.0,
+                label="true (" + ("wrench + drag" if logs.truth.faero_ned_n is not None else "truth wrench") + ")")
         ax.plot(tm, mu[:, j], color="tab:blue", lw=0.9, ls="--", label="GP mean mu")
         cov = report.get("gp_coverage_2sigma") or {}
         ax.set_ylabel(f"{names[k]} [{unit}]")

@@ -586,17 +586,30 @@ def _rms(sq: np.ndarray) -> float | None:
 
 
 def true_disturbance_gp_units(logs: RunLogs, sysid: int, k: np.ndarray) -> np.ndarray:
-    """(len(k), 6): truth torque / inertia [rad/s^2] and force / mass rotated into body FRD [m/s^2]."""
+    """(len(k), 6): truth torque / inertia [rad/s^2] and force / mass rotated into body FRD
+    [m/s^2]. The force is the injected wrench plus the aerodynamic force truth logs (what
+    the wind does acts through drag, and the companion's model has no drag, so the GP
+    learns both); a truth log without the aero columns gives the wrench alone
+    (:func:`gp_truth_terms` says which)."""
     truth = logs.truth
     i = truth.column(sysid)
     frame = logs.mission.vehicle(sysid).airframe
     kk = np.where(k >= 0, k, 0)
     r = quat_to_matrix(truth.quat[kk, i])
-    f_frd = np.einsum("kji,kj->ki", r, truth.fdist_ned_n[kk, i]) / frame.mass_kg
+    f_ned = truth.fdist_ned_n[kk, i]
+    if truth.faero_ned_n is not None:
+        f_ned = f_ned + truth.faero_ned_n[kk, i]
+    f_frd = np.einsum("kji,kj->ki", r, f_ned) / frame.mass_kg
     w = truth.tdist_frd_nm[kk, i] / np.asarray(frame.inertia_kg_m2)
     out = np.concatenate([w, f_frd], axis=1)
     out[k < 0] = np.nan
     return out
+
+
+def gp_truth_terms(logs: RunLogs) -> str:
+    """What the GP's estimates are compared against (report.json ``gp_truth``)."""
+    return ("injected wrench + aerodynamic force" if logs.truth.faero_ned_n is not None
+            else "injected wrench only (truth.csv has no faero_* columns)")
 
 
 def gp_metrics(logs: RunLogs) -> dict[str, Any]:
@@ -623,12 +636,14 @@ def gp_metrics(logs: RunLogs) -> dict[str, Any]:
             bound_ok.append(np.linalg.norm((y[rows] - mu[rows])[ok], axis=1) <= b[ok])
     n = int(sum(x.shape[0] for x in inside))
     if n == 0:
-        return {"gp_coverage_2sigma": None, "gp_rmse": None, "gp_bound_coverage": None, "gp_samples": 0}
+        return {"gp_coverage_2sigma": None, "gp_rmse": None, "gp_bound_coverage": None, "gp_samples": 0,
+                "gp_truth": gp_truth_terms(logs)}
     ins, e = np.concatenate(inside), np.concatenate(err)
     bnd = np.concatenate(bound_ok) if bound_ok else np.zeros(0, dtype=bool)
     return {"gp_coverage_2sigma": {o: float(ins[:, j].mean()) for j, o in enumerate(GP_OUTPUTS)},
             "gp_rmse": {o: float(np.sqrt(np.mean(e[:, j] ** 2))) for j, o in enumerate(GP_OUTPUTS)},
-            "gp_bound_coverage": float(bnd.mean()) if bnd.size else None, "gp_samples": n}
+            "gp_bound_coverage": float(bnd.mean()) if bnd.size else None, "gp_samples": n,
+            "gp_truth": gp_truth_terms(logs)}
 
 
 def software_versions() -> dict[str, str | None]:

@@ -122,7 +122,8 @@ def _metrics_rows(rep: dict[str, Any]) -> list[list[Any]]:
         rows.append([f"rms_att_err_deg.{p}", ra[p], "deg", _e(rep["rms_att_err_reference"]) if p == PHASES[0] else ""])
     cov = rep.get("gp_coverage_2sigma") or {}
     for o, v in cov.items():
-        rows.append([f"gp_coverage_2sigma.{o}", v, "fraction", _e(f"{rep['gp_samples']} rows")])
+        rows.append([f"gp_coverage_2sigma.{o}", v, "fraction",
+                     _e(f"{rep['gp_samples']} rows, against {rep.get('gp_truth', 'the truth wrench')}")])
     if rep.get("gp_bound_coverage") is not None:
         rows.append(["gp_bound_coverage", rep["gp_bound_coverage"], "fraction", _e(DEFINITIONS["gp_bound_coverage"])])
     rows += [["wall_time_s", rep["wall_time_s"], "s", "the mock's stop line"],

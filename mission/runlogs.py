@@ -32,6 +32,8 @@ _TRUTH_COLUMNS = (
     "t_s", "sysid", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz", "vx_m_s", "vy_m_s", "vz_m_s", "p_rad_s",
     "q_rad_s", "r_rad_s", "armed", "landed", "fdist_x_n", "fdist_y_n", "fdist_z_n", "tdist_x_nm", "tdist_y_nm",
     "tdist_z_nm")
+_AERO_COLUMNS = ("faero_x_n", "faero_y_n", "faero_z_n")
+"""Optional truth columns after DESIGN §7's: the aerodynamic force (sitl_mock.io.truthlog)."""
 _COMPANION_TEXT = ("phase", "mode")
 _COMPANION_REQUIRED = ("t_s", "t_mission_s", "phase", "x_m", "y_m", "z_m", "ref_x_m", "ref_y_m", "ref_z_m", "hop")
 
@@ -54,6 +56,9 @@ class Truth:
     landed: np.ndarray
     fdist_ned_n: np.ndarray
     tdist_frd_nm: np.ndarray
+    faero_ned_n: np.ndarray | None = None
+    """(T, N, 3) aerodynamic force (rotor and parasitic drag in the wind) [N, NED]; None
+    for a truth log without the faero_* columns (written before the mock logged them)."""
 
     @property
     def dt_s(self) -> np.ndarray:
@@ -152,8 +157,12 @@ def read_truth(path: Path) -> Truth:
     missing = [c for c in _TRUTH_COLUMNS if c not in header]
     if missing:
         raise ReportError(f"{path}: header lacks {', '.join(missing)} (DESIGN §7 columns)")
+    cols = [header.index(c) for c in _TRUTH_COLUMNS]
+    aero = all(c in header for c in _AERO_COLUMNS)
+    if aero:
+        cols += [header.index(c) for c in _AERO_COLUMNS]
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, usecols=[header.index(c) for c in _TRUTH_COLUMNS])
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, usecols=cols)
     except ValueError as exc:
         raise ReportError(f"{path}: unreadable row: {exc}") from None
     if data.shape[0] == 0:
@@ -173,7 +182,8 @@ def read_truth(path: Path) -> Truth:
     return Truth(path=path, t_s=grid_ms / 1000.0, sysids=sysids, pos_ned_m=block(slice(2, 5)),
                  quat=block(slice(5, 9)), vel_ned_m_s=block(slice(9, 12)), rates_frd_rad_s=block(slice(12, 15)),
                  armed=block(slice(15, 16))[..., 0], landed=block(slice(16, 17))[..., 0],
-                 fdist_ned_n=block(slice(17, 20)), tdist_frd_nm=block(slice(20, 23)))
+                 fdist_ned_n=block(slice(17, 20)), tdist_frd_nm=block(slice(20, 23)),
+                 faero_ned_n=block(slice(23, 26)) if aero else None)
 
 
 def read_companion(path: Path, sysid: int) -> CompanionLog:

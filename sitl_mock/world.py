@@ -37,7 +37,7 @@ from sitl_mock.base.geodesy import NedToGeodetic
 from sitl_mock.flight_controller import inner_loop
 from sitl_mock.flight_controller import position_control as fcl
 from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
-from sitl_mock.plant import collision, physics
+from sitl_mock.plant import aero, collision, physics
 from sitl_mock.plant.airframe import Airframe, PhysicsConfig
 from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule
 from sitl_mock.plant.sensors import SensorNoise, SensorSuite, estimator_health
@@ -199,6 +199,7 @@ class World:
         self.collisions = collision.CollisionState.initial(self.n)
         self.control = _FlightControl(self.airframes, cfg.flight_control, TICK_US / 1e6)
         att_every = max(1, cfg.physics_hz // cfg.attitude_hz)
+        self._aero_constants = tuple(physics.plant_constants(g.physics, self.plan.dt_s) for g in self._groups)
         self._inner = tuple(inner_loop.InnerLoop(g.physics, cfg.flight_control, self.plan.dt_s,
                                                  self.plan.substeps, att_every) for g in self._groups)
         self.hover_thrust = np.asarray(hover_thrust, dtype=float)
@@ -314,15 +315,36 @@ class World:
         """(N,) collective thrust the flight controller commanded on the last tick (0..1)."""
         return self.control.commanded_thrust_norm()
 
+    def aero_force_ned_n(self) -> np.ndarray:
+        """(N, 3) aerodynamic force on each vehicle now [N, NED]: rotor drag and parasitic
+        drag at the present state, rotor thrusts and wind, from the plant's own aero model
+        (sitl_mock.plant.aero, the terms the physics step applies). What the wind does to a
+        vehicle acts through this force, so it is logged beside the injected wrench: a
+        disturbance model is judged against their sum. Ground effect, a thrust factor, is not
+        in it (1 to within 0.1 % above one metre)."""
+        s = self.states
+        out = np.empty((self.n, 3))
+        v_air = s.vel_ned_m_s - self.wind_ned_m_s
+        for g, c in zip(self._groups, self._aero_constants):
+            idx = g.index
+            dcm = physics.quat_to_dcm(s.quat_wxyz[idx])
+            v_frd = (v_air[idx][:, None, :] @ dcm)[:, 0, :]
+            ratio = aero.rotor_speed_ratio(s.rotor_thrust_n[idx], c.hover_rotor_thrust_n)
+            f_frd = aero.rotor_drag_frd_n(v_frd, ratio, c.rotor_drag_coeff)
+            out[idx] = (dcm @ f_frd[:, :, None])[:, :, 0] + aero.parasitic_drag_ned_n(v_air[idx], c.parasitic_coeff)
+        out[s.on_ground] = 0.0  # resting on the ground: the contact holds it, no drag acts
+        return out
+
     def truth_rows(self, armed: Sequence[bool], landed: Sequence[bool]) -> list[list[float]]:
-        """Truth log rows (DESIGN §7 column order) for this tick, one per vehicle."""
+        """Truth log rows (DESIGN §7 column order, then the aerodynamic force) for this
+        tick, one per vehicle."""
         s = self.states
         fd = self.fdist_ned_n
         td = self.tdist_frd_nm
         t_s = self.t_us / 1e6
         block = np.hstack([s.pos_ned_m, s.quat_wxyz, s.vel_ned_m_s, s.omega_frd_rad_s]).tolist()
-        fdl, tdl = fd.tolist(), td.tolist()
-        return [[t_s, i + 1, *block[i], int(armed[i]), int(landed[i]), *fdl[i], *tdl[i]]
+        fdl, tdl, fal = fd.tolist(), td.tolist(), self.aero_force_ned_n().tolist()
+        return [[t_s, i + 1, *block[i], int(armed[i]), int(landed[i]), *fdl[i], *tdl[i], *fal[i]]
                 for i in range(self.n)]
 
 

@@ -521,3 +521,28 @@ def test_real_run_min_separation_matches_brute_force(tmp_path):
                 seen += float(t_next) - float(t)
         assert seen > 1.0                                               # a head-on: each sees the other
         assert rep["camera_occupancy_s"][str(obs)] == pytest.approx(seen, abs=1e-6)
+
+
+def test_gp_truth_adds_the_logged_aero_force(disturbed_run, tmp_path):
+    """truth.csv with the faero_* columns: the GP is judged against wrench + aerodynamic
+    force. The same run with a constant 0.13 N east of drag added: heading east, that is
+    body forward, so on ax the error grows by a = 0.13 / m on every row (the odd rows'
+    +0.3 offset in mu stays), RMS sqrt((a^2 + (a - 0.3)^2) / 2) over equally many even and
+    odd rows (closed form, to one row's weight); the other outputs stay exact."""
+    import shutil
+
+    base = compute_report(load_run(disturbed_run, load_mission(disturbed_run / "mission.yaml")))
+    assert base["gp_truth"].startswith("injected wrench only")
+    d = tmp_path / "aero"
+    shutil.copytree(disturbed_run, d)
+    lines = (d / "truth.csv").read_text().splitlines()
+    out = [lines[0] + ",faero_x_n,faero_y_n,faero_z_n"] + [ln + ",0.000000,0.130000,0.000000" for ln in lines[1:]]
+    (d / "truth.csv").write_text("\n".join(out) + "\n")
+    mission = load_mission(d / "mission.yaml")
+    rep = compute_report(load_run(d, mission))
+    assert rep["gp_truth"] == "injected wrench + aerodynamic force"
+    a = 0.13 / mission.vehicle(1).airframe.mass_kg
+    assert_allclose(rep["gp_rmse"]["ax"], math.sqrt((a * a + (a - 0.3) ** 2) / 2), atol=2.0 / rep["gp_samples"])
+    for o in GP:
+        if o != "ax":
+            assert rep["gp_rmse"][o] == pytest.approx(base["gp_rmse"][o], abs=1e-9)

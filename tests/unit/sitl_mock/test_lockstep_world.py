@@ -81,3 +81,60 @@ def test_seed_fixes_noise_and_differs_between_seeds():
     a, b, c = run(3), run(3), run(4)
     assert a == b
     assert a != c
+
+
+def _hovering_world(wind_ned: tuple[float, float, float], vel_ned: tuple[float, float, float]) -> World:
+    """One level vehicle 20 m up, every rotor at hover thrust, moving at ``vel_ned``."""
+    w = World(WorldConfig(1, start_ned=((0.0, 0.0, -20.0),), noise=SensorNoise(enabled=False),
+                          wind=WindConfig(mean_ned_m_s=wind_ned)), [0.5])
+    af = w.cfg.physics.airframe
+    hover_rotor = af.mass_kg * G0_M_S2 / 4
+    s = w.states
+    w.states = type(s)(s.pos_ned_m, np.array([vel_ned], dtype=float), s.quat_wxyz, s.omega_frd_rad_s,
+                       np.full((1, 4), hover_rotor), np.array([False]))
+    return w
+
+
+def test_logged_aero_force_is_the_closed_form_drag():
+    """Level, yaw 0 (FRD = NED axes), rotors at hover (speed ratio 1), air-relative velocity
+    v_air = v - wind: F = -m D v_air - k |v_air| v_air with D = Aero.rotor_drag_per_mass_1_s
+    and k = rho C_d A / 2 (the aero model's stated form, written out here). Tolerance 1e-9 N:
+    the same arithmetic in another order."""
+    wind, vel = (1.0, 5.0, 0.0), (2.0, -1.0, 0.5)
+    w = _hovering_world(wind, vel)
+    pc = w.cfg.physics
+    v_air = np.subtract(vel, wind)
+    k = 0.5 * pc.aero.air_density_kg_m3 * pc.aero.parasitic_cd_area_m2
+    want = -pc.airframe.mass_kg * np.asarray(pc.aero.rotor_drag_per_mass_1_s) * v_air \
+        - k * np.linalg.norm(v_air) * v_air
+    np.testing.assert_allclose(w.aero_force_ned_n()[0], want, rtol=0, atol=1e-9)
+    (row,) = w.truth_rows([True], [False])
+    cols = HEADER.split(",")
+    np.testing.assert_allclose([row[cols.index(c)] for c in ("faero_x_n", "faero_y_n", "faero_z_n")],
+                               want, rtol=0, atol=1e-9)
+
+
+def test_logged_aero_force_is_what_the_physics_applies():
+    """The physics step's own acceleration over one 2 ms substep, level, each motor
+    commanded exactly its present (hover) thrust so the rotors do not change: m (v1 - v0) / dt
+    = k_ge thrust + F_aero + m g (k_ge the ground-effect factor), so F_aero = m ((v1 - v0) /
+    dt - g) - k_ge thrust. The step holds the
+    drag of its start state, which is what the world logs; the tolerance, 1e-6 N, is float
+    rounding of a 2 ms difference quotient."""
+    from sitl_mock.plant import physics as ph
+
+    w = _hovering_world((0.0, 6.0, 0.0), (1.5, 0.0, -0.3))
+    pc, dt = w.cfg.physics, 0.002
+    f_aero = w.aero_force_ned_n()[0]
+    s0 = w.states
+    hold = s0.rotor_thrust_n / pc.airframe.rotor_max_thrust_n  # target = present thrust: no lag
+    wind = np.broadcast_to(w.wind_ned_m_s, (1, 3))
+    s1, _ = ph.step_numpy(s0, hold, wind, np.zeros((1, 3)), np.zeros((1, 3)), pc, dt)
+    np.testing.assert_allclose(s1.rotor_thrust_n, s0.rotor_thrust_n, rtol=1e-12)
+    af = pc.airframe
+    z_over_r = (20.0 + af.rotor_height_m) / af.rotor_radius_m  # Cheeseman & Bennett at 20 m: 1 + 2e-6
+    k_ge = 1.0 / (1.0 - (0.25 / z_over_r) ** 2)
+    thrust_ned = np.array([0.0, 0.0, -k_ge * float(s0.rotor_thrust_n.sum())])  # level: -T e_z
+    acc = (s1.vel_ned_m_s[0] - s0.vel_ned_m_s[0]) / dt
+    implied = pc.airframe.mass_kg * (acc - np.array([0.0, 0.0, pc.gravity_m_s2])) - thrust_ned
+    np.testing.assert_allclose(implied, f_aero, rtol=0, atol=1e-6)
