@@ -104,29 +104,37 @@ class OffboardInput:
         self.last_s = t_s
 
     def on_attitude_target(self, msg: Any, t_s: float) -> bool:
-        """SET_ATTITUDE_TARGET; True when taken (and counted as proof of life)."""
+        """SET_ATTITUDE_TARGET; True when taken (and counted as proof of life).
+
+        Written out field by field (no generators): every vehicle's companion sends one
+        each tick."""
         if not self._for_us(msg):
             return False
-        mask = msg.type_mask & 0xFF  # plain int tests: this runs for every vehicle every tick
+        mask = msg.type_mask & 0xFF  # plain int tests
         if mask & _THROTTLE_OR_THRUST_BODY:
             return False
         rates_ignored = (mask & 7) == 7
-        rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
-        if not (math.isfinite(msg.thrust) and all(math.isfinite(r) for r in rates)):
+        isfinite = math.isfinite
+        roll, pitch, yaw, thrust = (float(msg.body_roll_rate), float(msg.body_pitch_rate),
+                                    float(msg.body_yaw_rate), float(msg.thrust))
+        if not (isfinite(thrust) and isfinite(roll) and isfinite(pitch) and isfinite(yaw)):
             return False
         if mask & _ATTITUDE_IGNORE:
             if rates_ignored:
                 return False
             kind = ControlKind.RATES
         else:
-            q = tuple(float(v) for v in msg.q)
-            norm = math.sqrt(sum(v * v for v in q))
-            if not all(math.isfinite(v) for v in q) or not 0.5 < norm < 1.5:
+            q = msg.q
+            if len(q) != 4:
                 return False
-            self.q_wxyz = tuple(v / norm for v in q)  # type: ignore[assignment]
+            w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+            norm = math.sqrt(w * w + x * x + y * y + z * z)
+            if not (isfinite(norm) and 0.5 < norm < 1.5):  # a NaN or inf component makes norm so
+                return False
+            self.q_wxyz = (w / norm, x / norm, y / norm, z / norm)
             kind = ControlKind.ATTITUDE
-        self.rates_frd = (0.0, 0.0, 0.0) if rates_ignored else tuple(float(r) for r in rates)  # type: ignore[assignment]
-        self.thrust_norm = min(1.0, max(0.0, float(msg.thrust)))
+        self.rates_frd = (0.0, 0.0, 0.0) if rates_ignored else (roll, pitch, yaw)
+        self.thrust_norm = min(1.0, max(0.0, thrust))
         self.kind = kind
         self._alive(t_s)
         return True
