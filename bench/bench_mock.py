@@ -12,8 +12,14 @@ Two figures per vehicle count (1 and 7 vehicles hovering at 5 m in AUTO.LOITER):
   how much of that it is blocked in select (the rest is decoding and handling them): a
   small blocked share means the mock, not the client, sets the pace.
 
+``--breakdown``: instead, where one tick's CPU goes (no clients, the tick's stages called
+one by one as ``Sim.run`` calls them, this process's CPU clock): the commanders, the world
+tick (flight control, physics, contacts), the truth log row, the samples (sensor models,
+geodetic conversion, setpoints) and the streams (building, framing and sending both
+links' messages).
+
 Run: python bench/bench_mock.py [--sim-s 20] [--vehicles 1 7] [--client fast|pymavlink|both]
-[--world-only]
+[--world-only] [--breakdown]
 """
 
 from __future__ import annotations
@@ -179,6 +185,45 @@ def bench(n: int, sim_s: float, lockstep: bool, fast_client: bool = True) -> dic
     return out
 
 
+def breakdown(n: int, ticks: int) -> dict[str, float]:
+    """CPU per tick [us] of each stage of Sim.run's tick, n vehicles hovering, no clients."""
+    import numpy as np
+
+    gcs = _free_ports(1)[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        base = _free_ports(1)[0]
+        sim = _hovering_sim(n, False, [base + i for i in range(n)], gcs, Path(tmp) / "truth.csv")
+        for i, ap in enumerate(sim.autopilots):
+            ap.update(0.0, _view(sim, i))
+            assert ap.arm(0.0), ap.arming_check(0.0)
+            ap._request_mode(MODE_TAKEOFF, 0.0)  # noqa: SLF001 - bench drives the commander directly
+        _run(sim, 8.0)
+        stages = ("commanders", "world tick", "truth log", "samples", "streams")
+        cpu = dict.fromkeys(stages, 0.0)
+        clock = time.process_time
+        world = sim.world
+        for _ in range(ticks):
+            t0 = clock()
+            cmds = sim._update_autopilots()  # noqa: SLF001 - the tick's stages one by one
+            t1 = clock()
+            world.tick(cmds, np.array([a.landed for a in sim.autopilots]))
+            t2 = clock()
+            sim._log_truth()  # noqa: SLF001
+            t3 = clock()
+            samples = world.samples([ap.nav.home_lla()[2] for ap in sim.autopilots])
+            t4 = clock()
+            for i, node in enumerate(sim.nodes):
+                ap = sim.autopilots[i]
+                node.poll_protocols(world.t_us / 1e6)
+                node.send_tick(samples[i], lambda ap=ap, node=node: sim._status(ap, node),  # noqa: SLF001
+                               node.mission_tick())
+            t5 = clock()
+            for k, (a, b) in zip(stages, ((t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5))):
+                cpu[k] += b - a
+        sim.close()
+    return {k: v / ticks * 1e6 for k, v in cpu.items()}
+
+
 def _view(sim: Sim, i: int):  # type: ignore[no-untyped-def]
     from sitl_mock.px4.autopilot import VehicleView
 
@@ -194,7 +239,18 @@ def main() -> None:
                    help="lockstep client: struct stamp reader (fast) or full pymavlink parsing")
     p.add_argument("--world-only", action="store_true",
                    help="only the world figure (no lockstep clients), e.g. for 50 vehicles")
+    p.add_argument("--breakdown", action="store_true",
+                   help="CPU per tick of each stage of the tick instead (module docstring)")
     a = p.parse_args()
+    if a.breakdown:
+        ticks = int(round(a.sim_s * 50))
+        for n in a.vehicles:
+            b = breakdown(n, ticks)
+            total = sum(b.values())
+            print(f"{n} vehicle(s), CPU per 20 ms tick over {ticks} ticks: "
+                  + ", ".join(f"{k} {v:.0f} us" for k, v in b.items())
+                  + f"; total {total:.0f} us = {2e4 / total:.1f}x real time", flush=True)
+        return
     print("real-time factor = sim time / wall time (and / CPU time of the mock process; "
           "the CPU figure does not depend on other load on the machine)")
     clients = ["fast", "pymavlink"] if a.client == "both" else [a.client]
