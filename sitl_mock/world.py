@@ -33,7 +33,9 @@ import numpy as np
 import pymap3d
 
 from sitl_mock.base.clock import TICK_US, TickPlan
+from sitl_mock.base import kernels
 from sitl_mock.base.geodesy import NedToGeodetic
+from sitl_mock.base.jit import use_compiled
 from sitl_mock.flight_controller import inner_loop
 from sitl_mock.flight_controller import position_control as fcl
 from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
@@ -315,15 +317,30 @@ class World:
         """(N,) collective thrust the flight controller commanded on the last tick (0..1)."""
         return self.control.commanded_thrust_norm()
 
-    def aero_force_ned_n(self) -> np.ndarray:
+    def aero_force_ned_n(self, compiled: bool | None = None) -> np.ndarray:
         """(N, 3) aerodynamic force on each vehicle now [N, NED]: rotor drag and parasitic
         drag at the present state, rotor thrusts and wind, from the plant's own aero model
         (sitl_mock.plant.aero, the terms the physics step applies). What the wind does to a
         vehicle acts through this force, so it is logged beside the injected wrench: a
         disturbance model is judged against their sum. Ground effect, a thrust factor, is not
-        in it (1 to within 0.1 % above one metre)."""
+        in it (1 to within 0.1 % above one metre). ``compiled``: ``kernels.aero_force_kernel``
+        or this numpy form (None: the default, sitl_mock.base.jit.use_compiled)."""
         s = self.states
         out = np.empty((self.n, 3))
+        if use_compiled(compiled):
+            wind = np.ascontiguousarray(np.broadcast_to(self.wind_ned_m_s, (self.n, 3)), dtype=float)
+            for g, c in zip(self._groups, self._aero_constants):
+                k = c.kernel
+                if len(self._groups) == 1:
+                    kernels.aero_force_kernel(s.vel_ned_m_s, s.quat_wxyz, s.rotor_thrust_n, wind, k.drag_c,
+                                              k.par_k, k.ratio_c, s.on_ground, out)
+                    continue
+                i = g.index  # fancy indexing: contiguous copies of the group's rows
+                rows = np.empty((i.size, 3))
+                kernels.aero_force_kernel(s.vel_ned_m_s[i], s.quat_wxyz[i], s.rotor_thrust_n[i], wind[i],
+                                          k.drag_c, k.par_k, k.ratio_c, s.on_ground[i], rows)
+                out[i] = rows
+            return out
         v_air = s.vel_ned_m_s - self.wind_ned_m_s
         for g, c in zip(self._groups, self._aero_constants):
             idx = g.index

@@ -105,6 +105,14 @@ class PositionConsts(NamedTuple):
     grav: float            # [m/s^2]
 
 
+@njit(cache=True, inline="always")
+def _dcm(w, x, y, z):  # pragma: no cover - compiled
+    """Body -> NED rotation matrix of a unit quaternion [w, x, y, z], row by row."""
+    return (w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), w * w - x * x + y * y - z * z, 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z)
+
+
 @njit(cache=True)
 def physics_kernel(pos, vel, quat, omega, thrust, cmd, wind, fdist, tdist,
                    alloc, inv_j, gyro_c, drag_c, t_max, gain_up, gain_down, inv_mass, grav,
@@ -147,15 +155,7 @@ def physics_kernel(pos, vel, quat, omega, thrust, cmd, wind, fdist, tdist,
         ty *= k_ge
         tz *= k_ge
         w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-        r00 = w * w + x * x - y * y - z * z
-        r11 = w * w - x * x + y * y - z * z
-        r22 = w * w - x * x - y * y + z * z
-        r01 = 2.0 * (x * y - w * z)
-        r02 = 2.0 * (x * z + w * y)
-        r10 = 2.0 * (x * y + w * z)
-        r12 = 2.0 * (y * z - w * x)
-        r20 = 2.0 * (x * z - w * y)
-        r21 = 2.0 * (y * z + w * x)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(w, x, y, z)
         ax = vel[i, 0] - wind[i, 0]
         ay = vel[i, 1] - wind[i, 1]
         az = vel[i, 2] - wind[i, 2]
@@ -445,6 +445,33 @@ def position_kernel(pos, vel, pos_sp, vel_ff, yaw, weight, hover, integral, vel_
 
 
 @njit(cache=True)
+def aero_force_kernel(vel, quat, thrust, wind, drag_c, par_k, ratio_c, on_ground, out):  # pragma: no cover - compiled
+    """The aerodynamic force physics_kernel applies (rotor drag, scaled by the mean rotor
+    speed, and parasitic drag, in the air-relative velocity), in NED [N], without stepping
+    anything; zero for a vehicle resting on the ground. ``drag_c``, ``par_k``, ``ratio_c``
+    are those fields of the vehicle's ``PlantConsts``."""
+    for i in range(vel.shape[0]):
+        if on_ground[i]:
+            out[i, 0] = 0.0
+            out[i, 1] = 0.0
+            out[i, 2] = 0.0
+            continue
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3])
+        ax = vel[i, 0] - wind[i, 0]
+        ay = vel[i, 1] - wind[i, 1]
+        az = vel[i, 2] - wind[i, 2]
+        s_rot = (np.sqrt(thrust[i, 0]) + np.sqrt(thrust[i, 1]) + np.sqrt(thrust[i, 2])
+                 + np.sqrt(thrust[i, 3])) * ratio_c
+        fbx = -drag_c[0] * s_rot * (r00 * ax + r10 * ay + r20 * az)
+        fby = -drag_c[1] * s_rot * (r01 * ax + r11 * ay + r21 * az)
+        fbz = -drag_c[2] * s_rot * (r02 * ax + r12 * ay + r22 * az)
+        speed = np.sqrt(ax * ax + ay * ay + az * az)
+        out[i, 0] = r00 * fbx + r01 * fby + r02 * fbz - par_k * speed * ax
+        out[i, 1] = r10 * fbx + r11 * fby + r12 * fbz - par_k * speed * ay
+        out[i, 2] = r20 * fbx + r21 * fby + r22 * fbz - par_k * speed * az
+
+
+@njit(cache=True)
 def closest_approach_kernel(prev, pos, iu, ju, dist_o, frac_o, now_o):  # pragma: no cover - compiled
     """collision.update's pair loop: for each pair (iu[k], ju[k]) the distance now
     (``now_o``) and the closest approach over straight-line motion prev -> pos
@@ -493,6 +520,7 @@ def warm_up() -> None:
                       z3.copy(), z3, z3, z3, q, z3, z3, no, z1, no, z1, z3.copy(), z3.copy(),
                       z3.copy(), inner, plant, 0.002)
     position_kernel(z3, z3, z3, z3, z1, z3, z1, z3, z3, pc, q.copy(), z1.copy(), z3.copy())
+    aero_force_kernel(z3, q, z4, z3, plant.drag_c, plant.par_k, plant.ratio_c, no, z3.copy())
     iu = np.zeros(1, dtype=np.int64)
     closest_approach_kernel(np.zeros((2, 3)), np.ones((2, 3)), iu, iu + 1, z1.copy(), z1.copy(),
                             z1.copy())

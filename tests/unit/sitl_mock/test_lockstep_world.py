@@ -138,3 +138,23 @@ def test_logged_aero_force_is_what_the_physics_applies():
     acc = (s1.vel_ned_m_s[0] - s0.vel_ned_m_s[0]) / dt
     implied = pc.airframe.mass_kg * (acc - np.array([0.0, 0.0, pc.gravity_m_s2])) - thrust_ned
     np.testing.assert_allclose(implied, f_aero, rtol=0, atol=1e-6)
+
+
+def test_compiled_aero_force_equals_the_numpy_form_over_mixed_airframes():
+    """kernels.aero_force_kernel against World's numpy form (the aero module's functions),
+    random states, two airframes (two groups), one vehicle on the ground: 1e-12 N, float
+    rounding of the same terms in another order."""
+    from sitl_mock.plant.airframe import Airframe
+
+    rng = np.random.default_rng(7)
+    heavy = Airframe(mass_kg=2.4)
+    w = World(WorldConfig(5, noise=SensorNoise(enabled=False), airframes=(heavy, Airframe(), heavy, Airframe(), heavy),
+                          wind=WindConfig(mean_ned_m_s=(2.0, -3.0, 0.5))), [0.5] * 5)
+    s = w.states
+    q = rng.normal(size=(5, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    w.states = type(s)(s.pos_ned_m - 5.0, rng.normal(0, 4, (5, 3)), q, s.omega_frd_rad_s,
+                       rng.uniform(0.5, 8.0, (5, 4)), np.array([False, False, True, False, False]))
+    got = w.aero_force_ned_n(compiled=True)
+    np.testing.assert_allclose(got, w.aero_force_ned_n(compiled=False), rtol=0, atol=1e-12)
+    assert np.all(got[2] == 0.0) and np.all(np.abs(got[[0, 1, 3, 4]]).sum(axis=1) > 0.1)
