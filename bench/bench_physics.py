@@ -22,8 +22,8 @@ import time
 
 import numpy as np
 
-from sitl_mock.flight_controller import position_control as fc
-from sitl_mock.flight_controller import inner_loop
+from sitl_mock.fcu import position_control as fc
+from sitl_mock.fcu import inner_loop
 from sitl_mock.plant import physics
 from sitl_mock.plant.airframe import PhysicsConfig
 
@@ -83,7 +83,7 @@ def bench_inner(n: int, hz: float, sim_s: float, compiled: bool) -> tuple[float,
 
 def bench_world_tick(n: int, ticks: int = 500) -> float:
     """CPU time of one World.tick [us], n vehicles holding 5 m (best of 3 x ``ticks``)."""
-    from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+    from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
     from sitl_mock.world import World, WorldConfig
 
     world = World(WorldConfig(n), [0.5] * n)

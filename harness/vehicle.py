@@ -32,7 +32,7 @@ from companion.app import decode_into
 from companion.link.offboard import SendCommand
 from companion.link.wire import ATTITUDE_AND_THRUST, COMPID_AUTOPILOT, COMPID_ONBOARD_COMPUTER
 from sitl_mock.px4.autopilot import Autopilot, VehicleView
-from sitl_mock.flight_controller.setpoint import ControlCommand
+from sitl_mock.fcu.setpoint import ControlCommand
 from sitl_mock.io.link import MAV
 from sitl_mock.px4.navigator import Navigator
 from sitl_mock.px4.param_server import ParamServer

@@ -36,9 +36,9 @@ from sitl_mock.base.clock import TICK_US, TickPlan
 from sitl_mock.base import kernels
 from sitl_mock.base.geodesy import NedToGeodetic
 from sitl_mock.base.jit import use_compiled
-from sitl_mock.flight_controller import inner_loop
-from sitl_mock.flight_controller import position_control as fcl
-from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.fcu import inner_loop
+from sitl_mock.fcu import position_control as fcl
+from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 from sitl_mock.plant import aero, collision, physics
 from sitl_mock.plant.airframe import Airframe, PhysicsConfig
 from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule
@@ -371,11 +371,11 @@ _KIND_RATES, _KIND_POSITION = int(ControlKind.RATES), int(ControlKind.POSITION)
 """Plain ints: numpy compares an int array with an IntEnum member several times slower."""
 
 class _FlightControl:
-    """Per-vehicle setpoints -> rotor commands through sitl_mock.flight_controller.position_control (vectorized).
+    """Per-vehicle setpoints -> rotor commands through sitl_mock.fcu.position_control (vectorized).
 
     The position loop runs once per control tick (PX4's mc_pos_control runs at the
     estimator rate, ~50-100 Hz); attitude, rate control and mixing run inside
-    sitl_mock.flight_controller.inner_loop (attitude every ``att_every`` physics steps, rate loop and mixer
+    sitl_mock.fcu.inner_loop (attitude every ``att_every`` physics steps, rate loop and mixer
     every step). Integrators are reset while a vehicle is landed or its motors are off
     (PX4 does).
     """

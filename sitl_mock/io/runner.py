@@ -48,7 +48,7 @@ def _warm_up(cfg: Any) -> None:
     """Compile or load every kernel the world calls, with the argument types it uses
     (a fresh checkout compiles for seconds; a served link must not stall mid-run)."""
     from sitl_mock.base import kernels
-    from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+    from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
     from sitl_mock.world import WorldConfig
 
     kernels.warm_up()

@@ -71,7 +71,7 @@ from companion.link.wire import (
     Px4Mode,
 )
 from sitl_mock.base.rotation import euler_zyx_rad
-from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 from sitl_mock.px4.land_detector import LandInput, MulticopterLandDetector
 from sitl_mock.px4.navigator import Navigator, NavSetpoint
 from sitl_mock.px4.offboard_input import OffboardInput, yaw_of

@@ -29,7 +29,7 @@ from pymavlink.dialects.v20 import common as MAV
 
 from companion.link.wire import AttitudeTargetTypeMask
 from sitl_mock.base.rotation import yaw_of
-from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 
 ON_GROUND_MARGIN_M = 0.3
 """A position target less than this above a landed vehicle keeps it on the ground."""

@@ -24,7 +24,7 @@ from harness.vehicle import EmulatedVehicle
 from mission.model import load_mission
 from mission.report import write_report
 from sitl_mock.px4.autopilot import VehicleView
-from sitl_mock.flight_controller.setpoint import ControlKind
+from sitl_mock.fcu.setpoint import ControlKind
 from sitl_mock.world import DEFAULT_ORIGIN_LLA
 
 HOVER_MISSION = """\

@@ -29,7 +29,7 @@ from companion.link.wire import (
     Px4Mode,
 )
 from sitl_mock.px4.autopilot import ARM_DENIED_TEXT, Autopilot, LandedState, VehicleView
-from sitl_mock.flight_controller.setpoint import ControlKind
+from sitl_mock.fcu.setpoint import ControlKind
 from sitl_mock.io.link import MAV, Codec
 from sitl_mock.px4.navigator import Navigator, land_speed_m_s, return_height_m
 from sitl_mock.world import DEFAULT_ORIGIN_LLA

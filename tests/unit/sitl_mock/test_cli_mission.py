@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from mission.model import load_mission
-from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 from sitl_mock.cli import CliError, parse_args
 from sitl_mock.base.clock import TICK_US
 from sitl_mock.io.truthlog import HEADER

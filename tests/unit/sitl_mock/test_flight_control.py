@@ -1,4 +1,4 @@
-"""sitl_mock.flight_controller.position_control: attitude law (PX4 closed forms), mixer exactness and
+"""sitl_mock.fcu.position_control: attitude law (PX4 closed forms), mixer exactness and
 priorities, closed-loop attitude steps, position hold and the MPC_THR_HOVER contract."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation
 
 from companion.units import G0_M_S2
-from sitl_mock.flight_controller import position_control as fc
+from sitl_mock.fcu import position_control as fc
 from sitl_mock.plant import physics as ph
 from sitl_mock.plant.airframe import Aero, PhysicsConfig
 

@@ -2,7 +2,7 @@
 layers below it, and none of the pure packages reaching I/O.
 
 Layers, bottom up (the package docstrings say what each holds): ``base`` (rotations,
-array helpers, clock, compiled kernels) < ``plant`` < ``flight_controller`` < ``world``
+array helpers, clock, compiled kernels) < ``plant`` < ``fcu`` < ``world``
 (with its ``samples`` records) < ``px4`` (PX4's behaviour; it reads the samples and hands
 the flight controller its setpoint, never the plant) < ``io`` < ``cli``.
 
@@ -31,10 +31,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[3]
 PACKAGE = "sitl_mock"
-CORE = ("flight_controller.position_control", "flight_controller.inner_loop", "base.kernels",
+CORE = ("fcu.position_control", "fcu.inner_loop", "base.kernels",
         "plant.physics")
 PURE = ("base.rotation", "base.arrays", "base.kernels", "base.jit", "plant.rotors", "plant.aero",
-        "plant.physics", "flight_controller.position_control", "flight_controller.inner_loop",
+        "plant.physics", "fcu.position_control", "fcu.inner_loop",
         "plant.collision", "plant.disturbance", "plant.wind", "plant.airframe")
 IO_MODULES = frozenset({"socket", "select", "selectors", "asyncio", "ssl", "subprocess"})
 
@@ -147,17 +147,17 @@ def test_each_module_imports_alone_and_reaches_no_io(module: str) -> None:
 # layer order in the module docstring; companion gives only its wire-level conventions.
 _BASE = ("sitl_mock.base",)
 _PLANT = (*_BASE, "sitl_mock.plant", "companion.units")
-_FC = (*_PLANT, "sitl_mock.flight_controller")
+_FC = (*_PLANT, "sitl_mock.fcu")
 LAYERS = {
     "base": _BASE,
     "plant": _PLANT,
-    "flight_controller": _FC,
+    "fcu": _FC,
     "samples": ("sitl_mock.samples",),
     "world": (*_FC, "sitl_mock.samples", "sitl_mock.world"),
-    "px4": (*_BASE, "sitl_mock.samples", "sitl_mock.flight_controller.setpoint", "sitl_mock.px4",
+    "px4": (*_BASE, "sitl_mock.samples", "sitl_mock.fcu.setpoint", "sitl_mock.px4",
             "companion.units", "companion.link.wire"),
 }
-PURE_PACKAGES = ("base", "plant", "flight_controller", "samples", "world", "px4")
+PURE_PACKAGES = ("base", "plant", "fcu", "samples", "world", "px4")
 
 _PACKAGE_PROBE = """
 import importlib, json, pkgutil, sys
@@ -180,9 +180,9 @@ def test_layer_check_rejects_a_module_from_above() -> None:
     """The checker itself: px4 reaching the plant, or the plant reaching io, is refused."""
     assert not _within("sitl_mock.plant.physics", LAYERS["px4"])
     assert not _within("sitl_mock.io.link", LAYERS["plant"])
-    assert _within("sitl_mock.flight_controller.setpoint", LAYERS["px4"])
-    assert not _within("sitl_mock.flight_controller.inner_loop", LAYERS["px4"])
-    assert _within("sitl_mock.flight_controller", LAYERS["px4"])  # the package above setpoint
+    assert _within("sitl_mock.fcu.setpoint", LAYERS["px4"])
+    assert not _within("sitl_mock.fcu.inner_loop", LAYERS["px4"])
+    assert _within("sitl_mock.fcu", LAYERS["px4"])  # the package above setpoint
 
 
 @pytest.mark.parametrize("package", PURE_PACKAGES)

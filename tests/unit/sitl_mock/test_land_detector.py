@@ -17,7 +17,7 @@ import pytest
 
 from companion.link.wire import MODE_OFFBOARD
 from sitl_mock.px4.autopilot import Autopilot, VehicleView
-from sitl_mock.flight_controller.setpoint import ControlKind
+from sitl_mock.fcu.setpoint import ControlKind
 from sitl_mock.px4.land_detector import LandInput, MulticopterLandDetector
 from sitl_mock.io.link import MAV, Codec
 from sitl_mock.px4.navigator import Navigator

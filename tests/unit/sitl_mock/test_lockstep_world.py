@@ -13,7 +13,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from companion.units import G0_M_S2
-from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 from sitl_mock.plant.disturbance import DisturbanceEvent
 from sitl_mock.plant.airframe import PhysicsConfig
 from sitl_mock.plant.sensors import SensorNoise

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from sitl_mock.flight_controller import position_control as fc, inner_loop as il
+from sitl_mock.fcu import position_control as fc, inner_loop as il
 from sitl_mock.base import kernels
 from sitl_mock.plant import physics as ph
 from sitl_mock.base.jit import HAVE_JIT

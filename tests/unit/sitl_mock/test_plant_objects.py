@@ -15,7 +15,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from sitl_mock.base import jit as _jit, kernels
-from sitl_mock.flight_controller import position_control as fc, inner_loop as il
+from sitl_mock.fcu import position_control as fc, inner_loop as il
 from sitl_mock.plant import physics as ph
 from sitl_mock.plant.airframe import PhysicsConfig
 

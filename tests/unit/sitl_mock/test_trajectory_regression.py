@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sitl_mock.flight_controller import position_control as fc, inner_loop as il
+from sitl_mock.fcu import position_control as fc, inner_loop as il
 from sitl_mock.plant import physics as ph
 from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule
 from sitl_mock.plant.airframe import PhysicsConfig
@@ -73,7 +73,7 @@ def _fly(compiled: bool) -> np.ndarray:
 
 
 def _fly_world() -> np.ndarray:
-    from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+    from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
     from sitl_mock.world import World, WorldConfig
 
     w = World(WorldConfig(3, seed=4, wind=WindConfig(mean_ned_m_s=(1.0, 0.0, 0.0),

@@ -14,7 +14,7 @@ from decimal import Decimal
 import numpy as np
 import pytest
 
-from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 from sitl_mock.base.clock import (
     TICK_US,
     UTC_EPOCH_MAX_S,

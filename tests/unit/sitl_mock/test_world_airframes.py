@@ -14,7 +14,7 @@ import pytest
 
 from companion.units import G0_M_S2
 from sitl_mock.plant import aero
-from sitl_mock.flight_controller.setpoint import ControlCommand, ControlKind
+from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 from sitl_mock.plant.disturbance import DisturbanceEvent
 from sitl_mock.plant.airframe import Airframe, PhysicsConfig
 from sitl_mock.plant.sensors import SensorNoise

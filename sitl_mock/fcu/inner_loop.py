@@ -23,7 +23,7 @@ import numpy as np
 from sitl_mock.base import kernels
 from sitl_mock.base.arrays import as_c
 from sitl_mock.base.jit import use_compiled
-from sitl_mock.flight_controller import position_control as fc
+from sitl_mock.fcu import position_control as fc
 from sitl_mock.plant import physics
 from sitl_mock.plant.airframe import PhysicsConfig
 
