@@ -181,7 +181,7 @@ def _cmd_fly(args: argparse.Namespace, signing_key_file: Path | None, signing_ke
     reports = [rep for _, rep, _ in labelled]
     from mission.report_html import write_comparison_html
     if args.ablations and reports:
-        from mission.report import ablation_effects
+        from mission.report_runs import ablation_effects
         effects = ablation_effects({label: rep for label, rep, _ in labelled})
         (out / "comparison.json").write_text(json.dumps({"runs": [label for label, _, _ in labelled],
                                                          "effects": effects}, indent=2))
@@ -195,7 +195,7 @@ def _cmd_fly(args: argparse.Namespace, signing_key_file: Path | None, signing_ke
 
 
 def _write_summary(out: Path, labelled: list[tuple[str, dict, str]]) -> None:
-    from mission.report import summarize
+    from mission.report_runs import summarize
     from mission.report_html import write_summary_html
 
     summary = summarize([rep for _, rep, _ in labelled])

@@ -4,7 +4,7 @@ the logs.
 
 ``write_html(logs, report, path, uav=None)`` for one run; ``write_summary_html(summary,
 path, runs)`` for several seeds (the runner writes summary.json with
-:func:`mission.report.summarize`); ``write_comparison_html(runs, path)`` puts the headline
+:func:`mission.report_runs.summarize`); ``write_comparison_html(runs, path)`` puts the headline
 numbers of several runs side by side (the ablations: GP off / on / on at 80 s, camera term
 on / off). The paper's statements are data here (:data:`PAPER_CLAIMS`,
 quoted from seed/paper.tex §V); every number set against them is computed.
@@ -385,7 +385,7 @@ reasons).</p>
 
 
 def write_summary_html(summary: dict[str, Any], path: Path, runs: Sequence[str] = ()) -> Path:
-    """Write an HTML table of :func:`mission.report.summarize`'s min / median / max, linking each run's report."""
+    """Write an HTML table of :func:`mission.report_runs.summarize`'s min / median / max, linking each run's report."""
     rows = [[_e(k), v["min"], v["median"], v["max"], v["n"]] for k, v in summary["metrics"].items()]
     links = "".join(f"<li><a href='{_e(r)}'>{_e(r)}</a></li>" for r in runs)
     body = f"""<!doctype html><html><head><meta charset='utf-8'><title>swarmnav summary</title>
@@ -437,7 +437,7 @@ def comparison_rows(reports: Sequence[dict[str, Any]]) -> list[list[Any]]:
 def write_comparison_html(runs: Sequence[tuple[str, dict[str, Any], str]], path: Path,
                           effects: dict[str, dict[str, Any]] | None = None) -> Path:
     """Write a side-by-side table of several runs: ``runs`` = (label, report, link to its report.html);
-    ``effects`` (mission.report.ablation_effects) as a table above it."""
+    ``effects`` (mission.report_runs.ablation_effects) as a table above it."""
     header = ["number", *(label for label, _, _ in runs)]
     links = "".join(f"<li><a href='{_e(link)}'>{_e(label)}</a></li>" for label, _, link in runs)
     if effects:

@@ -1,4 +1,4 @@
-"""mission.report.ablation_effects: the cut of each feature, from reports as mission fly writes them.
+"""mission.report_runs.ablation_effects: the cut of each feature, from reports as mission fly writes them.
 
 Reference: the closed form cut = 1 - with/without on numbers written here, and which runs
 each effect compares (the labels of mission.fly_cli.ABLATIONS)."""
@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from mission.fly_cli import ABLATIONS
-from mission.report import ablation_effects
+from mission.report_runs import ablation_effects
 
 
 def _rep(pos: float, att: float, occ: dict[str, float]) -> dict:

@@ -22,8 +22,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from mission.model import load_mission
+from mission.report_runs import summarize
 from mission.report import (
-    ReportError, angle_between_quats_deg, compute_report, hop_kinds, load_run, quat_to_euler_deg, quat_to_matrix, summarize,
+    ReportError, angle_between_quats_deg, compute_report, hop_kinds, load_run, quat_to_euler_deg, quat_to_matrix,
     write_report,
 )
 
