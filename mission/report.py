@@ -6,7 +6,7 @@ companion's internals) and ``sitl-mock.log`` (its first line describes the run, 
 one the stop), read by :mod:`mission.runlogs`. The mission file gives the schedule, the geometry of the cameras and the
 airframes' mass and inertia, never a result. Safety and tracking come from truth.
 ``write_report`` writes ``report.json``, the figures (:mod:`mission.figures`) and
-``report.html`` (:mod:`mission.report_html`) into the run directory; ``summarize`` folds
+``report.html`` (:mod:`mission.report_html`) into the run directory; :mod:`mission.report_runs` folds
 the reports of several seeds into min / median / max per number.
 
 Conventions: truth ``t_s`` is sim time; a companion's ``t_s`` is its vehicle's time, which
@@ -39,7 +39,7 @@ __all__ = [
     "CompanionLog", "DEFINITIONS", "HOP_REACHED_M", "MockLog", "PAPER_POINTS_ENU_M", "ReportError", "RunLogs",
     "Truth", "angle_between_quats_deg", "camera_in_cone", "compute_report", "cycle_period_s", "default_uav",
     "enu_of", "load_run", "main", "mission_cycle", "paper_point_name", "phase_masks", "quat_to_euler_deg",
-    "quat_to_matrix", "summarize", "tracking_series", "true_runs", "write_report",
+    "json_safe", "quat_to_matrix", "tracking_series", "true_runs", "write_report",
 ]
 
 SCHEMA = "swarmnav.report/1"
