@@ -202,6 +202,10 @@ class World:
         self.control = _FlightControl(self.airframes, cfg.flight_control, TICK_US / 1e6)
         att_every = max(1, cfg.physics_hz // cfg.attitude_hz)
         self._aero_constants = tuple(physics.plant_constants(g.physics, self.plan.dt_s) for g in self._groups)
+        k0, z3, z4 = self._aero_constants[0].kernel, np.zeros((1, 3)), np.zeros((1, 4))
+        self._aero_kernel = kernels.specialize(  # skips numba's per-call type dispatch
+            kernels.aero_force_kernel, z3, z4, z4, z3, k0.drag_c, k0.par_k, k0.ratio_c,
+            np.zeros(1, dtype=np.bool_), z3.copy())
         self._inner = tuple(inner_loop.InnerLoop(g.physics, cfg.flight_control, self.plan.dt_s,
                                                  self.plan.substeps, att_every) for g in self._groups)
         self.hover_thrust = np.asarray(hover_thrust, dtype=float)
@@ -332,13 +336,13 @@ class World:
             for g, c in zip(self._groups, self._aero_constants):
                 k = c.kernel
                 if len(self._groups) == 1:
-                    kernels.aero_force_kernel(s.vel_ned_m_s, s.quat_wxyz, s.rotor_thrust_n, wind, k.drag_c,
-                                              k.par_k, k.ratio_c, s.on_ground, out)
+                    self._aero_kernel(s.vel_ned_m_s, s.quat_wxyz, s.rotor_thrust_n, wind, k.drag_c,
+                                      k.par_k, k.ratio_c, s.on_ground, out)
                     continue
                 i = g.index  # fancy indexing: contiguous copies of the group's rows
                 rows = np.empty((i.size, 3))
-                kernels.aero_force_kernel(s.vel_ned_m_s[i], s.quat_wxyz[i], s.rotor_thrust_n[i], wind[i],
-                                          k.drag_c, k.par_k, k.ratio_c, s.on_ground[i], rows)
+                self._aero_kernel(s.vel_ned_m_s[i], s.quat_wxyz[i], s.rotor_thrust_n[i], wind[i],
+                                  k.drag_c, k.par_k, k.ratio_c, s.on_ground[i], rows)
                 out[i] = rows
             return out
         v_air = s.vel_ned_m_s - self.wind_ned_m_s
