@@ -4,7 +4,8 @@
 mission file (harness.scenarios), flies it with ``harness.run.run_mission`` and the method's
 agents (harness.methods), sensor noise and the paper's disturbances both on or both off,
 and measures the window from mission t = 0 to the end of the hold (no landing is flown:
-the run stops at the window's end). Ours flies with the GP off, ``ours_gp`` with GP
+the run stops at the window's end). A contact damages both UAVs as in the mock (they fall;
+harness.run), so a UAV that collided does not arrive. Ours flies with the GP off, ``ours_gp`` with GP
 compensation from the start.
 """
 
@@ -38,6 +39,8 @@ class RunOutcome:
     sim_s: float
     world_contacts: int
     """Contacts the mock's truth collision detection counted over the whole run (take-off included)."""
+    damaged: int = 0
+    """UAVs a contact damaged (motors stopped, fell: harness.run's ``damage``)."""
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -47,8 +50,8 @@ class RunOutcome:
 
 
 def fly(scenario: Scenario, method: str, noise_gusts: bool, seed: int, workdir: str | Path,
-        params: MetricParams | None = None) -> RunOutcome:
-    """Fly and measure one run (module docstring)."""
+        params: MetricParams | None = None, damage: bool = True) -> RunOutcome:
+    """Fly and measure one run (module docstring); ``damage`` as in ``run_mission``."""
     path = write_mission(scenario, noise_gusts, workdir)
     mission = load_mission(path)
     timing = mission_timing(mission)
@@ -56,7 +59,7 @@ def fly(scenario: Scenario, method: str, noise_gusts: bool, seed: int, workdir: 
     t0 = time.perf_counter()
     res = run_mission(mission, seed, gp_mode="on" if method == "ours_gp" else "off",
                       duration_s=timing.mission_start_sim_s + scenario.window_s, noise=noise_gusts,
-                      agent_factory=factory)
+                      agent_factory=factory, damage=damage)
     wall = time.perf_counter() - t0
     if res.mission_start_sim_s is None:
         raise HarnessError(f"{scenario.name}/{method}: no agent reached mission start")
@@ -72,7 +75,7 @@ def fly(scenario: Scenario, method: str, noise_gusts: bool, seed: int, workdir: 
     records = [getattr(agents[s], "records", []) for s in sysids]
     p = params or MetricParams(contact_m=mission.contact_distance_m, safety_m=mission.controller.safety_distance_m)
     m = run_metrics(res.t_s[win] - t_start, res.pos_ned_m[win], starts, goals, depart, arrive, records, p)
-    return RunOutcome(scenario.name, method, noise_gusts, seed, m, wall, res.sim_time_s, res.contacts)
+    return RunOutcome(scenario.name, method, noise_gusts, seed, m, wall, res.sim_time_s, res.contacts, len(res.damaged))
 
 
 

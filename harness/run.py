@@ -46,6 +46,13 @@ Differences from the SITL path (why the two agree within a tolerance, not bit fo
    rotation there is below float32 resolution of the result).
 4. The end: SITL stops the mock a few wall-clock polls after the last companion exits (extra
    truth rows of landed vehicles); here the run stops at that tick.
+
+Contacts are physical as in ``sitl_mock.runner.Sim``: the world's truth collision detection
+(``sitl_mock.collision``: closest approach between ticks under the mission's
+contact_distance_m) finds each pair entering contact, and after the tick both vehicles'
+commanders are damaged (``Autopilot.collide``: motors stopped for good, they fall, arming is
+refused, STATUSTEXT and HEARTBEAT say so), as ``Sim._damage`` does. ``damage=False`` only
+counts contacts (the vehicles fly through each other), for a method's floor on its own.
 """
 
 from __future__ import annotations
@@ -69,6 +76,7 @@ from mission.items import items_to_schedule, mission_items
 from mission.model import Mission, load_mission
 from sitl_mock.px4.autopilot import VehicleView
 from sitl_mock.cli import CliError, RunConfig, parse_args
+from sitl_mock.collision import ContactEvent
 from sitl_mock.world import World
 
 DEFAULT_UTC_EPOCH_S = 1_800_000_000
@@ -130,6 +138,7 @@ class HarnessResult:
     """Wall time in the world, commanders and observation building [s]."""
     ticks: int
     contacts: int
+    """Pair entries into contact the world's truth detection found (``len(contact_events)``)."""
     phases: dict[int, str]
     """Each agent's phase at the end ('done' after landing and disarming)."""
     t_s: np.ndarray
@@ -137,6 +146,10 @@ class HarnessResult:
     pos_ned_m: np.ndarray
     """(T, N, 3) truth positions, mission frame NED [m]."""
     exit_failed: dict[int, bool] = field(default_factory=dict)
+    contact_events: tuple[ContactEvent, ...] = ()
+    """The world's contacts (0-based vehicle indices into ``sysids``, sim time)."""
+    damaged: tuple[int, ...] = ()
+    """Sysids whose commander was damaged by a contact (empty with ``damage=False``)."""
 
     @property
     def wall_per_sim_s(self) -> float:
@@ -156,12 +169,23 @@ def _bus_report(sysid: int, agent: Agent, t_s: float, wire_float32: bool) -> Nei
     return NeighbourReport(sysid, int(s.t_utc_s * 1e6) / 1e6, cv(s.pos_ned_m), cv(s.vel_ned_m_s), cv(s.pos_var_m2))
 
 
+def damage_contacts(world: World, vehicles: list[EmulatedVehicle], seen: int) -> int:
+    """Damage both vehicles of every contact after the first ``seen`` (``sitl_mock.runner.Sim._damage``);
+    returns how many contacts the world holds now."""
+    t_s = world.t_us / 1e6
+    events = world.contacts
+    for ev in events[seen:]:
+        vehicles[ev.i].autopilot.collide(t_s, ev.j + 1)
+        vehicles[ev.j].autopilot.collide(t_s, ev.i + 1)
+    return len(events)
+
+
 def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode: str | None = None,
                 camera: bool = True, duration_s: float | None = None, noise: bool = True, *,
                 out_dir: str | Path | None = None, utc_epoch_s: int = DEFAULT_UTC_EPOCH_S,
                 start: str = "operator", wire_float32: bool = True, bus_latency_ticks: int = 2,
                 progress: Callable[[float], None] | None = None,
-                agent_factory: Callable[..., Agent] = Agent) -> HarnessResult:
+                agent_factory: Callable[..., Agent] = Agent, damage: bool = True) -> HarnessResult:
     """Fly the mission in process (module docstring); write a SITL-shaped run directory to ``out_dir``.
 
     ``gp_mode``: 'off', 'on', 'at=SECONDS' or None (the mission's); ``camera`` False flies
@@ -170,7 +194,8 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     swarm-bus message takes; ``progress(sim_s)`` is called once per sim second.
     ``agent_factory`` builds each companion's agent with ``Agent``'s arguments (default
     ``Agent``, our law); ``harness.methods`` gives agents that fly other methods through the
-    same estimator, reference and quadrotor mapping.
+    same estimator, reference and quadrotor mapping. ``damage`` False only counts contacts
+    (module docstring).
     """
     if start not in START_MODES:
         raise HarnessError(f"start {start!r}: expected one of {START_MODES}")
@@ -210,6 +235,7 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     pos_log: list[np.ndarray] = []
     agent_wall = 0.0
     ticks = 0
+    seen_contacts = 0
     wall0, cpu0 = time.perf_counter(), time.process_time()
 
     def update_commanders() -> list:
@@ -275,6 +301,8 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
             break
         cmds = update_commanders()
         world.tick(cmds, np.array([v.autopilot.landed for v in vehicles]))
+        if damage:
+            seen_contacts = damage_contacts(world, vehicles, seen_contacts)
         ticks += 1
         log_truth()
         obs = observe()
@@ -295,4 +323,6 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
         out_dir=None if out_dir is None else Path(out_dir), sysids=sysids,
         mission_start_sim_s=float(np.median(starts)) if starts else None, sim_time_s=sim_s, wall_time_s=wall,
         cpu_time_s=cpu, agent_wall_s=agent_wall, world_wall_s=wall - agent_wall, ticks=ticks, contacts=len(world.contacts),
-        phases=last_status, t_s=np.array(t_log), pos_ned_m=np.array(pos_log), exit_failed=failed)
+        phases=last_status, t_s=np.array(t_log), pos_ned_m=np.array(pos_log), exit_failed=failed,
+        contact_events=tuple(world.contacts),
+        damaged=tuple(v.sysid for v in vehicles if v.autopilot.damaged))

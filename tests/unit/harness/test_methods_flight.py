@@ -4,7 +4,11 @@ Reference: the mock's truth (harness.metrics on the run's truth), not the agents
 What must hold and why:
 - ``tracking`` (no avoidance) meets its neighbour: separation below the 0.5 m contact
   distance (the two straight paths pass the midpoint at the same time 0.2 m apart, the
-  sideways offset below; the EKF and the plant keep it within a few cm of that);
+  sideways offset below; the EKF and the plant keep it within a few cm of that). With the
+  contact physical (harness.run's ``damage``, as sitl_mock.runner.Sim) both are damaged at
+  that contact and fall: neither arrives, both lie on the ground (z within 0.1 m of 0, the
+  mission's ground tolerance) at the window's end. With ``damage=False`` the contact is only
+  counted: both fly on and arrive;
 - ``cbf`` and ``orca`` keep the pair at least 1.4 m apart (their 1.5 m safety distance, less
   0.1 m for the vehicle's lag behind the commanded acceleration and the bus's 2-tick-old
   neighbour states) with no contact;
@@ -15,10 +19,14 @@ The swap is offset 0.2 m sideways so that neither method sits on the exact symme
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from harness.compare import fly
-from harness.scenarios import swap_circle
+from harness.methods import agent_factory
+from harness.run import mission_timing, run_mission
+from harness.scenarios import swap_circle, write_mission
+from mission.model import load_mission
 
 
 def _swap2():  # type: ignore[no-untyped-def]
@@ -37,7 +45,21 @@ def test_avoiding_baselines_keep_apart(method: str, min_sep_floor_m: float, tmp_
     assert m.compute_us > 0
 
 
-def test_tracking_floor_collides(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    m = fly(_swap2(), "tracking", False, 1, tmp_path).metrics
-    assert m.min_sep_m < 0.5
-    assert m.arrived == 2
+def test_tracking_floor_collides_and_both_fall(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    sc = _swap2()
+    factory = agent_factory("tracking")
+    mission = load_mission(write_mission(sc, False, tmp_path))
+    res = run_mission(mission, 1, gp_mode="off", noise=False, agent_factory=factory,
+                      duration_s=mission_timing(mission).mission_start_sim_s + sc.window_s)
+    assert len(res.contact_events) == 1 and res.contacts == 1
+    ev = res.contact_events[0]
+    assert ev.distance_m < 0.5
+    assert res.damaged == (1, 2)
+    assert res.t_s[-1] - ev.t_s > 1.0  # time to fall: from 2 m 0.64 s
+    assert np.all(np.abs(res.pos_ned_m[-1, :, 2]) < 0.1)  # both on the ground
+
+
+def test_tracking_floor_without_damage_flies_through(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out = fly(_swap2(), "tracking", False, 1, tmp_path, damage=False)
+    assert out.metrics.min_sep_m < 0.5 and out.world_contacts == 1 and out.damaged == 0
+    assert out.metrics.arrived == 2
