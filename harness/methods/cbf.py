@@ -17,7 +17,7 @@ agents in proportion to their limits (each does its share, decentralized):
 Each agent solves, with the tracking law's a_nom (harness.methods.tracking),
 
     min |a - a_nom|^2   s.t.   the rows above for every neighbour within the sensing
-                               radius,  |a_k| <= alpha per axis,
+                               radius,  |a_k| <= box per axis,
 
 with OSQP. The rows are relaxed by slacks delta >= 0 costed ``slack_weight`` sum(delta) (the
 relaxed CBF-QP, an exact penalty): where the rows cannot all hold inside the box (already inside D_s, or
@@ -26,7 +26,10 @@ them least, and the step is counted as a solver failure (a relaxation above
 ``slack_tol_m2_s2``). Dropping the box instead asked for hundreds of m/s^2 (measured, seven
 UAVs swapping through a circle's centre) that the rotors cannot give. D_s = r_i + r_j (the mission's safety distance, a stale neighbour's radius widened
 by the table); gamma = 1 (Wang et al.'s experiments). alpha is half the airframe's
-max_accel_m_s2 (``braking_frac``), the box the whole of it: the barrier assumes each agent
+max_accel_m_s2 (``braking_frac``). The box is the reach of our law's actuator budget along one
+horizontal axis, sqrt((g + a_max)^2 - g^2) (harness.methods.tracking.rotor_budget), and the
+QP's answer is scaled into that budget, so the filter has the rotors every method has
+(a box of a_max left it 4 m/s^2 sideways where ours had up to 6.9). The barrier assumes each agent
 brakes at alpha at once, and these vehicles reach a commanded acceleration only through their
 attitude loop, with neighbours' states 2 ticks old; with alpha the whole limit, seven UAVs
 swapping through a circle's centre came within 0.6 m (noise off, measured).
@@ -44,7 +47,8 @@ from scipy import sparse
 from companion.neighbours import NeighbourView
 from companion.reference_source import RefPoint
 from harness.methods.base import MethodCommand
-from harness.methods.tracking import TrackingGains, VelocityLoop, tracking_setpoint
+from harness.methods.tracking import (TrackingGains, VelocityLoop, airborne, budget_reach, rotor_budget,
+                                      tracking_setpoint)
 
 SQRT_FLOOR_M2_S2 = 1e-6
 """Floor under 2 A (d - D_s) in the barrier's square root: h stays finite at d = D_s."""
@@ -56,7 +60,7 @@ class CbfParams:
 
     radius_m: float = 0.75  # safety_distance_m / 2 of the mission
     gamma: float = 1.0
-    max_accel_m_s2: float = 4.0  # the box |a_k| <= this: the airframe's max_accel_m_s2
+    max_accel_m_s2: float = 4.0  # the airframe's max_accel_m_s2: the budget (module docstring)
     braking_frac: float = 0.5  # alpha = this x max_accel_m_s2 in the barrier (module docstring)
     sensing_radius_m: float = 8.0  # neighbours beyond d_c are not constrained
     eps: float = 1e-7  # OSQP's absolute and relative tolerances
@@ -139,9 +143,9 @@ class Cbf:
                   nbr: NeighbourView) -> MethodCommand:
         p = self.params
         v_sp = tracking_setpoint(ref.pos_ned_m, ref.vel_ned_m_s, pos_ned_m, self.gains)
-        a_nom = self.loop.accel(t_s, v_sp, vel_ned_m_s, ref.acc_ned_m_s2)
-        box = p.max_accel_m_s2
-        alpha = p.braking_frac * box
+        a_nom = self.loop.accel(t_s, v_sp, vel_ned_m_s, ref.acc_ned_m_s2, airborne(pos_ned_m))
+        box = budget_reach(p.max_accel_m_s2)
+        alpha = p.braking_frac * p.max_accel_m_s2
         a_nom = np.clip(a_nom, -box, box)
         rows, bs = [], []
         for q, w, g in zip(nbr.pos_ned_m, nbr.vel_ned_m_s, nbr.radius_growth_m):
@@ -158,4 +162,5 @@ class Cbf:
         if np.all(C @ a_nom <= b):
             return MethodCommand(a_nom)
         sol = solve_qp(a_nom, C, b, box, p.slack_weight, p.eps)
-        return MethodCommand(sol.accel_m_s2, solver_failed=sol.max_slack > p.slack_tol_m2_s2)
+        return MethodCommand(rotor_budget(sol.accel_m_s2, p.max_accel_m_s2),
+                             solver_failed=sol.max_slack > p.slack_tol_m2_s2)

@@ -12,9 +12,10 @@ reference point,
 one ORCA step gives the new velocity v_orca (the velocity closest to v_pref outside every
 neighbour's truncated velocity obstacle, each avoided half), and the vehicle tracks it:
 
-    a = sat(a_ref + K_v (v_orca - v) + K_i integral(v_orca - v) dt, a_max)
+    a = sat(a_ref + K_v (v_orca - v) + K_i integral(v_orca - v) dt)
 
-(harness.methods.tracking.VelocityLoop, PX4's velocity loop with its integral).
+(harness.methods.tracking.VelocityLoop, PX4's velocity loop with its integral, sat our law's
+actuator budget).
 
 Radii: r_i = safety_distance / 2 (the paper's 1.5 m between centres, as our law keeps), a
 stale neighbour's widened by the table's growth. Time horizon 2 s: the time in which
@@ -33,7 +34,7 @@ import rvo23d
 from companion.neighbours import NeighbourView
 from companion.reference_source import RefPoint
 from harness.methods.base import MethodCommand
-from harness.methods.tracking import TrackingGains, VelocityLoop, clip_norm, tracking_setpoint
+from harness.methods.tracking import TrackingGains, VelocityLoop, airborne, clip_norm, tracking_setpoint
 
 
 @dataclass(frozen=True)
@@ -83,4 +84,4 @@ class Orca:
         v_pref = clip_norm(tracking_setpoint(ref.pos_ned_m, ref.vel_ned_m_s, pos_ned_m, self.gains), p.max_speed_m_s)
         v_new = orca_velocity(pos_ned_m, vel_ned_m_s, v_pref, nbr.pos_ned_m, nbr.vel_ned_m_s,
                               p.radius_m + nbr.radius_growth_m, p)
-        return MethodCommand(self.loop.accel(t_s, v_new, vel_ned_m_s, ref.acc_ned_m_s2))
+        return MethodCommand(self.loop.accel(t_s, v_new, vel_ned_m_s, ref.acc_ned_m_s2, airborne(pos_ned_m)))

@@ -9,7 +9,8 @@
   the double-integrator flow (central differences, step 1e-5 s: truncation O(1e-10)
   relative; tolerance 1e-6 relative), and the QP's solution against the closed-form
   projection onto one half-space (OSQP at eps 1e-7 with polishing: tolerance 1e-6).
-- Tracking: the law's value at zero error is the feed-forward, and its saturation.
+- Tracking: the law's value at zero error is the feed-forward, its saturation (our law's
+  actuator budget, closed form) and its integral (closed form, held on the ground).
 - The heading seam: law_to_quad's heading setpoint is the reference's (closed form).
 """
 
@@ -21,11 +22,13 @@ import numpy as np
 import pytest
 
 from companion.core.quad_mapping import QuadParams, law_to_quad
+from companion.units import G0_M_S2
 from harness.methods import METHODS, UnknownMethod, agent_factory
 from harness.methods.base import heading_gradient
 from harness.methods.cbf import CbfParams, barrier, barrier_row, solve_qp
 from harness.methods.orca import OrcaParams, orca_velocity
-from harness.methods.tracking import TrackingGains, VelocityLoop, tracking_setpoint
+from harness.methods.tracking import (TrackingGains, VelocityLoop, airborne, budget_reach, rotor_budget,
+                                      tracking_setpoint)
 
 
 def orca_headon_closed_form(d: float, v: float, R: float, tau: float) -> float:
@@ -114,12 +117,45 @@ def test_qp_relaxes_rows_the_box_cannot_meet() -> None:
 
 
 def test_tracking_is_feed_forward_at_zero_error_and_saturates() -> None:
+    """Zero error: the feed-forward alone. A target 100 m north: the rotors' acceleration
+    a - g e3 on the budget's sphere g + a_max (our law's budget, closed form), gravity first:
+    the command is horizontal up to the feed-forward's small vertical part."""
     g = TrackingGains(max_accel_m_s2=4.0)
     p, v, a = np.array([1.0, 2, -3]), np.array([0.5, 0, 0]), np.array([0.1, -0.2, 0.3])
     loop = VelocityLoop(g)
     np.testing.assert_allclose(loop.accel(0.0, tracking_setpoint(p, v, p, g), v, a), a, atol=1e-15)
     far = VelocityLoop(g).accel(0.0, tracking_setpoint(p + np.array([100.0, 0, 0]), v, p, g), v, a)
-    assert np.linalg.norm(far) == pytest.approx(4.0, rel=1e-12)
+    assert np.linalg.norm(far - np.array([0, 0, G0_M_S2])) == pytest.approx(G0_M_S2 + 4.0, rel=1e-12)
+    assert far[0] > 0.99 * budget_reach(4.0)
+
+
+def test_rotor_budget_is_our_laws() -> None:
+    """rotor_budget in NED, our law's translational budget (|u_lin| <= g + a_max, gravity first),
+    against closed forms: a horizontal demand beyond it leaves sqrt((g + 4)^2 - g^2) = 9.71 m/s^2,
+    a climb demand a_max = 4 m/s^2 (1e-12 relative: a square root of doubles); within it the
+    demand is unchanged (exact)."""
+    assert budget_reach(4.0) == pytest.approx(math.sqrt(13.80665**2 - 9.80665**2), rel=1e-12)
+    np.testing.assert_allclose(rotor_budget(np.array([50.0, 0, 0]), 4.0), [budget_reach(4.0), 0, 0], rtol=1e-12)
+    small = np.array([1.0, -2.0, 0.5])
+    np.testing.assert_array_equal(rotor_budget(small, 4.0), small)
+    up = rotor_budget(np.array([0.0, 0.0, -30.0]), 4.0)  # climb: all of a_max upwards
+    np.testing.assert_allclose(up, [0, 0, -4.0], rtol=1e-12)
+
+
+def test_velocity_integral_held_on_the_ground() -> None:
+    """On the ground (PX4 resets its velocity integrator until take-off) the integral stays zero
+    whatever the error; airborne it integrates (K_i e dt per step, the closed form above)."""
+    g = TrackingGains(max_accel_m_s2=4.0)
+    loop = VelocityLoop(g)
+    e = np.array([0.5, -0.25, 0.1])
+    for k in range(50):
+        loop.accel(0.02 * k, e, np.zeros(3), np.zeros(3), flying=airborne(np.array([0.0, 0.0, -0.5])))
+    np.testing.assert_array_equal(loop.integral_m_s2, np.zeros(3))
+    for k in range(50, 150):  # 100 steps of 20 ms airborne: T = 2 s
+        loop.accel(0.02 * k, e, np.zeros(3), np.zeros(3), flying=airborne(np.array([0.0, 0.0, -1.5])))
+    np.testing.assert_allclose(loop.integral_m_s2, np.asarray(g.ki_1_s2) * e * 2.0, rtol=1e-9)
+    loop.accel(3.1, e, np.zeros(3), np.zeros(3), flying=False)  # landed again: reset
+    np.testing.assert_array_equal(loop.integral_m_s2, np.zeros(3))
 
 
 def test_velocity_integral_closed_form_and_clamp() -> None:
