@@ -17,13 +17,29 @@ And the exact all-relations form against m = max_neighbours (2^m - 1 relations),
 agent with m neighbours all inside d_c: where the 20 ms tick of the 50 Hz loop is spent.
 
     python bench/bench_scaling.py [--sizes 7 20 50 100] [--repeat 20]
+
+``--flight``: instead, whole flights of N UAVs in the harness (harness.compare.fly, our law,
+the mock's physics, commander and sensors, the companions' EKF and bus): the scenario
+``pairs{N}`` (harness.scenarios.pair_swap: one UAV per 40 m^2, each flies to a near
+neighbour's start in 10 s, then holds 4 s), from the parked start (take-off included, so
+mission t = 0 is at sim 16 s: 30 s of sim time in all). The swarm bus has a range
+(``--bus-range-m``, default 2 d_c = 16 m): a UAV hears only the ODOMETRY of UAVs that
+close, so its neighbour table, and the law's input, hold its neighbourhood, not the swarm.
+Printed per N: wall and CPU time per simulated second (this process: world, commanders,
+every agent), CPU per agent per control step of the law (estimate to setpoint, this
+thread's clock, mission phase) and of the whole run (process CPU / (N x control steps)),
+neighbours inside d_c, contacts and minimum separation over the window, arrivals.
+
+    python bench/bench_scaling.py --flight [--sizes 7 20 50 100] [--noise on] [--seed 1]
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -73,12 +89,45 @@ def local_lists(q: np.ndarray, d_c: float, m: int) -> list[np.ndarray]:
     return out
 
 
+CONTROL_HZ = 50.0  # one agent step per ATTITUDE_QUATERNION, every 20 ms tick
+
+
+def flights(sizes: list[int], seed: int, noise: bool, bus_range_m: float | None) -> None:
+    """The --flight table (module docstring)."""
+    from harness.compare import fly
+    from harness.scenarios import pair_swap
+
+    print("| N | sim s | wall s / sim s | CPU s / sim s | law: us/agent/step | law / law at N=7 | "
+          "run: us/agent/step | in d_c (mean) | contacts | min sep m | arrived |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    base = None
+    with tempfile.TemporaryDirectory(prefix="flight_scaling_") as work:
+        for n in sizes:
+            out = fly(pair_swap(n, seed=seed), "ours", noise, seed, Path(work) / f"pairs{n}", bus_range_m=bus_range_m)
+            m = out.metrics
+            base = base or m.compute_us
+            run_us = out.cpu_s / (n * out.sim_s * CONTROL_HZ) * 1e6
+            print(f"| {n} | {out.sim_s:.0f} | {out.wall_s / out.sim_s:.2f} | {out.cpu_s / out.sim_s:.2f} | "
+                  f"{m.compute_us:.0f} | {m.compute_us / base:.2f} | {run_us:.0f} | {out.in_sensing_mean:.1f} | "
+                  f"{out.world_contacts} | {m.min_sep_m:.2f} | {m.arrived}/{m.n} |", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", nargs="+", type=int, default=[7, 20, 50, 100])
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--agents-timed", type=int, default=7, help="agents timed per N for the per-agent forms")
+    ap.add_argument("--flight", action="store_true", help="whole harness flights of N UAVs (module docstring)")
+    ap.add_argument("--seed", type=int, default=1, help="--flight: the layout's and the run's seed")
+    ap.add_argument("--noise", choices=("on", "off"), default="on",
+                    help="--flight: the paper's sensor noise and gusts (default on)")
+    ap.add_argument("--bus-range-m", type=float, default=16.0,
+                    help="--flight: the swarm bus's range [m] (default 2 d_c); 0 = every UAV hears every other")
     a = ap.parse_args(argv)
+    if a.flight:
+        with threadpool_limits(limits=1):
+            flights(a.sizes, a.seed, a.noise == "on", a.bus_range_m if a.bus_range_m > 0 else None)
+        return 0
     nav, ctrl = navfn.NavParams(), control.ControlParams()
     rng = np.random.default_rng(0)
     print("| N | in d_c (mean) | all: us/agent/step | local: us/agent/step | batched: us/agent/step | local / local at N=7 |")

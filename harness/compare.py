@@ -41,6 +41,10 @@ class RunOutcome:
     """Contacts the mock's truth collision detection counted over the whole run (take-off included)."""
     damaged: int = 0
     """UAVs a contact damaged (motors stopped, fell: harness.run's ``damage``)."""
+    cpu_s: float = math.nan
+    """CPU time of the run (this process, harness.run's ``cpu_time_s``) [s]."""
+    in_sensing_mean: float = math.nan
+    """Others within the sensing radius of a UAV, mean over UAVs and the window's samples."""
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -50,8 +54,8 @@ class RunOutcome:
 
 
 def fly(scenario: Scenario, method: str, noise_gusts: bool, seed: int, workdir: str | Path,
-        params: MetricParams | None = None, damage: bool = True) -> RunOutcome:
-    """Fly and measure one run (module docstring); ``damage`` as in ``run_mission``."""
+        params: MetricParams | None = None, damage: bool = True, bus_range_m: float | None = None) -> RunOutcome:
+    """Fly and measure one run (module docstring); ``damage`` and ``bus_range_m`` as in ``run_mission``."""
     path = write_mission(scenario, noise_gusts, workdir)
     mission = load_mission(path)
     timing = mission_timing(mission)
@@ -59,7 +63,7 @@ def fly(scenario: Scenario, method: str, noise_gusts: bool, seed: int, workdir: 
     t0 = time.perf_counter()
     res = run_mission(mission, seed, gp_mode="on" if method == "ours_gp" else "off",
                       duration_s=timing.mission_start_sim_s + scenario.window_s, noise=noise_gusts,
-                      agent_factory=factory, damage=damage)
+                      agent_factory=factory, damage=damage, bus_range_m=bus_range_m)
     wall = time.perf_counter() - t0
     if res.mission_start_sim_s is None:
         raise HarnessError(f"{scenario.name}/{method}: no agent reached mission start")
@@ -75,8 +79,20 @@ def fly(scenario: Scenario, method: str, noise_gusts: bool, seed: int, workdir: 
     records = [getattr(agents[s], "records", []) for s in sysids]
     p = params or MetricParams(contact_m=mission.contact_distance_m, safety_m=mission.controller.safety_distance_m)
     m = run_metrics(res.t_s[win] - t_start, res.pos_ned_m[win], starts, goals, depart, arrive, records, p)
-    return RunOutcome(scenario.name, method, noise_gusts, seed, m, wall, res.sim_time_s, res.contacts, len(res.damaged))
+    return RunOutcome(scenario.name, method, noise_gusts, seed, m, wall, res.sim_time_s, res.contacts, len(res.damaged),
+                      res.cpu_time_s, in_sensing_mean(res.pos_ned_m[win], mission.controller.sensing_radius_m))
+
+
+def in_sensing_mean(pos_m: np.ndarray, radius_m: float) -> float:
+    """Mean over samples and UAVs of how many others are within ``radius_m`` ((T, N, 3) positions)."""
+    if pos_m.shape[1] < 2 or len(pos_m) == 0:
+        return 0.0
+    total = 0
+    for p in pos_m:
+        d2 = np.sum((p[:, None, :] - p[None, :, :]) ** 2, axis=2)
+        total += int(np.count_nonzero(d2 <= radius_m**2)) - len(p)
+    return total / (len(pos_m) * pos_m.shape[1])
 
 
 
-__all__ = ["RunOutcome", "fly"]
+__all__ = ["RunOutcome", "fly", "in_sensing_mean"]

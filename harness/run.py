@@ -185,7 +185,8 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
                 out_dir: str | Path | None = None, utc_epoch_s: int = DEFAULT_UTC_EPOCH_S,
                 start: str = "operator", wire_float32: bool = True, bus_latency_ticks: int = 2,
                 progress: Callable[[float], None] | None = None,
-                agent_factory: Callable[..., Agent] = Agent, damage: bool = True) -> HarnessResult:
+                agent_factory: Callable[..., Agent] = Agent, damage: bool = True,
+                bus_range_m: float | None = None) -> HarnessResult:
     """Fly the mission in process (module docstring); write a SITL-shaped run directory to ``out_dir``.
 
     ``gp_mode``: 'off', 'on', 'at=SECONDS' or None (the mission's); ``camera`` False flies
@@ -195,10 +196,16 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     ``agent_factory`` builds each companion's agent with ``Agent``'s arguments (default
     ``Agent``, our law); ``harness.methods`` gives agents that fly other methods through the
     same estimator, reference and quadrotor mapping. ``damage`` False only counts contacts
-    (module docstring).
+    (module docstring). ``bus_range_m``: a vehicle's ODOMETRY reaches only the vehicles within
+    this distance of it (truth, at the tick it is sent), as a radio of that range; None (the
+    default, as SITL's swarm bus) reaches every vehicle. Start proposals reach every vehicle.
+    A neighbour that leaves the range goes stale in the table (companion.neighbours: held, its
+    radius widened) until it is heard again.
     """
     if start not in START_MODES:
         raise HarnessError(f"start {start!r}: expected one of {START_MODES}")
+    if bus_range_m is not None and not bus_range_m > 0:
+        raise HarnessError(f"bus_range_m {bus_range_m}: a radio range is positive (None: every vehicle hears)")
     if bus_latency_ticks < 1:
         raise HarnessError(f"bus_latency_ticks {bus_latency_ticks}: a message sent at a tick is read at a later one (>= 1)")
     mission = mission_path_or_model if isinstance(mission_path_or_model, Mission) else load_mission(mission_path_or_model)
@@ -237,6 +244,18 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
     ticks = 0
     seen_contacts = 0
     wall0, cpu0 = time.perf_counter(), time.process_time()
+
+    in_range: list = [None, None]  # (tick, (N, N) bool) of the truth positions the radio hears at
+
+    def bus_hears(i: int) -> np.ndarray:
+        """Which vehicles hear vehicle i's ODOMETRY sent this tick (all without a bus range)."""
+        if bus_range_m is None:
+            return np.ones(n, bool)
+        if in_range[0] != ticks:
+            p = world.states.pos_ned_m
+            d2 = np.sum((p[:, None, :] - p[None, :, :]) ** 2, axis=2)
+            in_range[0], in_range[1] = ticks, d2 <= bus_range_m**2
+        return in_range[1][i]
 
     def update_commanders() -> list:
         s = world.states
@@ -288,7 +307,9 @@ def run_mission(mission_path_or_model: str | Path | Mission, seed: int, gp_mode:
             if res.bus.odometry or res.bus.proposal_utc_s is not None:
                 rep = _bus_report(agent.sysid, agent, t_s, wire_float32) if res.bus.odometry else None
                 prop = None if res.bus.proposal_utc_s is None else (agent.sysid, res.bus.proposal_utc_s)
-                in_flight += [(ticks + bus_latency_ticks, j, rep, prop) for j in range(n) if j != i and not done[j]]
+                hears = bus_hears(i)
+                in_flight += [(ticks + bus_latency_ticks, j, rep if hears[j] else None, prop) for j in range(n)
+                              if j != i and not done[j] and (prop is not None or hears[j])]
             if logs is not None:
                 logs.status(agent.sysid, res.status)
             last_status[agent.sysid] = res.status.phase

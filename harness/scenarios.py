@@ -15,6 +15,13 @@ harness's ``noise`` switch (the mock's Pixhawk-grade models, DESIGN section 5).
 - ``random{N}``: N UAVs at random points of a box, each flying to another's start (a
   random derangement), drawn from the run's seed (another layout per seed); points at least
   ``min_spacing_m`` apart, so targets lie inside each other's sensing radius.
+- ``pairs{N}``: N UAVs at random points of a layer whose side grows as sqrt(N), so the
+  density (one UAV per ``area_per_uav_m2``, 80 m^2: about 2.5 others inside d_c = 8 m, pi 8^2
+  / 80; at 40 m^2 the points ``min_spacing_m`` = 6 m apart do not fit, and closer targets
+  fail the paper's G_i > X) and the crowding stay the same whatever N; each
+  flies to another's start, the derangement of least total distance (mostly pairs that swap,
+  some short cycles), so every target is a near neighbour's start (hops of 8-10 m on
+  average, about half inside d_c). For flights of 7-100 UAVs.
 
 The paper's disturbances (aerial_filming.yaml's 5 m/s 1-cos gust across the cameras' axis
 and its force/torque step) start at mission t = 0 instead of 50 s, so they act within the
@@ -175,6 +182,40 @@ def random_swap(n: int = 6, box_m: tuple[float, float, float] = (16.0, 16.0, 3.0
     name = f"random{n}"
     doc = _doc(name, f"{n} UAVs swap to each other's start in a box (seed {seed}).", starts, starts[perm], hop_s,
                hold_s, _paper())
+    return Scenario(name, doc, n, hop_s, hold_s, _paper_disturbances(_paper()))
+
+
+def _pairing(pts: np.ndarray) -> np.ndarray:
+    """A derangement of the points of least total distance (each UAV flies to another's start:
+    pairs that swap, some short cycles; scipy's linear_sum_assignment with the diagonal barred)."""
+    from scipy.optimize import linear_sum_assignment
+
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    np.fill_diagonal(d, 1e9)
+    _, perm = linear_sum_assignment(d)
+    return perm
+
+
+def pair_swap(n: int, area_per_uav_m2: float = 80.0, alt_m: float = 3.0, layer_m: float = 2.0,
+              min_spacing_m: float = 6.0, seed: int = 0, hop_s: float = 10.0, hold_s: float = 4.0) -> Scenario:
+    """Near neighbours swap in a layer of constant density (module docstring)."""
+    if n < 2:
+        raise ScenarioError(f"a swap needs at least 2 UAVs, got {n}")
+    rng = np.random.default_rng(seed)
+    side = math.sqrt(n * area_per_uav_m2)
+    pts: list[np.ndarray] = []
+    for _ in range(1_000_000):
+        if len(pts) == n:
+            break
+        c = rng.uniform([-side / 2, -side / 2, alt_m], [side / 2, side / 2, alt_m + layer_m])
+        if all(np.linalg.norm(c - p) >= min_spacing_m for p in pts):
+            pts.append(c)
+    if len(pts) < n:
+        raise ScenarioError(f"cannot place {n} UAVs {min_spacing_m} m apart in a {side:.0f} m layer")
+    starts = np.array(pts)
+    name = f"pairs{n}"
+    doc = _doc(name, f"{n} UAVs, one per {area_per_uav_m2:g} m^2, swap with their nearest (seed {seed}).", starts,
+               starts[_pairing(starts)], hop_s, hold_s, _paper())
     return Scenario(name, doc, n, hop_s, hold_s, _paper_disturbances(_paper()))
 
 

@@ -63,3 +63,18 @@ def test_tracking_floor_without_damage_flies_through(tmp_path) -> None:  # type:
     out = fly(_swap2(), "tracking", False, 1, tmp_path, damage=False)
     assert out.metrics.min_sep_m < 0.5 and out.world_contacts == 1 and out.damaged == 0
     assert out.metrics.arrived == 2
+
+
+@pytest.mark.parametrize("range_m,hears", [(20.0, True), (5.0, False)])
+def test_bus_range_limits_who_hears(range_m, hears: bool, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Two UAVs parked 10 m apart, the first 4 s of sim time (the agents report on the bus from
+    their first estimate, before take-off): with a 20 m range each agent's table holds the
+    other; with 5 m (less than the 10 m between them) neither ever heard the other."""
+    sc = swap_circle(2, radius_m=5.0, alt_m=2.0, hop_s=6.0, hold_s=4.0)
+    mission = load_mission(write_mission(sc, False, tmp_path))
+    factory = agent_factory("ours")
+    res = run_mission(mission, 1, gp_mode="off", noise=False, agent_factory=factory,
+                      duration_s=4.0, bus_range_m=range_m)
+    assert np.linalg.norm(res.pos_ned_m[-1, 0] - res.pos_ned_m[-1, 1]) == pytest.approx(10.0, abs=0.1)
+    for a in factory.created:
+        assert a.table.known == (() if not hears else (3 - a.sysid,))

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.scenarios import PAPER_MISSION, ScenarioError, crossing, default_scenarios, paper_hop, swap_circle, write_mission
+from harness.scenarios import (PAPER_MISSION, ScenarioError, crossing, default_scenarios, pair_swap, paper_hop,
+                               swap_circle, write_mission)
 from mission.model import load_mission
 from mission.validate import validate
 
@@ -69,3 +70,25 @@ def test_random_swap_is_a_derangement_inside_sensing_radius(seed: int, tmp_path)
     match = np.argmin(np.linalg.norm(g[:, None] - s[None], axis=2), axis=1)
     assert sorted(match) == list(range(len(s))) and np.all(match != np.arange(len(s)))
     assert (d[np.triu_indices(len(s), 1)] < 8.0).any()  # some targets within d_c of each other
+
+
+@pytest.mark.parametrize("n", [7, 20, 100])
+def test_pair_swap_holds_density_and_swaps_among_neighbours(n: int, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """pairs{N}: a valid mission (mission.validate: G_i > X at the targets); the layer's area
+    per UAV is 80 m^2 for every N (side^2 / N, the points inside the side); every target is
+    another UAV's start and none its own (a derangement); the starts at least 6 m apart. Which
+    derangement: the least total distance, so its total is at most that of any other one,
+    here the cyclic shift of the same points (a closed-form alternative)."""
+    sc = pair_swap(n, seed=2)
+    m, starts, goals = _loaded(sc, tmp_path)
+    assert validate(m).ok
+    side = np.sqrt(n * 80.0)
+    assert np.all(np.abs(starts[:, :2]) <= side / 2 + 1e-3)
+    d = np.linalg.norm(goals[:, None] - starts[None], axis=2)
+    match = d < 1e-3
+    assert np.all(match.sum(axis=1) == 1) and not np.any(np.diag(match))
+    assert sorted(np.argmax(match, axis=1)) == list(range(n))
+    gap = np.linalg.norm(starts[:, None] - starts[None], axis=2) + np.eye(n) * 1e9
+    assert gap.min() >= 6.0 - 1e-3
+    total = np.linalg.norm(goals - starts, axis=1).sum()
+    assert total <= np.linalg.norm(np.roll(starts, 1, axis=0) - starts, axis=1).sum() + 1e-6
