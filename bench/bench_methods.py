@@ -45,6 +45,22 @@ def _one(args: tuple[str, str, bool, int, str]) -> dict:
     return out.as_dict()
 
 
+def run_key(r: dict) -> tuple:
+    """What identifies a run: scenario, method, disturbance, seed."""
+    return (r["scenario"], r["method"], r["noise_gusts"], r["seed"])
+
+
+def merge_runs(files: list[list[dict]]) -> list[dict]:
+    """The runs of several results files; a run flown again (same ``run_key``) in a later file
+    replaces the earlier one."""
+    merged: dict[tuple, dict] = {}
+    for runs in files:
+        for r in runs:
+            merged.pop(run_key(r), None)
+            merged[run_key(r)] = r
+    return list(merged.values())
+
+
 def _mean(xs: list) -> float:
     v = [x for x in xs if x is not None and math.isfinite(x)]
     return float(np.mean(v)) if v else math.nan
@@ -163,10 +179,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
     ap.add_argument("--out", type=Path, default=Path("out/bench_methods"))
     ap.add_argument("--render", type=Path, metavar="JSON", nargs="+",
-                    help="fly nothing: the table and plot of the runs in these results(.partial).json files")
+                    help="fly nothing: the table and plot of the runs in these results(.partial).json files "
+                         "(a run in a later file replaces the same scenario, method, disturbance and seed in an earlier one)")
     a = ap.parse_args(argv)
     if a.render:
-        runs_in = [r for f in a.render for r in json.loads(f.read_text())["runs"]]
+        runs_in = merge_runs([json.loads(f.read_text())["runs"] for f in a.render])
         rows = aggregate(runs_in)
         a.out.mkdir(parents=True, exist_ok=True)
         plot(rows, runs_in, a.out / "methods.png")

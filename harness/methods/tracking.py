@@ -22,10 +22,13 @@ Two rules shared with our law so that every method has the same actuators:
   mapping's 35 deg at hover thrust): on the paper's hop the UAV taking off from q7 against
   the 5 m/s gust fell 11 m behind its reference (measured, seed 2), so that it never met
   the head-on UAV where the reference has them pass 0.9 m apart.
-- the integral runs only while the vehicle is airborne (more than ``AIRBORNE_HEIGHT_M`` above
-  the mission frame's ground, z = 0), as PX4's position controller resets its integrator
-  until take-off: sitting at q7 before its hop, a baseline wound 3.7 m/s^2 of the vertical
-  integral down against the ground and 1 m/s^2 sideways (measured, the paper's hop).
+- the integral is held at zero until take-off (the vehicle first more than
+  ``AIRBORNE_HEIGHT_M`` above the mission frame's ground, z = 0), as PX4's position
+  controller resets its integrator until take-off: sitting at q7 before its hop, a baseline
+  wound 3.7 m/s^2 of the vertical integral down against the ground and 1 m/s^2 sideways
+  (measured, the paper's hop). After take-off it integrates down to the ground: holding it
+  at zero below 1 m on the way down left the UAV landing at q7 1.7 m off it, pushed by the
+  gust (measured, seed 2).
 """
 
 from __future__ import annotations
@@ -95,21 +98,21 @@ class VelocityLoop:
     """The velocity loop with its integral: a = a_ff + K_v e + K_i integral(e) (module docstring).
 
     One per agent (it holds the integral); ``t_s`` the vehicle time of the step; ``flying``
-    False (on the ground) resets the integral, as PX4 does until take-off.
+    (airborne now): until the first step that is, the integral is held at zero (module docstring).
     """
 
     def __init__(self, gains: TrackingGains) -> None:
         self.gains = gains
         self.integral_m_s2 = np.zeros(3)  # K_i integral(e) dt, per axis
         self._t_s: float | None = None
+        self.taken_off = False
 
     def accel(self, t_s: float, v_sp: np.ndarray, vel: np.ndarray, a_ff: np.ndarray,
               flying: bool = True) -> np.ndarray:
         g = self.gains
         e = np.asarray(v_sp, float) - np.asarray(vel, float)
-        if not flying:
-            self.integral_m_s2 = np.zeros(3)
-        elif self._t_s is not None:
+        self.taken_off = self.taken_off or flying
+        if self.taken_off and self._t_s is not None:
             dt = min(max(t_s - self._t_s, 0.0), MAX_INTEGRATION_STEP_S)
             self.integral_m_s2 = np.clip(self.integral_m_s2 + np.asarray(g.ki_1_s2) * e * dt,
                                          -g.max_accel_m_s2, g.max_accel_m_s2)

@@ -142,9 +142,10 @@ def test_rotor_budget_is_our_laws() -> None:
     np.testing.assert_allclose(up, [0, 0, -4.0], rtol=1e-12)
 
 
-def test_velocity_integral_held_on_the_ground() -> None:
-    """On the ground (PX4 resets its velocity integrator until take-off) the integral stays zero
-    whatever the error; airborne it integrates (K_i e dt per step, the closed form above)."""
+def test_velocity_integral_held_until_take_off() -> None:
+    """On the ground before take-off (PX4 resets its velocity integrator until take-off) the
+    integral stays zero whatever the error; airborne it integrates (K_i e dt per step, the
+    closed form above), and after take-off it goes on integrating below 1 m (a landing)."""
     g = TrackingGains(max_accel_m_s2=4.0)
     loop = VelocityLoop(g)
     e = np.array([0.5, -0.25, 0.1])
@@ -154,8 +155,8 @@ def test_velocity_integral_held_on_the_ground() -> None:
     for k in range(50, 150):  # 100 steps of 20 ms airborne: T = 2 s
         loop.accel(0.02 * k, e, np.zeros(3), np.zeros(3), flying=airborne(np.array([0.0, 0.0, -1.5])))
     np.testing.assert_allclose(loop.integral_m_s2, np.asarray(g.ki_1_s2) * e * 2.0, rtol=1e-9)
-    loop.accel(3.1, e, np.zeros(3), np.zeros(3), flying=False)  # landed again: reset
-    np.testing.assert_array_equal(loop.integral_m_s2, np.zeros(3))
+    loop.accel(3.0, e, np.zeros(3), np.zeros(3), flying=False)  # descending below 1 m: one more step
+    np.testing.assert_allclose(loop.integral_m_s2, np.asarray(g.ki_1_s2) * e * 2.02, rtol=1e-9)
 
 
 def test_velocity_integral_closed_form_and_clamp() -> None:
