@@ -11,6 +11,7 @@ methods.png to --out.
     python bench/bench_methods.py                        # every scenario and method, seed 1
     python bench/bench_methods.py --seeds 1 2 3 --jobs 2
     python bench/bench_methods.py --scenarios paper_hop swap7_plane --methods ours orca --noise on
+    python bench/bench_methods.py --scenarios paper_hop --methods ours --noise on --controller X=0.5
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from harness.compare import RunOutcome, fly
 from harness.methods import METHODS
@@ -38,11 +40,23 @@ COLUMNS = ("scenario", "dist", "method", "success", "contacts", "min sep m", "t<
            "orbits", "path ratio", "effort m2/s3", "us/agent/step")
 
 
-def _one(args: tuple[str, str, bool, int, str]) -> dict:
-    scenario, method, dist, seed, work = args
+def _one(args: tuple[str, str, bool, int, str, dict]) -> dict:
+    scenario, method, dist, seed, work, controller = args
     sc = default_scenarios(seed)[scenario]
+    sc.doc["controller"].update(controller)
     out: RunOutcome = fly(sc, method, dist, seed, Path(work) / f"{scenario}_{method}_{int(dist)}_{seed}")
-    return out.as_dict()
+    return {**out.as_dict(), "controller": controller}
+
+
+def controller_overrides(items: list[str]) -> dict:
+    """``KEY=VALUE`` pairs for the mission files' controller section (VALUE read as YAML)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--controller {item!r}: expected KEY=VALUE, e.g. X=0.5")
+        out[key] = yaml.safe_load(value)
+    return out
 
 
 def run_key(r: dict) -> tuple:
@@ -177,6 +191,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--noise", choices=("on", "off", "both"), default="both",
                     help="the paper's sensor noise and gusts: on, off or both (default)")
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
+    ap.add_argument("--controller", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="override the scenarios' controller section (the mission file's keys, e.g. X=0.5) for every run")
     ap.add_argument("--out", type=Path, default=Path("out/bench_methods"))
     ap.add_argument("--render", type=Path, metavar="JSON", nargs="+",
                     help="fly nothing: the table and plot of the runs in these results(.partial).json files "
@@ -193,7 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     dists = {"on": [True], "off": [False], "both": [False, True]}[a.noise]
     a.out.mkdir(parents=True, exist_ok=True)
     work = tempfile.mkdtemp(prefix="scenarios_", dir=a.out)
-    jobs = [(sc, m, d, s, work) for sc in a.scenarios for d in dists for s in a.seeds for m in a.methods]
+    controller = controller_overrides(a.controller)
+    jobs = [(sc, m, d, s, work, controller) for sc in a.scenarios for d in dists for s in a.seeds for m in a.methods]
     t0 = time.perf_counter()
     runs: list[dict] = []
     partial = a.out / "results.partial.json"
@@ -217,11 +234,13 @@ def main(argv: list[str] | None = None) -> int:
     machine = f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} {platform.python_version()}"
     meta = {"date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "machine": machine,
             "command": "python bench/bench_methods.py " + " ".join(sys.argv[1:] if argv is None else argv),
-            "wall_s": wall, "seeds": a.seeds}
+            "wall_s": wall, "seeds": a.seeds, "controller": controller}
     (a.out / "results.json").write_text(json.dumps(_finite_or_none({"meta": meta, "rows": rows, "runs": runs}), indent=1))
     plot(rows, runs, a.out / "methods.png")
     partial.unlink(missing_ok=True)
     print(table)
+    if controller:
+        print("\ncontroller section overridden: " + ", ".join(f"{k} = {v}" for k, v in controller.items()))
     print(f"\n{len(runs)} runs, {wall:.0f} s wall ({meta['date_utc']}, {machine}); "
           f"{a.out / 'results.json'}, {a.out / 'methods.png'}")
     return 0

@@ -20,7 +20,7 @@ agent with m neighbours all inside d_c: where the 20 ms tick of the 50 Hz loop i
 
 ``--flight``: instead, whole flights of N UAVs in the harness (harness.compare.fly, our law,
 the mock's physics, commander and sensors, the companions' EKF and bus): the scenario
-``pairs{N}`` (harness.scenarios.pair_swap: one UAV per 40 m^2, each flies to a near
+``pairs{N}`` (harness.scenarios.pair_swap: one UAV per 80 m^2, each flies to a near
 neighbour's start in 10 s, then holds 4 s), from the parked start (take-off included, so
 mission t = 0 is at sim 16 s: 30 s of sim time in all). The swarm bus has a range
 (``--bus-range-m``, default 2 d_c = 16 m): a UAV hears only the ODOMETRY of UAVs that
