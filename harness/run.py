@@ -47,8 +47,8 @@ Differences from the SITL path (why the two agree within a tolerance, not bit fo
 4. The end: SITL stops the mock a few wall-clock polls after the last companion exits (extra
    truth rows of landed vehicles); here the run stops at that tick.
 
-Contacts are physical as in ``sitl_mock.runner.Sim``: the world's truth collision detection
-(``sitl_mock.collision``: closest approach between ticks under the mission's
+Contacts are physical as in ``sitl_mock.io.runner.Sim``: the world's truth collision detection
+(``sitl_mock.plant.collision``: closest approach between ticks under the mission's
 contact_distance_m) finds each pair entering contact, and after the tick both vehicles'
 commanders are damaged (``Autopilot.collide``: motors stopped for good, they fall, arming is
 refused, STATUSTEXT and HEARTBEAT say so), as ``Sim._damage`` does. ``damage=False`` only
@@ -76,7 +76,7 @@ from mission.items import items_to_schedule, mission_items
 from mission.model import Mission, load_mission
 from sitl_mock.px4.autopilot import VehicleView
 from sitl_mock.cli import CliError, RunConfig, parse_args
-from sitl_mock.collision import ContactEvent
+from sitl_mock.plant.collision import ContactEvent
 from sitl_mock.world import World
 
 DEFAULT_UTC_EPOCH_S = 1_800_000_000
@@ -170,7 +170,7 @@ def _bus_report(sysid: int, agent: Agent, t_s: float, wire_float32: bool) -> Nei
 
 
 def damage_contacts(world: World, vehicles: list[EmulatedVehicle], seen: int) -> int:
-    """Damage both vehicles of every contact after the first ``seen`` (``sitl_mock.runner.Sim._damage``);
+    """Damage both vehicles of every contact after the first ``seen`` (``sitl_mock.io.runner.Sim._damage``);
     returns how many contacts the world holds now."""
     t_s = world.t_us / 1e6
     events = world.contacts

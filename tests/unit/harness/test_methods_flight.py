@@ -5,7 +5,7 @@ What must hold and why:
 - ``tracking`` (no avoidance) meets its neighbour: separation below the 0.5 m contact
   distance (the two straight paths pass the midpoint at the same time 0.2 m apart, the
   sideways offset below; the EKF and the plant keep it within a few cm of that). With the
-  contact physical (harness.run's ``damage``, as sitl_mock.runner.Sim) both are damaged at
+  contact physical (harness.run's ``damage``, as sitl_mock.io.runner.Sim) both are damaged at
   that contact and fall: neither arrives, both lie on the ground (z within 0.1 m of 0, the
   mission's ground tolerance) at the window's end. With ``damage=False`` the contact is only
   counted: both fly on and arrive;
