@@ -149,19 +149,25 @@ def _run(sim: Sim, sim_s: float) -> dict[str, float]:
             "blocked": (sim.blocked_s - b0) / wall}
 
 
+def _airborne_sim(n: int, tmp: Path) -> tuple[Sim, list[int]]:
+    """n vehicles armed, taken off and hovering at 5 m (untimed; also compiles any JIT
+    kernels), and their API ports (consecutive from a free base)."""
+    gcs = _free_ports(1)[0]
+    base = _free_ports(1)[0]
+    api = [base + i for i in range(n)]
+    sim = _hovering_sim(n, False, api, gcs, tmp / "truth.csv")
+    for i, ap in enumerate(sim.autopilots):
+        ap.update(0.0, _view(sim, i))
+        assert ap.arm(0.0), ap.arming_check(0.0)
+        ap._request_mode(MODE_TAKEOFF, 0.0)  # noqa: SLF001 - bench drives the commander directly
+    _run(sim, 8.0)
+    return sim, api
+
+
 def bench(n: int, sim_s: float, lockstep: bool, fast_client: bool = True) -> dict[str, float]:
     """Real-time factor for n vehicles hovering (after a takeoff that is not timed)."""
-    gcs = _free_ports(1)[0]
     with tempfile.TemporaryDirectory() as tmp:
-        base = _free_ports(1)[0]  # the api ports are consecutive from a free base
-        api = [base + i for i in range(n)]
-        sim = _hovering_sim(n, False, api, gcs, Path(tmp) / "truth.csv")
-        t = 0.0
-        for i, ap in enumerate(sim.autopilots):
-            ap.update(t, _view(sim, i))
-            assert ap.arm(t), ap.arming_check(t)
-            ap._request_mode(MODE_TAKEOFF, t)  # noqa: SLF001 - bench drives the commander directly
-        _run(sim, 8.0)  # take off to 5 m (untimed; also compiles any JIT kernels)
+        sim, api = _airborne_sim(n, Path(tmp))
         for ap in sim.autopilots:
             assert ap.mode == MODE_LOITER, ap.mode
         proc = None
@@ -189,15 +195,8 @@ def breakdown(n: int, ticks: int) -> dict[str, float]:
     """CPU per tick [us] of each stage of Sim.run's tick, n vehicles hovering, no clients."""
     import numpy as np
 
-    gcs = _free_ports(1)[0]
     with tempfile.TemporaryDirectory() as tmp:
-        base = _free_ports(1)[0]
-        sim = _hovering_sim(n, False, [base + i for i in range(n)], gcs, Path(tmp) / "truth.csv")
-        for i, ap in enumerate(sim.autopilots):
-            ap.update(0.0, _view(sim, i))
-            assert ap.arm(0.0), ap.arming_check(0.0)
-            ap._request_mode(MODE_TAKEOFF, 0.0)  # noqa: SLF001 - bench drives the commander directly
-        _run(sim, 8.0)
+        sim, _ = _airborne_sim(n, Path(tmp))
         stages = ("commanders", "world tick", "truth log", "samples", "streams")
         cpu = dict.fromkeys(stages, 0.0)
         clock = time.process_time

@@ -130,16 +130,11 @@ def frames_from_parts(parts: Iterable[FrameParts], seq: int, sysid: int, compid:
     return b"".join(out)
 
 
-def frame_from_parts(parts: FrameParts, seq: int, sysid: int, compid: int) -> bytes:
-    """The unsigned MAVLink 2 frame of ``parts`` from (sysid, compid) with sequence ``seq``."""
-    return frames_from_parts((parts,), seq, sysid, compid)
-
-
 def encode_frame(msg: Any, seq: int, sysid: int, compid: int) -> bytes | None:
     """MAVLink 2 frame of ``msg`` (unsigned), byte-identical to pymavlink's ``pack``;
     None for types this path does not cover (char fields)."""
     parts = frame_parts(msg)
-    return None if parts is None else frame_from_parts(parts, seq, sysid, compid)
+    return None if parts is None else frames_from_parts((parts,), seq, sysid, compid)
 
 
 def _decoder(cls: type) -> tuple | None:
@@ -268,14 +263,10 @@ class Codec:
         self.stats.sent += 1
         return buf
 
-    def encode_parts(self, parts: FrameParts) -> bytes:
-        """Frame ``parts`` (:func:`frame_parts`) from this vehicle, unsigned (advances the
-        sequence); a signed link packs the message itself (:meth:`encode`)."""
-        return self.encode_many_parts((parts,))
-
     def encode_many_parts(self, parts: list[FrameParts] | tuple[FrameParts, ...]) -> bytes:
-        """Frames of every item of ``parts``, concatenated in order, unsigned (advances the
-        sequence once per frame)."""
+        """Frames of every item of ``parts`` (:func:`frame_parts`), concatenated in order,
+        unsigned (advances the sequence once per frame); a signed link packs each message
+        itself (:meth:`encode`)."""
         assert not self.signed, "a signed frame signs its header: encode the message"
         mav = self.mav
         buf = frames_from_parts(parts, mav.seq, mav.srcSystem, mav.srcComponent)
