@@ -209,13 +209,9 @@ def breakdown(n: int, ticks: int) -> dict[str, float]:
             t2 = clock()
             sim._log_truth()  # noqa: SLF001
             t3 = clock()
-            samples = world.samples([ap.nav.home_lla()[2] for ap in sim.autopilots])
+            block = sim._sample_block()  # noqa: SLF001
             t4 = clock()
-            for i, node in enumerate(sim.nodes):
-                ap = sim.autopilots[i]
-                node.poll_protocols(world.t_us / 1e6)
-                node.send_tick(samples[i], lambda ap=ap, node=node: sim._status(ap, node),  # noqa: SLF001
-                               node.mission_tick())
+            sim._send_block(block)  # noqa: SLF001
             t5 = clock()
             for k, (a, b) in zip(stages, ((t0, t1), (t1, t2), (t2, t3), (t3, t4), (t4, t5))):
                 cpu[k] += b - a

@@ -6,6 +6,7 @@ them. Plain records: they import nothing of the mock."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -90,3 +91,76 @@ class TelemetrySample:
     """What the position loop is given (POSITION_TARGET_LOCAL_NED); None when it does not run."""
     estimator: EstimatorHealth = _NO_ESTIMATOR_ERROR
     """Test ratios and accuracies of the published estimate (ESTIMATOR_STATUS)."""
+
+
+@dataclass
+class SampleBlock:
+    """Every vehicle's :class:`TelemetrySample` of one tick as columns: row i is vehicle
+    i. The streams of a whole swarm are filled from these arrays at once
+    (``sitl_mock.px4.stream_batch``); :meth:`sample` gives one vehicle's record for the
+    messages filled one by one. Shapes (N, 3) unless noted; frames as in TelemetrySample."""
+
+    t_us: int
+    time_unix_us: int
+    pos_ned: Any
+    vel_ned: Any
+    q_wxyz: Any
+    """(N, 4)"""
+    rates_frd: Any
+    accel_frd: Any
+    gyro_frd: Any
+    lat_deg: Any
+    """(N,), as lon_deg, alt_amsl_m and rel_alt_m"""
+    lon_deg: Any
+    alt_amsl_m: Any
+    rel_alt_m: Any
+    vel_frd: Any
+    att_on: Any
+    """(N,) bool: the attitude loop runs (TelemetrySample.att_sp is not None)."""
+    att_q_wxyz: Any
+    """(N, 4)"""
+    att_rates_frd: Any
+    att_thrust_norm: Any
+    """(N,)"""
+    pos_on: Any
+    """(N,) bool: the position loop runs (TelemetrySample.pos_sp is not None)."""
+    pos_sp_ned: Any
+    """NaN on an axis flown by velocity only"""
+    vel_sp_ned: Any
+    yaw_sp_rad: Any
+    """(N,)"""
+    estimator: Any
+    """(N, 5): EstimatorHealth's fields in order"""
+    _rows: list[TelemetrySample | None] | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of vehicles."""
+        return len(self.lat_deg)
+
+    def sample(self, i: int) -> TelemetrySample:
+        """Vehicle ``i``'s record (built once per block)."""
+        if self._rows is None:
+            self._rows = [None] * self.n
+        row = self._rows[i]
+        if row is None:
+            att = (AttitudeSetpoint(_tuple(self.att_q_wxyz[i]), _tuple(self.att_rates_frd[i]),
+                                    float(self.att_thrust_norm[i])) if self.att_on[i] else None)
+            pos = (PositionSetpointSample(_tuple(self.pos_sp_ned[i]), _tuple(self.vel_sp_ned[i]),
+                                          float(self.yaw_sp_rad[i])) if self.pos_on[i] else None)
+            row = TelemetrySample(
+                self.t_us, _tuple(self.pos_ned[i]), _tuple(self.vel_ned[i]), _tuple(self.q_wxyz[i]),
+                _tuple(self.rates_frd[i]), _tuple(self.accel_frd[i]), _tuple(self.gyro_frd[i]),
+                float(self.lat_deg[i]), float(self.lon_deg[i]), float(self.alt_amsl_m[i]),
+                float(self.rel_alt_m[i]), _tuple(self.vel_frd[i]), self.time_unix_us, att, pos,
+                EstimatorHealth(*self.estimator[i].tolist()))
+            self._rows[i] = row
+        return row
+
+    def samples(self) -> list[TelemetrySample]:
+        """Every vehicle's record, in order."""
+        return [self.sample(i) for i in range(self.n)]
+
+
+def _tuple(row: Any) -> tuple:
+    return tuple(row.tolist())

@@ -44,13 +44,7 @@ from sitl_mock.plant.airframe import Airframe, PhysicsConfig
 from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule
 from sitl_mock.plant.sensors import SensorNoise, SensorSuite, estimator_health
 from sitl_mock.plant.wind import WindConfig, WindField
-from sitl_mock.samples import (
-    AttitudeSetpoint,
-    EstimatorHealth,
-    EstimatorOrigin,
-    PositionSetpointSample,
-    TelemetrySample,
-)
+from sitl_mock.samples import EstimatorOrigin, SampleBlock, TelemetrySample
 
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
 """PX4 SITL's default home (Zurich, lat deg, lon deg, alt m AMSL), used without a mission."""
@@ -285,7 +279,12 @@ class World:
 
     # ------------------------------------------------------------------ outputs
     def samples(self, home_alt_amsl_m: Sequence[float] | None = None) -> list[TelemetrySample]:
-        """What every vehicle publishes at this tick (noisy unless noise is off).
+        """What every vehicle publishes at this tick (noisy unless noise is off), one record
+        per vehicle: :meth:`sample_block`'s rows (the same draws)."""
+        return self.sample_block(home_alt_amsl_m).samples()
+
+    def sample_block(self, home_alt_amsl_m: Sequence[float] | None = None) -> SampleBlock:
+        """What every vehicle publishes at this tick, as columns (noisy unless noise is off).
 
         ``home_alt_amsl_m`` (N,) gives the relative altitude of GLOBAL_POSITION_INT.
         """
@@ -298,24 +297,17 @@ class World:
         vel = sens.velocity(s.vel_ned_m_s)
         q = sens.attitude(s.quat_wxyz)
         rates = sens.rates(s.omega_frd_rad_s, dt)
-        gyro, acc = imu.gyro_frd_rad_s, imu.accel_frd_m_s2
         h0 = self.cfg.origin_lla[2]
         lat, lon, alt = self._geodetic(pos[:, 0], pos[:, 1], pos[:, 2])
-        home = np.full(n, h0) if home_alt_amsl_m is None else np.asarray(home_alt_amsl_m)
-        rel = (alt - home).tolist()
-        out = []
-        utc = self.utc_us
+        home = np.full(n, h0) if home_alt_amsl_m is None else np.asarray(home_alt_amsl_m, dtype=float)
         vel_frd = (vel[:, None, :] @ physics.quat_to_dcm(q))[:, 0, :]  # R^T v (body FRD)
-        pl, vl, ql, rl, bl = pos.tolist(), vel.tolist(), q.tolist(), rates.tolist(), vel_frd.tolist()
-        gl, al = gyro.tolist(), acc.tolist()
-        est = estimator_health(pos - s.pos_ned_m, vel - s.vel_ned_m_s, sens.noise).tolist()
-        att_sp, pos_sp = self.control.setpoints()
-        for i in range(n):
-            out.append(TelemetrySample(
-                self.t_us, tuple(pl[i]), tuple(vl[i]), tuple(ql[i]), tuple(rl[i]), tuple(al[i]),
-                tuple(gl[i]), float(lat[i]), float(lon[i]), float(alt[i]), rel[i], tuple(bl[i]),
-                utc, att_sp[i], pos_sp[i], EstimatorHealth(*est[i])))
-        return out
+        est = estimator_health(pos - s.pos_ned_m, vel - s.vel_ned_m_s, sens.noise)
+        att_on, q_sp, rates_sp, thrust, pos_on, p_sp, v_ff, yaw = self.control.setpoint_arrays()
+        return SampleBlock(
+            self.t_us, self.utc_us, pos, vel, q, rates, imu.accel_frd_m_s2, imu.gyro_frd_rad_s,
+            np.asarray(lat, dtype=float), np.asarray(lon, dtype=float), np.asarray(alt, dtype=float),
+            np.asarray(alt, dtype=float) - home, vel_frd, att_on, q_sp, rates_sp, thrust, pos_on,
+            p_sp, v_ff, yaw, est)
 
     def commanded_thrust_norm(self) -> np.ndarray:
         """(N,) collective thrust the flight controller commanded on the last tick (0..1)."""
@@ -461,26 +453,18 @@ class _FlightControl:
         off or at idle)."""
         return np.where(self.off | self.idle, 0.0, self.thrust_norm)
 
-    def setpoints(self) -> tuple[list[AttitudeSetpoint | None], list[PositionSetpointSample | None]]:
-        """Per vehicle, what the attitude loop and the position loop were given on the last
-        tick (world NED); None where that loop does not run (motors off; no position
-        setpoint). Rates: the target's in rate mode, else the feed-forward."""
-        thrust = self.commanded_thrust_norm().tolist()
-        rates = np.where(self.rates_mode[:, None], self.rates_sp, self.rates_ff).tolist()
-        q = self.q_sp.tolist()
-        kind = self.kind.tolist()
-        att: list[AttitudeSetpoint | None] = [None] * self.n
-        pos: list[PositionSetpointSample | None] = [None] * self.n
-        pos_idx = [i for i, k in enumerate(kind) if k == _KIND_POSITION]
-        if pos_idx:
-            p_sp = np.where(self._weight > 0.0, self._pos_sp, np.nan).tolist()
-            v_ff, yaw = self._vel_ff.tolist(), self._yaw.tolist()
-            for i in pos_idx:
-                pos[i] = PositionSetpointSample(tuple(p_sp[i]), tuple(v_ff[i]), yaw[i])  # type: ignore[arg-type]
-        for i, k in enumerate(kind):
-            if k != _KIND_OFF:
-                att[i] = AttitudeSetpoint(tuple(q[i]), tuple(rates[i]), thrust[i])  # type: ignore[arg-type]
-        return att, pos
+    def setpoint_arrays(self) -> tuple[np.ndarray, ...]:
+        """What the attitude loop and the position loop were given on the last tick (world
+        NED), per vehicle: (att_on (N,), q (N, 4), rates (N, 3), thrust (N,), pos_on (N,),
+        position (N, 3) NaN on an axis flown by velocity, velocity feed-forward (N, 3), yaw
+        (N,)). ``att_on`` is False where the motors are off, ``pos_on`` where no position
+        setpoint is flown. Rates: the target's in rate mode, else the feed-forward."""
+        thrust = self.commanded_thrust_norm()
+        rates = np.where(self.rates_mode[:, None], self.rates_sp, self.rates_ff)
+        pos_on = self.kind == _KIND_POSITION
+        p_sp = np.where(self._weight > 0.0, self._pos_sp, np.nan)
+        return (self.kind != _KIND_OFF, self.q_sp.copy(), rates, thrust, pos_on, p_sp,
+                self._vel_ff.copy(), self._yaw.copy())
 
     def inner_command(self) -> inner_loop.InnerLoopCommand:
         """This tick's setpoints for the compiled inner loop (attitude -> rate -> mixer)."""

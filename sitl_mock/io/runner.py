@@ -23,6 +23,7 @@ from companion.link.wire import MODE_MISSION, Px4Mode
 from sitl_mock.base.clock import TICK_US, Pacer, us_to_seconds_text
 from sitl_mock.io.link import Codec, UdpLink
 from sitl_mock.io.lockstep import LockstepTracker
+from sitl_mock.io.streams import SwarmStreams
 from sitl_mock.io.truthlog import TruthLog
 from sitl_mock.io.vehicle import VehicleNode, param_getter
 from sitl_mock.px4.autopilot import Autopilot, VehicleView
@@ -35,6 +36,7 @@ from sitl_mock.px4.telemetry import (
     Telemetry,
     VehicleStatus,
 )
+from sitl_mock.samples import SampleBlock
 from sitl_mock.world import World
 
 HOLD_MAX_WALL_S = 30.0
@@ -109,6 +111,9 @@ class Sim:
             for link_id, link in node.links.items():
                 self._fd_map[link.fileno()] = (node, link_id)
         self._fds = list(self._fd_map)
+        self._streams = SwarmStreams(self.nodes)
+        self._status_fns = [lambda ap=ap, node=node: self._status(ap, node)
+                            for ap, node in zip(self.autopilots, self.nodes)]
         self.wall_start = time.monotonic()
         self.wall_end: float | None = None
         self.ticks = 0
@@ -242,14 +247,20 @@ class Sim:
             mission_mode=int(ap.mode == MODE_MISSION), prearm_ok=ap.prearm_ok(self.world.t_us / 1e6))
 
     def _send(self, resend_at: int | None = None) -> None:
-        samples = self.world.samples([ap.nav.home_lla()[2] for ap in self.autopilots])
+        self._send_block(self._sample_block(), resend_at)
+
+    def _sample_block(self) -> SampleBlock:
+        """What every vehicle publishes now (the world's samples with each home's altitude)."""
+        return self.world.sample_block([ap.nav.home_lla()[2] for ap in self.autopilots])
+
+    def _send_block(self, block: SampleBlock, resend_at: int | None = None) -> None:
+        """Serve the protocols and send the streams due now from ``block``."""
         t_s = self.world.t_us / 1e6
-        for i, node in enumerate(self.nodes):
-            ap = self.autopilots[i]
+        extras = []
+        for node in self.nodes:
             node.poll_protocols(t_s)  # parameter/mission streaming first: ATTITUDE_QUATERNION ends the tick
-            extra = node.mission_tick()
-            node.send_tick(samples[i], lambda ap=ap, node=node: self._status(ap, node), extra,
-                           schedule_us=resend_at)
+            extras.append(node.mission_tick())
+        self._streams.send(block, self._status_fns, extras, schedule_us=resend_at)
 
     def _update_autopilots(self) -> list:
         s = self.world.states

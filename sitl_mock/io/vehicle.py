@@ -22,7 +22,7 @@ from sitl_mock.px4.ftp_server import ftp_reply
 from sitl_mock.px4.mission_server import MissionServer
 from sitl_mock.px4.param_server import ParamServer
 from sitl_mock.px4.telemetry import LAST_ID, STATUS_IDS, Telemetry, VehicleStatus, timesync_reply
-from sitl_mock.samples import TelemetrySample
+from sitl_mock.samples import SampleBlock, TelemetrySample
 
 _OTHER_LINK = {"api": "gcs", "gcs": "api"}
 
@@ -59,7 +59,8 @@ class VehicleNode:
         """Both links publish the same messages (same origin and covariances, unsigned): a
         message due on both at a tick is packed once."""
         self._status_fn: Callable[[], VehicleStatus] | None = None
-        self.sample: TelemetrySample | None = None
+        self._sample: TelemetrySample | None = None
+        self._block: tuple[SampleBlock, int] | None = None
         self._srv_seq = 0
         self._nav_seq = 0
         self._mission_changed = False
@@ -69,6 +70,26 @@ class VehicleNode:
         only for a change, and tells its subscribers first); True at start so that the first
         poll registers the link with the server."""
         params.subscribe(self._on_param_changed)
+
+    @property
+    def sample(self) -> TelemetrySample | None:
+        """This tick's sample (what REQUEST_MESSAGE answers from); None before the first tick."""
+        if self._sample is None and self._block is not None:
+            block, i = self._block
+            self._sample = block.sample(i)
+        return self._sample
+
+    def set_tick(self, block: SampleBlock, index: int, status: Callable[[], VehicleStatus]) -> None:
+        """This tick's data: row ``index`` of ``block`` and the commander state's builder."""
+        self._block, self._sample, self._status_fn = (block, index), None, status
+
+    def pending_texts(self, extra: list[Any]) -> list[Any]:
+        """``extra`` followed by the commander's queued STATUSTEXT lines (taken)."""
+        if self.ap.statustexts:
+            extra = extra + [MAV.MAVLink_statustext_message(sev, text.encode()[:50])
+                             for sev, text in self.ap.statustexts]
+            self.ap.statustexts.clear()
+        return extra
 
     def _on_param_changed(self, name: str, value: Any) -> None:
         for link_id in self._param_dirty:
@@ -201,12 +222,9 @@ class VehicleNode:
         carries it is due. ``schedule_us`` overrides the time the stream schedule runs on
         (the start-up hold resends the t = 0 sample on a running schedule).
         """
-        self.sample, self._status_fn = sample, status
+        self._sample, self._block, self._status_fn = sample, None, status
         st: VehicleStatus | None = None
-        if self.ap.statustexts:
-            extra = extra + [MAV.MAVLink_statustext_message(sev, text.encode()[:50])
-                             for sev, text in self.ap.statustexts]
-            self.ap.statustexts.clear()
+        extra = self.pending_texts(extra)
         shared: dict[int, Any] = {}  # this tick's FrameParts (or message), packed once for both links
         share = self._share_payloads
         for link_id, link in self.links.items():

@@ -218,6 +218,11 @@ class Telemetry:
         """True when ``other`` fills every message as this does (same origin and sigmas)."""
         return self.origin == other.origin and tuple(self.sigmas) == tuple(other.sigmas)
 
+    def prebuilt(self, msgid: int) -> Any:
+        """The message object this link fills for ``msgid`` (its constant fields are this
+        link's: covariances, origin, NaN markers)."""
+        return self._msgs[msgid]
+
     def supports(self, msgid: int) -> bool:
         """True when this link can produce ``msgid``."""
         return msgid in self._fillers
