@@ -47,11 +47,29 @@ class SwarmStreams:
                                   extra_rows=64)
         cls = [type(tels[0].prebuilt(mid)) for mid in mids]
         self._skip_row = len(mids) * n
-        self._size = np.repeat(self.filler.sizes, n).astype(np.int64)
-        self._msgid = np.repeat([c.id for c in cls], n).astype(np.int64)
-        self._crc = np.repeat([c.crc_extra for c in cls], n).astype(np.int64)
+        self._slot_size = np.repeat(self.filler.sizes, n).astype(np.int64)
+        self._slot_msgid = np.repeat([c.id for c in cls], n).astype(np.int64)
+        self._slot_crc = np.repeat([c.crc_extra for c in cls], n).astype(np.int64)
         self._masks = [(self._slot[mid], attr) for mid, attr in SEND_IF.items() if mid in self._slot]
         self._plans: dict[tuple[int, ...], tuple[np.ndarray, list[int], list[int], frozenset[int]]] = {}
+        self._due_slots: dict[frozenset[int], np.ndarray] = {}
+        self._links = [(node, link_id, link) for node, ok in zip(self.nodes, self._batched) if ok
+                       for link_id, link in node.links.items()]
+        self._sysid = np.array([link.codec.mav.srcSystem for _, _, link in self._links], dtype=np.int64)
+        self._compid = np.array([link.codec.mav.srcComponent for _, _, link in self._links], dtype=np.int64)
+        self._rows_meta(self._skip_row + 1 + 64)
+        self._out, self._offsets = frame_buffers(0)
+
+    def _rows_meta(self, capacity: int) -> None:
+        """Per-row size, message id, CRC extra and validity for ``capacity`` rows: the slots',
+        the never-sent row, then room for the tick's other payloads."""
+        k = self._skip_row
+        self._size = np.zeros(capacity, dtype=np.int64)
+        self._msgid = np.zeros(capacity, dtype=np.int64)
+        self._crc = np.zeros(capacity, dtype=np.int64)
+        self._valid = np.ones(capacity, dtype=bool)
+        self._size[:k], self._msgid[:k], self._crc[:k] = self._slot_size, self._slot_msgid, self._slot_crc
+        self._valid[k] = False
 
     def _plan(self, ids: list[int]) -> tuple[np.ndarray, list[int], list[int], frozenset[int]]:
         """For a link's due streams: row offsets (slot * N; to add the vehicle), the
@@ -116,40 +134,40 @@ class SwarmStreams:
         n_rows = first_py + len(py)
         filler, n = self.filler, self.n
         filler.grow(n_rows)
-        due_slots = np.zeros(len(self._slot), dtype=bool)
-        for mid in due:
-            due_slots[self._slot[mid]] = True
+        if n_rows > len(self._valid):
+            self._rows_meta(2 * n_rows)
+        key = frozenset(due)
+        due_slots = self._due_slots.get(key)
+        if due_slots is None:
+            due_slots = np.zeros(len(self._slot), dtype=bool)
+            due_slots[[self._slot[mid] for mid in key]] = True
+            self._due_slots[key] = due_slots
         filler.fill(due_slots, block)
-        payload = filler.payload
-        valid = np.ones(n_rows, dtype=bool)
-        valid[self._skip_row] = False
+        payload, valid, size, msgid, crc = filler.payload, self._valid, self._size, self._msgid, self._crc
         for k, attr in self._masks:
             valid[k * n:(k + 1) * n] = getattr(block, attr)
-        for j, (_, _, data) in enumerate(py):
-            payload[first_py + j, :len(data)] = np.frombuffer(data, dtype=np.uint8)
-        size = np.concatenate((self._size, [0], [len(p[2]) for p in py])).astype(np.int64)
-        msgid = np.concatenate((self._msgid, [0], [p[0] for p in py])).astype(np.int64)
-        crc = np.concatenate((self._crc, [0], [p[1] for p in py])).astype(np.int64)
+        for j, (mid, extra_crc, data) in enumerate(py):
+            r = first_py + j
+            payload[r, :len(data)] = np.frombuffer(data, dtype=np.uint8)
+            size[r], msgid[r], crc[r] = len(data), mid, extra_crc
         frames = np.concatenate(rows)
-        lengths = [len(r) for r in rows]
-        link_of = np.repeat(np.arange(len(links)), lengths)
-        mavs = [link.codec.mav for _, _, link, _, _ in links]
-        seq0 = np.array([m.seq for m in mavs], dtype=np.int64)
-        sysid = np.array([m.srcSystem for m in mavs], dtype=np.int64)
-        compid = np.array([m.srcComponent for m in mavs], dtype=np.int64)
+        bounds = [0]
+        for r in rows:
+            bounds.append(bounds[-1] + len(r))
+        if len(frames) + 1 > len(self._offsets):
+            self._out, self._offsets = frame_buffers(2 * len(frames))
+        out, offsets = self._out, self._offsets
+        ints = np.array([link.codec.mav.seq for _, _, link, _, _ in links] + bounds, dtype=np.int64)
         counts = np.zeros(len(links), dtype=np.int64)
-        out, offsets = frame_buffers(len(frames))
-        frame_rows(payload, size, msgid, crc, valid, frames, link_of, seq0, sysid, compid, out, offsets,
-                   counts)
+        frame_rows(payload, size, msgid, crc, valid, frames, ints[len(links):], ints[:len(links)],
+                   self._sysid, self._compid, out, offsets, counts)
         sent = counts.tolist()
-        starts = offsets.tolist()
-        a = 0
-        for (node, link_id, link, queued, ids), k, ln in zip(links, sent, lengths):
+        starts = offsets[:len(frames) + 1].tolist()
+        for (node, link_id, link, queued, ids), k, a, b in zip(links, sent, bounds, bounds[1:]):
             codec = link.codec
             codec.mav.seq = (codec.mav.seq + k) & 0xFF
             codec.stats.sent += k
-            data = queued + out[starts[a]:starts[a + ln]].tobytes() if k else queued
-            a += ln
+            data = queued + out[starts[a]:starts[b]].tobytes() if k else queued
             if data:
                 link.send_bytes(data)
             if link_id == "api" and ids and ids[-1] == LAST_ID:

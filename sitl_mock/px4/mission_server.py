@@ -256,6 +256,8 @@ class MissionServer:
 
     def poll(self, now_s: float, link_id: Hashable = 0) -> list[Any]:
         """Retries and timeouts of transfers on ``link_id``."""
+        if not self._uploads and not self._downloads:
+            return []
         out: list[Any] = []
         for peer, up in list(self._uploads.items()):
             if peer[0] != link_id:

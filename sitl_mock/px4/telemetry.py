@@ -208,11 +208,26 @@ class Telemetry:
 
     # ------------------------------------------------------------------ rates
     def _reorder(self) -> None:
+        """Rebuild the send order and the schedule groups: streams of one interval that
+        fall due on the same ticks (the same next time) stay in step, so each group is
+        checked once per tick."""
         ids = [m for m, iv in self._interval_us.items() if iv > 0 and m != LAST_ID]
         ids.sort(key=lambda m: _ORDER.get(m, 50))
         if self._interval_us.get(LAST_ID, 0) > 0:
             ids.append(LAST_ID)
         self._order = ids
+        groups: dict[tuple[int, int], list[int]] = {}
+        for mid in ids:
+            groups.setdefault((self._interval_us[mid], self._next_us[mid]), []).append(mid)
+        self._groups = [[nxt, iv, tuple(mids)] for (iv, nxt), mids in groups.items()]
+        self._rank = {mid: k for k, mid in enumerate(ids)}
+        self._due_cache: dict[tuple[int, ...], list[int]] = {}
+
+    def _sync_schedule(self) -> None:
+        """Write each group's next time back to its streams."""
+        for nxt, _, mids in self._groups:
+            for mid in mids:
+                self._next_us[mid] = nxt
 
     def same_content(self, other: "Telemetry") -> bool:
         """True when ``other`` fills every message as this does (same origin and sigmas)."""
@@ -239,6 +254,7 @@ class Telemetry:
             return M.MAV_RESULT_FAILED
         if 0 < interval_us < TICK_US:
             return M.MAV_RESULT_DENIED
+        self._sync_schedule()
         if interval_us < 0:
             self._interval_us[msgid] = 0
         elif interval_us == 0:
@@ -257,19 +273,28 @@ class Telemetry:
         """Make every stream due at the next tick (after the start-up hold)."""
         for mid in self._next_us:
             self._next_us[mid] = 0
+        self._reorder()
 
     def due(self, t_us: int) -> list[int]:
-        """Message ids due at tick ``t_us`` (advances their schedules); ATTITUDE_QUATERNION last."""
-        out = []
-        nxt = self._next_us
-        for mid in self._order:
-            if t_us >= nxt[mid]:
+        """Message ids due at tick ``t_us`` (advances their schedules); ATTITUDE_QUATERNION last.
 
-                iv = self._interval_us[mid]
-                n = nxt[mid] + iv
-                nxt[mid] = n if n > t_us else t_us + iv
-                out.append(mid)
-        return out
+        A stream of interval T is due when ``t_us`` reaches its next time, which then moves
+        on by T (or to ``t_us`` + T when a tick was missed), per schedule group."""
+        key = []
+        for k, g in enumerate(self._groups):
+            nxt = g[0]
+            if t_us >= nxt:
+                iv = g[1]
+                n = nxt + iv
+                g[0] = n if n > t_us else t_us + iv
+                key.append(k)
+        kt = tuple(key)
+        ids = self._due_cache.get(kt)
+        if ids is None:
+            groups = self._groups
+            ids = sorted((mid for k in kt for mid in groups[k][2]), key=self._rank.__getitem__)
+            self._due_cache[kt] = ids
+        return list(ids)
 
     # ------------------------------------------------------------------ messages
     def build(self, msgid: int, s: TelemetrySample, st: VehicleStatus | None,

@@ -102,7 +102,7 @@ def test_batched_frames_are_pymavlinks_frames(seed: int):
         seq0 = np.array([int(rng.integers(0, 256))])
         out, offsets = frame_buffers(len(rows))
         counts = np.zeros(1, dtype=np.int64)
-        frame_rows(filler.payload, size, msgid, crc, valid, rows, np.zeros(len(rows), dtype=np.int64),
+        frame_rows(filler.payload, size, msgid, crc, valid, rows, np.array([0, len(rows)]),
                    seq0, np.array([7]), np.array([1]), out, offsets, counts)
         seq = int(seq0[0])
         for k, mid in enumerate(mids):

@@ -217,3 +217,38 @@ def test_world_publishes_body_velocity_from_its_attitude():
     expected = Rotation.from_euler("z", yaw).inv().apply([1.0, 0.0, 0.0])
     assert s.vel_frd == pytest.approx(tuple(expected), abs=1e-12)
     assert s.vel_frd == pytest.approx((0.0, -1.0, 0.0), abs=1e-12)
+
+
+def test_grouped_schedule_is_the_per_stream_rule():
+    """Telemetry.due checks streams in groups that fall due together; the reference is the
+    rule stream by stream (due when the tick reaches its next time, which moves on by its
+    interval, or to the tick + interval after a miss), written out here, with rate changes,
+    switch-offs, restores and a schedule reset at random ticks over 2 minutes."""
+    import random
+
+    rng = random.Random(11)
+    tel = Telemetry(ONBOARD_RATES_HZ)
+    ids = list(tel._interval_us)  # noqa: SLF001 - the reference starts from the same defaults
+    default = dict(tel._interval_us)  # noqa: SLF001
+    iv = dict(default)
+    nxt = dict.fromkeys(ids, 0)
+    order = list(tel._order)  # noqa: SLF001
+    for k in range(6000):
+        t = k * TICK_US
+        if rng.random() < 0.01:
+            mid = rng.choice(ids)
+            req = rng.choice([-1, 0, 20_000, 33_333, 100_000, 250_000, 1_000_000])
+            tel.set_interval(mid, req, t)
+            iv[mid] = 0 if req < 0 else (default[mid] if req == 0 else req)
+            nxt[mid] = t
+            order = list(tel._order)  # noqa: SLF001 - the order itself is pinned by its own tests
+        if rng.random() < 0.002:
+            tel.reset_schedule()
+            nxt = dict.fromkeys(ids, 0)
+        want = []
+        for mid in order:
+            if iv[mid] > 0 and t >= nxt[mid]:
+                n = nxt[mid] + iv[mid]
+                nxt[mid] = n if n > t else t + iv[mid]
+                want.append(mid)
+        assert tel.due(t) == want, (k, t)
