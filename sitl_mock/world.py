@@ -35,11 +35,10 @@ import pymap3d
 from sitl_mock.base.clock import TICK_US, TickPlan
 from sitl_mock.base import kernels
 from sitl_mock.base.geodesy import NedToGeodetic
-from sitl_mock.base.jit import use_compiled
 from sitl_mock.fcu import inner_loop
 from sitl_mock.fcu import position_control as fcl
 from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
-from sitl_mock.plant import aero, collision, physics
+from sitl_mock.plant import collision, physics
 from sitl_mock.plant.airframe import Airframe, PhysicsConfig
 from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule
 from sitl_mock.plant.sensors import SensorNoise, SensorSuite, estimator_health
@@ -195,13 +194,12 @@ class World:
         self.collisions = collision.CollisionState.initial(self.n)
         self.control = _FlightControl(self.airframes, cfg.flight_control, TICK_US / 1e6)
         att_every = max(1, cfg.physics_hz // cfg.attitude_hz)
-        self._aero_constants = tuple(physics.plant_constants(g.physics, self.plan.dt_s) for g in self._groups)
-        k0, z3, z4 = self._aero_constants[0].kernel, np.zeros((1, 3)), np.zeros((1, 4))
+        self._inner = tuple(inner_loop.InnerLoop(g.physics, cfg.flight_control, self.plan.dt_s,
+                                                 self.plan.substeps, att_every) for g in self._groups)
+        k0, z3, z4 = self._inner[0].plant.kernel, np.zeros((1, 3)), np.zeros((1, 4))
         self._aero_kernel = kernels.specialize(  # skips numba's per-call type dispatch
             kernels.aero_force_kernel, z3, z4, z4, z3, k0.drag_c, k0.par_k, k0.ratio_c,
             np.zeros(1, dtype=np.bool_), z3.copy())
-        self._inner = tuple(inner_loop.InnerLoop(g.physics, cfg.flight_control, self.plan.dt_s,
-                                                 self.plan.substeps, att_every) for g in self._groups)
         self.hover_thrust = np.asarray(hover_thrust, dtype=float)
         self.fdist_ned_n = np.zeros((self.n, 3))
         self.tdist_frd_nm = np.zeros((self.n, 3))
@@ -314,38 +312,22 @@ class World:
         return self.control.commanded_thrust_norm()
 
     def aero_force_ned_n(self, compiled: bool | None = None) -> np.ndarray:
-        """(N, 3) aerodynamic force on each vehicle now [N, NED]: rotor drag and parasitic
-        drag at the present state, rotor thrusts and wind, from the plant's own aero model
-        (sitl_mock.plant.aero, the terms the physics step applies). What the wind does to a
-        vehicle acts through this force, so it is logged beside the injected wrench: a
-        disturbance model is judged against their sum. Ground effect, a thrust factor, is not
-        in it (1 to within 0.1 % above one metre). ``compiled``: ``kernels.aero_force_kernel``
-        or this numpy form (None: the default, sitl_mock.base.jit.use_compiled)."""
+        """(N, 3) aerodynamic force on each vehicle now [N, NED] (``physics.aero_force_ned_n``:
+        rotor and parasitic drag at the present state, rotor thrusts and wind; zero on the
+        ground). What the wind does to a vehicle acts through this force, so it is logged
+        beside the injected wrench: a disturbance model is judged against their sum. Ground
+        effect, a thrust factor, is not in it (1 to within 0.1 % above one metre).
+        ``compiled``: the compiled kernel or the numpy form (None: the default)."""
         s = self.states
+        wind = np.broadcast_to(self.wind_ned_m_s, (self.n, 3))
+        if len(self._groups) == 1:
+            return physics.aero_force_ned_n(s, wind, self._inner[0].plant, compiled=compiled,
+                                            kernel=self._aero_kernel)
         out = np.empty((self.n, 3))
-        if use_compiled(compiled):
-            wind = np.ascontiguousarray(np.broadcast_to(self.wind_ned_m_s, (self.n, 3)), dtype=float)
-            for g, c in zip(self._groups, self._aero_constants):
-                k = c.kernel
-                if len(self._groups) == 1:
-                    self._aero_kernel(s.vel_ned_m_s, s.quat_wxyz, s.rotor_thrust_n, wind, k.drag_c,
-                                      k.par_k, k.ratio_c, s.on_ground, out)
-                    continue
-                i = g.index  # fancy indexing: contiguous copies of the group's rows
-                rows = np.empty((i.size, 3))
-                self._aero_kernel(s.vel_ned_m_s[i], s.quat_wxyz[i], s.rotor_thrust_n[i], wind[i],
-                                  k.drag_c, k.par_k, k.ratio_c, s.on_ground[i], rows)
-                out[i] = rows
-            return out
-        v_air = s.vel_ned_m_s - self.wind_ned_m_s
-        for g, c in zip(self._groups, self._aero_constants):
-            idx = g.index
-            dcm = physics.quat_to_dcm(s.quat_wxyz[idx])
-            v_frd = (v_air[idx][:, None, :] @ dcm)[:, 0, :]
-            ratio = aero.rotor_speed_ratio(s.rotor_thrust_n[idx], c.hover_rotor_thrust_n)
-            f_frd = aero.rotor_drag_frd_n(v_frd, ratio, c.rotor_drag_coeff)
-            out[idx] = (dcm @ f_frd[:, :, None])[:, :, 0] + aero.parasitic_drag_ned_n(v_air[idx], c.parasitic_coeff)
-        out[s.on_ground] = 0.0  # resting on the ground: the contact holds it, no drag acts
+        for g, loop in zip(self._groups, self._inner):
+            i = g.index  # fancy indexing: contiguous copies of the group's rows
+            out[i] = physics.aero_force_ned_n(s.take(i), wind[i], loop.plant, compiled=compiled,
+                                              kernel=self._aero_kernel)
         return out
 
     def truth_rows(self, armed: Sequence[bool], landed: Sequence[bool]) -> list[list[float]]:

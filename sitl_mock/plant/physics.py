@@ -34,6 +34,7 @@ here).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -88,6 +89,11 @@ class BodyStates:
     def n(self) -> int:
         """Number of vehicles."""
         return self.pos_ned_m.shape[0]
+
+    def take(self, idx: np.ndarray) -> "BodyStates":
+        """The states of vehicles ``idx`` (contiguous copies)."""
+        return BodyStates(self.pos_ned_m[idx], self.vel_ned_m_s[idx], self.quat_wxyz[idx],
+                          self.omega_frd_rad_s[idx], self.rotor_thrust_n[idx], self.on_ground[idx])
 
     @classmethod
     def at_rest(cls, pos_ned_m: np.ndarray, yaw_rad: np.ndarray | None = None) -> "BodyStates":
@@ -180,6 +186,39 @@ def _omega_dot(omega: np.ndarray, alpha_ext: np.ndarray, gyro_matrix: np.ndarray
     return alpha_ext + (omega[:, :, None] * omega[:, None, :]).reshape(-1, 9) @ gyro_matrix
 
 
+def _drag(vel: np.ndarray, dcm: np.ndarray, thrust: np.ndarray, wind_ned_m_s: np.ndarray,
+          c: PlantConstants) -> tuple[np.ndarray, np.ndarray]:
+    """(rotor drag (N, 3) FRD, parasitic drag (N, 3) NED) [N] in the air-relative velocity."""
+    v_air = vel - wind_ned_m_s
+    v_air_frd = (v_air[:, None, :] @ dcm)[:, 0, :]
+    f_frd = aero.rotor_drag_frd_n(v_air_frd, aero.rotor_speed_ratio(thrust, c.hover_rotor_thrust_n),
+                                  c.rotor_drag_coeff)
+    return f_frd, aero.parasitic_drag_ned_n(v_air, c.parasitic_coeff)
+
+
+def aero_force_ned_n(states: BodyStates, wind_ned_m_s: np.ndarray, constants: PlantConstants, *,
+                     compiled: bool | None = None, kernel: Callable | None = None) -> np.ndarray:
+    """(N, 3) aerodynamic force on each vehicle [N, NED], the terms ``step`` applies: rotor
+    drag (scaled by the mean rotor speed) and parasitic drag in the air-relative velocity,
+    at the present state; zero for a vehicle resting on the ground (the contact holds it).
+    ``compiled``: ``kernels.aero_force_kernel`` (or ``kernel``, that kernel specialized by
+    the caller) or the numpy form, None the default (sitl_mock.base.jit.use_compiled)."""
+    s = states
+    n = s.n
+    if use_compiled(compiled):
+        k = constants.kernel
+        out = np.empty((n, 3))
+        (kernel or kernels.aero_force_kernel)(
+            s.vel_ned_m_s, s.quat_wxyz, s.rotor_thrust_n, as_c(wind_ned_m_s, (n, 3)), k.drag_c, k.par_k,
+            k.ratio_c, s.on_ground, out)
+        return out
+    dcm = quat_to_dcm(s.quat_wxyz)
+    f_frd, f_par = _drag(s.vel_ned_m_s, dcm, s.rotor_thrust_n, wind_ned_m_s, constants)
+    out = (dcm @ f_frd[:, :, None])[:, :, 0] + f_par
+    out[s.on_ground] = 0.0
+    return out
+
+
 def step_numpy(
     states: BodyStates,
     motor_cmd: np.ndarray,
@@ -202,13 +241,10 @@ def step_numpy(
     wrench = (thrust @ c.alloc_t) * k_ge[:, None]
 
     dcm = quat_to_dcm(quat)
-    v_air = vel - wind_ned_m_s
-    v_air_frd = (v_air[:, None, :] @ dcm)[:, 0, :]
-    f_frd = aero.rotor_drag_frd_n(v_air_frd, aero.rotor_speed_ratio(thrust, c.hover_rotor_thrust_n),
-                                  c.rotor_drag_coeff)
+    f_frd, f_par = _drag(vel, dcm, thrust, wind_ned_m_s, c)
     f_frd[:, 2] -= wrench[:, 0]
     f_ned = (dcm @ f_frd[:, :, None])[:, :, 0]
-    f_ned += aero.parasitic_drag_ned_n(v_air, c.parasitic_coeff)
+    f_ned += f_par
     f_ned += fdist_ned_n
     acc = f_ned * c.inv_mass
     acc += c.gravity_ned

@@ -587,11 +587,11 @@ class Autopilot:
             thrust = 0.0 if descent else self._param("MPC_THR_HOVER", 0.5)
         else:
             thrust = 0.0  # motors off or at idle
-        rates = (0.0, 0.0, 0.0) if view.rates_frd is None else tuple(float(r) for r in view.rates_frd)
+        rates = (0.0, 0.0, 0.0) if view.rates_frd is None else tuple(np.asarray(view.rates_frd, dtype=float).tolist())
         was_landed = self.landed
         self.landed = self.land_detector.update(t_s, LandInput(
             self.armed, thrust, climb_controlled, descent,
-            tuple(float(v) for v in view.vel_ned), rates))  # type: ignore[arg-type]
+            tuple(np.asarray(view.vel_ned, dtype=float).tolist()), rates))  # type: ignore[arg-type]
         if was_landed and not self.landed and self.armed:
             self._took_off = True
         if self.landed and not was_landed:
