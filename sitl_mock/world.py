@@ -41,7 +41,7 @@ from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 from sitl_mock.plant import collision, physics
 from sitl_mock.plant.airframe import Airframe, PhysicsConfig
 from sitl_mock.plant.disturbance import DisturbanceEvent, DisturbanceSchedule
-from sitl_mock.plant.sensors import SensorNoise, SensorSuite, estimator_health
+from sitl_mock.plant.sensors import SensorNoise, SensorSuite
 from sitl_mock.plant.wind import WindConfig, WindField
 from sitl_mock.samples import EstimatorOrigin, SampleBlock, TelemetrySample
 
@@ -281,31 +281,26 @@ class World:
         per vehicle: :meth:`sample_block`'s rows (the same draws)."""
         return self.sample_block(home_alt_amsl_m).samples()
 
-    def sample_block(self, home_alt_amsl_m: Sequence[float] | None = None) -> SampleBlock:
+    def sample_block(self, home_alt_amsl_m: Sequence[float] | None = None, *,
+                     compiled: bool | None = None) -> SampleBlock:
         """What every vehicle publishes at this tick, as columns (noisy unless noise is off).
 
         ``home_alt_amsl_m`` (N,) gives the relative altitude of GLOBAL_POSITION_INT.
+        ``compiled``: the sensor models through their kernel or in numpy (SensorSuite.publish).
         """
         s = self.states
         n = self.n
-        dt = TICK_US / 1e6
-        sens = self.sensors
-        imu = sens.imu(s.omega_frd_rad_s, self.specific_force_frd, dt)
-        pos = sens.position(s.pos_ned_m, dt)
-        vel = sens.velocity(s.vel_ned_m_s)
-        q = sens.attitude(s.quat_wxyz)
-        rates = sens.rates(s.omega_frd_rad_s, dt)
+        pub = self.sensors.publish(s.pos_ned_m, s.vel_ned_m_s, s.quat_wxyz, s.omega_frd_rad_s,
+                                   self.specific_force_frd, TICK_US / 1e6, compiled=compiled)
+        pos = pub.pos_ned_m
         h0 = self.cfg.origin_lla[2]
         lat, lon, alt = self._geodetic(pos[:, 0], pos[:, 1], pos[:, 2])
         home = np.full(n, h0) if home_alt_amsl_m is None else np.asarray(home_alt_amsl_m, dtype=float)
-        vel_frd = (vel[:, None, :] @ physics.quat_to_dcm(q))[:, 0, :]  # R^T v (body FRD)
-        est = estimator_health(pos - s.pos_ned_m, vel - s.vel_ned_m_s, sens.noise)
         att_on, q_sp, rates_sp, thrust, pos_on, p_sp, v_ff, yaw = self.control.setpoint_arrays()
         return SampleBlock(
-            self.t_us, self.utc_us, pos, vel, q, rates, imu.accel_frd_m_s2, imu.gyro_frd_rad_s,
-            np.asarray(lat, dtype=float), np.asarray(lon, dtype=float), np.asarray(alt, dtype=float),
-            np.asarray(alt, dtype=float) - home, vel_frd, att_on, q_sp, rates_sp, thrust, pos_on,
-            p_sp, v_ff, yaw, est)
+            self.t_us, self.utc_us, pos, pub.vel_ned_m_s, pub.quat_wxyz, pub.rates_frd_rad_s,
+            pub.accel_frd_m_s2, pub.gyro_frd_rad_s, lat, lon, alt, alt - home, pub.vel_frd_m_s,
+            att_on, q_sp, rates_sp, thrust, pos_on, p_sp, v_ff, yaw, pub.estimator)
 
     def commanded_thrust_norm(self) -> np.ndarray:
         """(N,) collective thrust the flight controller commanded on the last tick (0..1)."""

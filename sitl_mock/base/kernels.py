@@ -472,6 +472,57 @@ def aero_force_kernel(vel, quat, thrust, wind, drag_c, par_k, ratio_c, on_ground
 
 
 @njit(cache=True)
+def sensor_kernel(z, pos, vel, quat, omega, sf, gyro_b, accel_b, c,
+                  pos_o, vel_o, q_o, rates_o, gyro_o, acc_o, vel_frd_o, est_o):  # pragma: no cover - compiled
+    """What every vehicle publishes at one tick from its true state and the tick's standard
+    normal draws ``z`` (8, N, 3) (sitl_mock.plant.sensors, white-noise position model):
+    ``z[0:4]`` the IMU's (gyro and accelerometer bias walks, then their white noise: the
+    biases ``gyro_b``, ``accel_b`` are advanced in place), ``z[4]`` position, ``z[5]``
+    velocity, ``z[6]`` the attitude's body rotation vector, ``z[7]`` the rates'. ``c``:
+    the scales (gyro and accel bias step, gyro and accel white-noise sigma, position,
+    velocity, attitude and rate sigmas), then the estimator-status factors (1 / (velocity
+    gate^2 sigma_v^2), 1 / (position gate^2 sigma_p^2), horizontal and vertical accuracy).
+    Writes the noisy position, velocity, attitude (w >= 0), rates, IMU, the velocity in
+    the published body frame and the five ESTIMATOR_STATUS figures."""
+    for i in range(pos.shape[0]):
+        for k in range(3):
+            gyro_b[i, k] += z[0, i, k] * c[0]
+            accel_b[i, k] += z[1, i, k] * c[1]
+            gyro_o[i, k] = omega[i, k] + gyro_b[i, k] + z[2, i, k] * c[2]
+            acc_o[i, k] = sf[i, k] + accel_b[i, k] + z[3, i, k] * c[3]
+            pos_o[i, k] = pos[i, k] + c[4] * z[4, i, k]
+            vel_o[i, k] = vel[i, k] + c[5] * z[5, i, k]
+            rates_o[i, k] = omega[i, k] + c[7] * z[7, i, k]
+        dx, dy, dz = c[6] * z[6, i, 0], c[6] * z[6, i, 1], c[6] * z[6, i, 2]
+        angle = np.sqrt(dx * dx + dy * dy + dz * dz)
+        rw = np.cos(0.5 * angle)
+        sk = np.sin(0.5 * angle) / (angle + 1e-300)
+        rx, ry, rz = dx * sk, dy * sk, dz * sk
+        pw, px, py, pz = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        qw = pw * rw - px * rx - py * ry - pz * rz
+        qx = pw * rx + px * rw + py * rz - pz * ry
+        qy = pw * ry - px * rz + py * rw + pz * rx
+        qz = pw * rz + px * ry - py * rx + pz * rw
+        sign = -1.0 if qw < 0.0 else 1.0
+        q_o[i, 0], q_o[i, 1], q_o[i, 2], q_o[i, 3] = sign * qw, sign * qx, sign * qy, sign * qz
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(q_o[i, 0], q_o[i, 1], q_o[i, 2], q_o[i, 3])
+        vx, vy, vz = vel_o[i, 0], vel_o[i, 1], vel_o[i, 2]
+        vel_frd_o[i, 0] = r00 * vx + r10 * vy + r20 * vz
+        vel_frd_o[i, 1] = r01 * vx + r11 * vy + r21 * vz
+        vel_frd_o[i, 2] = r02 * vx + r12 * vy + r22 * vz
+        ev = 0.0
+        for k in range(3):
+            e = vel_o[i, k] - vel[i, k]
+            ev = max(ev, e * e)
+        ex, ey, ez = pos_o[i, 0] - pos[i, 0], pos_o[i, 1] - pos[i, 1], pos_o[i, 2] - pos[i, 2]
+        est_o[i, 0] = ev * c[8]
+        est_o[i, 1] = max(ex * ex, ey * ey) * c[9]
+        est_o[i, 2] = ez * ez * c[9]
+        est_o[i, 3] = c[10]
+        est_o[i, 4] = c[11]
+
+
+@njit(cache=True)
 def closest_approach_kernel(prev, pos, iu, ju, dist_o, frac_o, now_o):  # pragma: no cover - compiled
     """collision.update's pair loop: for each pair (iu[k], ju[k]) the distance now
     (``now_o``) and the closest approach over straight-line motion prev -> pos
@@ -521,6 +572,8 @@ def warm_up() -> None:
                       z3.copy(), inner, plant, 0.002)
     position_kernel(z3, z3, z3, z3, z1, z3, z1, z3, z3, pc, q.copy(), z1.copy(), z3.copy())
     aero_force_kernel(z3, q, z4, z3, plant.drag_c, plant.par_k, plant.ratio_c, no, z3.copy())
+    sensor_kernel(np.zeros((8, 1, 3)), z3, z3, q, z3, z3, z3.copy(), z3.copy(), np.zeros(12), z3.copy(),
+                  z3.copy(), q.copy(), z3.copy(), z3.copy(), z3.copy(), z3.copy(), np.zeros((1, 5)))
     iu = np.zeros(1, dtype=np.int64)
     closest_approach_kernel(np.zeros((2, 3)), np.ones((2, 3)), iu, iu + 1, z1.copy(), z1.copy(),
                             z1.copy())

@@ -37,7 +37,9 @@ import numpy as np
 
 from companion.units import RAD_PER_DEG
 from sitl_mock.base.clock import TICK_US
-from sitl_mock.plant.physics import quat_exp, quat_mul
+from sitl_mock.base import kernels
+from sitl_mock.base.jit import use_compiled
+from sitl_mock.plant.physics import quat_exp, quat_mul, quat_to_dcm
 
 
 @dataclass(frozen=True)
@@ -179,6 +181,21 @@ def estimator_health(pos_err_ned_m: np.ndarray, vel_err_ned_m_s: np.ndarray,
     return out
 
 
+@dataclass(frozen=True)
+class Published:
+    """What N vehicles publish at one tick: position, velocity (NED), attitude q, rates and
+    IMU (FRD), the velocity in the published body frame, the ESTIMATOR_STATUS figures (N, 5)."""
+
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+    quat_wxyz: np.ndarray
+    rates_frd_rad_s: np.ndarray
+    gyro_frd_rad_s: np.ndarray
+    accel_frd_m_s2: np.ndarray
+    vel_frd_m_s: np.ndarray
+    estimator: np.ndarray
+
+
 class SensorSuite:
     """Thin stateful wrapper: holds the IMU biases and the Generator for N vehicles."""
 
@@ -219,3 +236,40 @@ class SensorSuite:
     def velocity(self, vel_ned_m_s: np.ndarray) -> np.ndarray:
         """Published velocity (N, 3)."""
         return noisy_velocity(vel_ned_m_s, self.noise, self._rng)
+
+    def publish(self, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, quat_wxyz: np.ndarray,
+                omega_frd_rad_s: np.ndarray, specific_force_frd_m_s2: np.ndarray, dt_s: float, *,
+                compiled: bool | None = None) -> Published:
+        """Everything a tick publishes from the true state, drawing in the order
+        :meth:`imu`, :meth:`position`, :meth:`velocity`, :meth:`attitude`, :meth:`rates`
+        (the same draws either way). ``compiled``: with white noise, one draw of every
+        normal and ``kernels.sensor_kernel``; else those methods in numpy (None: the
+        default; the Gauss-Markov model and noise off always take numpy)."""
+        nz = self.noise
+        if nz.enabled and not self._gm and use_compiled(compiled):
+            n = pos_ned_m.shape[0]
+            root_dt = math.sqrt(dt_s)
+            c = np.array([
+                nz.gyro_bias_rw_rad_s2_rt_hz * root_dt, nz.accel_bias_rw_m_s3_rt_hz * root_dt,
+                nz.gyro_noise_density_rad_s_rt_hz / root_dt, nz.accel_noise_density_m_s2_rt_hz / root_dt,
+                nz.position_sigma_m, nz.velocity_sigma_m_s, nz.attitude_sigma_rad,
+                nz.gyro_noise_density_rad_s_rt_hz / root_dt,
+                1.0 / (GPS_VEL_GATE_SIGMA ** 2 * nz.velocity_sigma_m_s ** 2),
+                1.0 / (GPS_POS_GATE_SIGMA ** 2 * nz.position_sigma_m ** 2),
+                math.sqrt(2.0) * nz.position_sigma_m, nz.position_sigma_m])
+            z = self._rng.standard_normal((8, n, 3))
+            gyro_b, accel_b = self.bias.gyro_rad_s.copy(), self.bias.accel_m_s2.copy()
+            out = [np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)),
+                   np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 5))]
+            kernels.sensor_kernel(z, pos_ned_m, vel_ned_m_s, quat_wxyz, omega_frd_rad_s,
+                                  np.ascontiguousarray(specific_force_frd_m_s2), gyro_b, accel_b, c, *out)
+            self.bias = ImuBias(gyro_b, accel_b)
+            return Published(*out)
+        imu = self.imu(omega_frd_rad_s, specific_force_frd_m_s2, dt_s)
+        pos = self.position(pos_ned_m, dt_s)
+        vel = self.velocity(vel_ned_m_s)
+        q = self.attitude(quat_wxyz)
+        rates = self.rates(omega_frd_rad_s, dt_s)
+        vel_frd = (vel[:, None, :] @ quat_to_dcm(q))[:, 0, :]  # R^T v (body FRD)
+        est = estimator_health(pos - pos_ned_m, vel - vel_ned_m_s, nz)
+        return Published(pos, vel, q, rates, imu.gyro_frd_rad_s, imu.accel_frd_m_s2, vel_frd, est)

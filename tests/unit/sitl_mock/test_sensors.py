@@ -107,3 +107,28 @@ def test_same_seed_same_measurements() -> None:
                                                suite.attitude(q)[:, 1:]]) for _ in range(20)])
     np.testing.assert_array_equal(run(11), run(11))
     assert not np.array_equal(run(11), run(12))
+
+
+def test_compiled_publish_equals_the_numpy_sensor_models():
+    """SensorSuite.publish through sensors' kernel against the numpy sensor models called
+    one by one (imu, position, velocity, attitude, rates, then body velocity and the
+    estimator figures), from identically seeded suites over 50 ticks of 9 vehicles in any
+    attitude, with turn-on biases: the same draws, so the same numbers to rounding (1e-12;
+    the two evaluate the same expressions in a different order, ~1e-16 relative, over
+    magnitudes below 1e3), and the IMU biases walk the same way."""
+    noise = sensors.SensorNoise(gyro_turn_on_bias_sigma_rad_s=0.01, accel_turn_on_bias_sigma_m_s2=0.1)
+    suites = [sensors.SensorSuite(9, noise, np.random.default_rng(42)) for _ in range(2)]
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q = rng.normal(size=(9, 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        args = (rng.uniform(-500, 500, (9, 3)), rng.uniform(-20, 20, (9, 3)), q, rng.normal(size=(9, 3)),
+                rng.normal(size=(9, 3)) * 10, 0.02)
+        a = suites[0].publish(*args, compiled=True)
+        b = suites[1].publish(*args, compiled=False)
+        for name in ("pos_ned_m", "vel_ned_m_s", "quat_wxyz", "rates_frd_rad_s", "gyro_frd_rad_s",
+                     "accel_frd_m_s2", "vel_frd_m_s", "estimator"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(suites[0].bias.gyro_rad_s, suites[1].bias.gyro_rad_s, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(suites[0].bias.accel_m_s2, suites[1].bias.accel_m_s2, rtol=0, atol=1e-15)
+    assert np.all(a.quat_wxyz[:, 0] >= 0.0)
