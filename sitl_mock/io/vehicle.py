@@ -17,7 +17,8 @@ from typing import Any, Callable
 
 from sitl_mock.io.link import MAV, FrameParts, UdpLink, frame_parts
 from sitl_mock.io.lockstep import LockstepTracker
-from sitl_mock.px4.autopilot import COMMAND_TYPES, Autopilot, command_target_ok
+from sitl_mock.px4.autopilot import Autopilot
+from sitl_mock.px4.commands import COMMAND_TYPES, command_target_ok
 from sitl_mock.px4.ftp_server import ftp_reply
 from sitl_mock.px4.mission_server import MissionServer
 from sitl_mock.px4.param_server import ParamServer

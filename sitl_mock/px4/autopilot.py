@@ -71,6 +71,7 @@ from companion.link.wire import (
     Px4Mode,
 )
 from sitl_mock.base.rotation import euler_zyx_rad
+from sitl_mock.px4 import commands
 from sitl_mock.fcu.setpoint import ControlCommand, ControlKind
 from sitl_mock.px4.land_detector import LandInput, MulticopterLandDetector
 from sitl_mock.px4.navigator import Navigator, NavSetpoint
@@ -81,21 +82,11 @@ __all__ = ["Autopilot", "LandedState", "VehicleView"]
 ParamGetter = Callable[[str, float], float]
 """``get(name, default)`` -> current parameter value (the param server's view)."""
 
-FORCE_MAGIC = 21196
-"""COMPONENT_ARM_DISARM param2 that skips the checks (PX4 Commander)."""
-
 UNKNOWN_THRUST_AIRBORNE_M = 0.3
 """Without the commanded thrust (a caller that does not know it), a vehicle this far above
 the ground is taken to be held up by its rotors (hover thrust)."""
 MAX_ARM_TILT_DEG = 60.0
 """Arming refused beyond this tilt (PX4 COM_ARM_IMU / attitude check, rounded)."""
-ALT_MIN_AMSL_M = -1000.0
-"""Lowest altitude a command may ask for [m AMSL]: below the Dead Sea shore (-430 m)."""
-ALT_MAX_AMSL_M = 10000.0
-"""Highest [m AMSL]: above Everest (8849 m); no multirotor flies there."""
-MSGID_MAX = (1 << 24) - 1
-"""Largest MAVLink 2 message id (24 bits)."""
-
 MODE_ACRO = Px4Mode(Px4MainMode.ACRO)
 
 MODE_NAMES = {
@@ -169,34 +160,6 @@ class VehicleView:
     thrust_norm: float | None = None
     """Collective thrust the flight controller commanded on the last tick (0..1); None
     when the caller does not know it (the commander then judges from its own setpoint)."""
-
-
-COMMAND_TYPES = ("COMMAND_LONG", "COMMAND_INT")
-
-BROADCAST_TARGET_COMMANDS = frozenset({MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-                                       MAV.MAV_CMD_REQUEST_PROTOCOL_VERSION})
-"""Commands PX4 takes with target_system 0 and any component (mavlink_receiver.cpp
-evaluate_target_ok); every other command must name the vehicle's sysid exactly and its
-compid or 0."""
-
-
-def command_target_ok(msg: Any, sysid: int, compid: int) -> bool:
-    """True when PX4 would execute this COMMAND_LONG / COMMAND_INT (evaluate_target_ok);
-    otherwise it answers MAV_RESULT_FAILED to the sender (handle_message_command_both).
-    So an arm command broadcast to target_system 0 is refused."""
-    if msg.command in BROADCAST_TARGET_COMMANDS:
-        return msg.target_system in (0, sysid)
-    return msg.target_system == sysid and msg.target_component in (0, compid)
-
-
-def _finite(x: float) -> bool:
-    return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
-
-
-def _in(x: float, lo: float, hi: float) -> bool:
-    """Finite and within [lo, hi]."""
-    return _finite(x) and lo <= x <= hi
-
 
 
 def _roll_pitch_deg(q: np.ndarray) -> tuple[float, float]:
@@ -323,14 +286,14 @@ class Autopilot:
                                                          self.nav.home_lla()[2])
             self._refused_setpoint(why, t_s)
             return []
-        if mtype in COMMAND_TYPES:
-            if not command_target_ok(msg, self.sysid, self.compid):
-                return [self._ack(msg, msg.command, MAV.MAV_RESULT_FAILED)]
+        if mtype in commands.COMMAND_TYPES:
+            if not commands.command_target_ok(msg, self.sysid, self.compid):
+                return [commands.ack(msg, msg.command, MAV.MAV_RESULT_FAILED)]
             if mtype == "COMMAND_LONG":
                 params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
             else:
                 params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-            return self._on_command(msg, msg.command, params, t_s)
+            return commands.on_command(self, msg, msg.command, params, t_s)
         if mtype == "SET_MODE":
             if msg.base_mode & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 try:
@@ -354,116 +317,6 @@ class Autopilot:
         if why != self._last_setpoint_refusal[0] or t_s - self._last_setpoint_refusal[1] > MODE_REJECT_REPEAT_S:
             self._say(SEVERITY_CRITICAL, why)
             self._last_setpoint_refusal = (why, t_s)
-
-    def _ack(self, msg: Any, command: int, result: int) -> Any:
-        src = msg.get_srcSystem(), msg.get_srcComponent()
-        return MAV.MAVLink_command_ack_message(command, result, 0, 0, src[0], src[1])
-
-    def _on_command(self, msg: Any, command: int, p: tuple, t_s: float) -> list[Any]:
-        ok, rej = MAV.MAV_RESULT_ACCEPTED, MAV.MAV_RESULT_TEMPORARILY_REJECTED
-        if command == MAV.MAV_CMD_COMPONENT_ARM_DISARM:
-            if not _finite(p[0]):
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            forced = _finite(p[1]) and round(p[1]) == FORCE_MAGIC
-            if round(p[0]) == 1:
-                # MAVLink is an external source: PX4 runs the preflight checks even when the
-                # arming is forced (Commander.cpp: arm(reason, cmd.from_external || !forced)).
-                result = ok if self.arm(t_s) else rej
-            elif round(p[0]) == 0:
-                result = ok if self.disarm(t_s, forced) else rej
-            else:
-                result = MAV.MAV_RESULT_DENIED
-            return [self._ack(msg, command, result)]
-        if command == MAV.MAV_CMD_DO_SET_MODE:
-            if not (_in(p[0], 0, 255) and _in(p[1], 0, 255)) or not int(p[0]) & MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            if not (math.isnan(p[2]) or _in(p[2], 0, 255)):
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            sub = int(p[2]) if _finite(p[2]) else 0
-            try:
-                mode = Px4Mode.from_custom_mode((int(p[1]) << 16) | (sub << 24))
-            except ValueError:
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            accepted = self._request_mode(mode, t_s, msg.get_srcComponent())
-            return [self._ack(msg, command, ok if accepted else rej)]
-        if command == MAV.MAV_CMD_NAV_TAKEOFF:
-            if not (math.isnan(p[6]) or _in(p[6], ALT_MIN_AMSL_M, ALT_MAX_AMSL_M)):
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            alt_amsl = p[6] if _finite(p[6]) else None
-            if self.mode == MODE_TAKEOFF:
-                return [self._ack(msg, command, ok)]
-            if not self.landed and not self.armed:
-                return [self._ack(msg, command, rej)]
-            self.nav.set_takeoff_altitude_amsl(alt_amsl)
-            return [self._ack(msg, command, ok if self._request_mode(MODE_TAKEOFF, t_s) else rej)]
-        if command == MAV.MAV_CMD_NAV_LAND:
-            return [self._ack(msg, command, ok if self._request_mode(MODE_LAND, t_s) else rej)]
-        if command == MAV.MAV_CMD_DO_REPOSITION:
-            return [self._ack(msg, command, self._reposition(msg, p, t_s))]
-        if command == MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return [self._ack(msg, command, ok if self._request_mode(MODE_RTL, t_s) else rej)]
-        if command == MAV.MAV_CMD_MISSION_START:
-            return [self._ack(msg, command, self._mission_start(p[0], t_s))]
-        if command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT:
-            if not _in(p[0], 0, 2**31) or not self.nav.set_current(int(p[0])):
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            return [self._ack(msg, command, ok)]
-        if command == MAV.MAV_CMD_REQUEST_MESSAGE:
-            if not _in(p[0], 0, MSGID_MAX):
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            self.requests.append((int(p[0]), msg))
-            return []  # the shell acks once it knows whether it can send the message
-        if command == MAV.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self.requests.append((MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION, msg))
-            return []
-        if command == MAV.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if not (_in(p[0], 0, MSGID_MAX) and _finite(p[1]) and p[1] >= -1.0):
-                return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-            self.intervals.append((int(p[0]), float(p[1]), msg))
-            return []  # the shell acks once it knows whether the link can send the message
-        if command == MAV.MAV_CMD_DO_FLIGHTTERMINATION:
-            if _finite(p[0]) and p[0] > 0.5:
-                if not self.armed:
-                    return [self._ack(msg, command, MAV.MAV_RESULT_DENIED)]
-                self._terminate(t_s, "flight termination command")
-            return [self._ack(msg, command, ok)]
-        return [self._ack(msg, command, MAV.MAV_RESULT_UNSUPPORTED)]
-
-    def _mission_start(self, first: float, t_s: float) -> int:
-        """MISSION_START (Commander.cpp): DENIED without a mission ("Mission start denied! No
-        valid mission") or with param1 (first item) not finite or outside [-1, items);
-        otherwise switch to AUTO.MISSION and arm, running the preflight checks;
-        TEMPORARILY_REJECTED with "Switching to Mission ..." when either fails. param1 -1
-        keeps the current item."""
-        if not self.nav.has_mission():
-            self._say(SEVERITY_CRITICAL, "Mission start denied! No valid mission")
-            return MAV.MAV_RESULT_DENIED
-        if not _in(first, -1, self.nav.mission_count() - 1):
-            return MAV.MAV_RESULT_DENIED
-        if round(first) >= 0 and self.mode != MODE_MISSION:
-            self.nav.set_current(int(round(first)))
-        if self._request_mode(MODE_MISSION, t_s, quiet=True) and self.arm(t_s):
-            return MAV.MAV_RESULT_ACCEPTED
-        self._reject_mode(MODE_MISSION, t_s)
-        return MAV.MAV_RESULT_TEMPORARILY_REJECTED
-
-    def _reposition(self, msg: Any, p: tuple, t_s: float) -> int:
-        """DO_REPOSITION (QGC "fly here", MAVSDK goto_location): fly to the point and hold
-        there in AUTO.LOITER (PX4). Needs to be armed and airborne; NaN keeps a coordinate."""
-        scale = 1e-7 if msg.get_type() == "COMMAND_INT" else 1.0
-        bad = [not (math.isnan(v) or _in(v * k, -lim, lim)) for v, k, lim in
-               ((p[4], scale, 90.0), (p[5], scale, 180.0), (p[3], 1.0, 360.0))]
-        if any(bad) or not (math.isnan(p[6]) or _in(p[6], ALT_MIN_AMSL_M, ALT_MAX_AMSL_M)):
-            return MAV.MAV_RESULT_DENIED
-        if not self.armed or self.landed or self._view is None:
-            return MAV.MAV_RESULT_TEMPORARILY_REJECTED
-        lat = p[4] * scale if _finite(p[4]) and p[4] != 0 else None
-        lon = p[5] * scale if _finite(p[5]) and p[5] != 0 else None
-        alt = p[6] if _finite(p[6]) else None
-        yaw = math.radians(p[3]) if _finite(p[3]) else None
-        self.mode = MODE_LOITER
-        self.nav.reposition(lat, lon, alt, yaw, self._view.pos_ned, t_s)
-        return MAV.MAV_RESULT_ACCEPTED
 
     # ------------------------------------------------------------------ transitions
     def arm(self, t_s: float) -> bool:
