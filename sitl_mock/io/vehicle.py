@@ -152,6 +152,11 @@ class VehicleNode:
     def _handle(self, msg: Any, link_id: str, link: UdpLink, t_us: int) -> None:
         t_s = t_us / 1e6
         mtype = msg.get_type()
+        if mtype == "SET_ATTITUDE_TARGET":  # every companion's, every tick: the lockstep answer
+            self.lockstep.setpoint(self.index, msg.get_srcSystem(), msg.get_srcComponent(),
+                                   msg.time_boot_ms)
+            self.ap.handle(msg, t_s)  # a setpoint has no reply and queues no request
+            return
         if mtype in IGNORED_TYPES:
             return
         if (mtype in COMMAND_TYPES and msg.command == MAV.MAV_CMD_DO_SET_MISSION_CURRENT
@@ -172,9 +177,6 @@ class VehicleNode:
             if reply is not None:
                 link.send([reply])
             return
-        if mtype == "SET_ATTITUDE_TARGET":
-            self.lockstep.setpoint(self.index, msg.get_srcSystem(), msg.get_srcComponent(),
-                                   msg.time_boot_ms)
         replies = self.ap.handle(msg, t_s)
         if replies:
             link.send(replies)
