@@ -20,9 +20,11 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Wedge
 
 from mission.report import (
-    ACTIVE_LOG_G, GP_OUTPUTS, CompanionLog, RunLogs, camera_in_cone, default_uav, enu_of, pair_distances,
-    paper_point_name, phase_masks, quat_to_euler_deg, tracking_series, true_disturbance_gp_units, true_runs,
+    ACTIVE_LOG_G, CompanionLog, RunLogs, default_uav, enu_of, paper_point_name, phase_masks, tracking_series,
 )
+from mission.report_flight import pair_distances, true_runs
+from mission.report_gp import GP_OUTPUTS, true_disturbance_gp_units
+from mission.report_rotations import camera_in_cone, quat_to_euler_deg
 
 __all__ = ["FIGURES", "make_figures"]
 

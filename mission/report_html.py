@@ -19,10 +19,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from mission.report import (
-    ACTIVE_LOG_G, DEFINITIONS, PHASES, RunLogs, camera_in_cone, cycle_period_s, default_uav, pair_distances,
-    paper_point_name, quat_to_euler_deg, true_runs,
-)
+from mission.report import ACTIVE_LOG_G, DEFINITIONS, PHASES, RunLogs, default_uav, paper_point_name
+from mission.report_flight import cycle_period_s, pair_distances, true_runs
+from mission.report_rotations import camera_in_cone, quat_to_euler_deg
 
 __all__ = ["PAPER_CLAIMS", "claims_rows", "comparison_rows", "write_comparison_html", "write_html",
            "write_summary_html"]

@@ -23,10 +23,8 @@ from numpy.testing import assert_allclose
 
 from mission.model import load_mission
 from mission.report_runs import summarize
-from mission.report import (
-    ReportError, angle_between_quats_deg, compute_report, hop_kinds, load_run, quat_to_euler_deg, quat_to_matrix,
-    write_report,
-)
+from mission.report import ReportError, compute_report, hop_kinds, load_run, write_report
+from mission.report_rotations import angle_between_quats_deg, quat_to_euler_deg, quat_to_matrix
 
 DT_S = 0.02          # truth and companion row period (DESIGN §7: one row per vehicle per 20 ms)
 ROW_S = DT_S + 1e-9  # one row: the resolution of any time measured by counting rows
