@@ -26,6 +26,9 @@ from sitl_mock.px4.telemetry import LAST_ID, STATUS_IDS, VehicleStatus
 from sitl_mock.samples import SampleBlock
 
 _PER_LINK = frozenset({MAV.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN})
+_CACHE_MAX = 20_000
+"""Most (due streams, vehicle) row lists kept: the due patterns repeat with the schedule's
+period, so this bound is only reached after many rate changes."""
 
 
 class SwarmStreams:
@@ -53,6 +56,8 @@ class SwarmStreams:
         self._masks = [(self._slot[mid], attr) for mid, attr in SEND_IF.items() if mid in self._slot]
         self._plans: dict[tuple[int, ...], tuple[np.ndarray, list[int], list[int], frozenset[int]]] = {}
         self._due_slots: dict[frozenset[int], np.ndarray] = {}
+        self._own_rows: dict[tuple[tuple[int, ...], int], np.ndarray] = {}
+        """Per (due streams, vehicle): that link's payload rows (slot * N + i), not to be changed."""
         self._links = [(node, link_id, link) for node, ok in zip(self.nodes, self._batched) if ok
                        for link_id, link in node.links.items()]
         self._sysid = np.array([link.codec.mav.srcSystem for _, _, link in self._links], dtype=np.int64)
@@ -71,10 +76,10 @@ class SwarmStreams:
         self._size[:k], self._msgid[:k], self._crc[:k] = self._slot_size, self._slot_msgid, self._slot_crc
         self._valid[k] = False
 
-    def _plan(self, ids: list[int]) -> tuple[np.ndarray, list[int], list[int], frozenset[int]]:
-        """For a link's due streams: row offsets (slot * N; to add the vehicle), the
+    def _plan(self, key: tuple[int, ...]) -> tuple[np.ndarray, list[int], list[int], frozenset[int]]:
+        """For a link's due streams ``key``: row offsets (slot * N; to add the vehicle), the
         positions and ids of the streams filled one by one, the batched ids."""
-        key = tuple(ids)
+        ids = key
         plan = self._plans.get(key)
         if plan is None:
             slot, n = self._slot, self.n
@@ -91,24 +96,32 @@ class SwarmStreams:
         t_us = block.t_us if schedule_us is None else schedule_us
         links: list[tuple[VehicleNode, str, Any, bytes, list[int]]] = []
         rows: list[np.ndarray] = []
-        due: set[int] = set()
+        used: set[frozenset[int]] = set()
         py: list[tuple[int, int, bytes]] = []  # (msgid, crc extra, full payload)
         first_py = self._skip_row + 1
+        plan_of, own_rows = self._plan, self._own_rows
+        if len(own_rows) > _CACHE_MAX:  # schedules changed often: start again
+            own_rows.clear()
         for i, node in enumerate(self.nodes):
             node.set_tick(block, i, status[i])
             if not self._batched[i]:
                 node.send_tick(block.sample(i), status[i], extras[i], schedule_us)
                 continue
-            extra = node.pending_texts(extras[i])
+            extra = node.pending_texts(extras[i]) if (extras[i] or node.ap.statustexts) else extras[i]
             st: VehicleStatus | None = None
             shared: dict[int, int] = {}
+            tels = node.tel
             for link_id, link in node.links.items():
-                ids = node.tel[link_id].due(t_us)
-                base, pos, py_ids, batched = self._plan(ids)
-                due |= batched
-                r = base + i
+                ids = tels[link_id].due(t_us)
+                key = tuple(ids)
+                base, pos, py_ids, batched = plan_of(key)
+                used.add(batched)
+                r = own_rows.get((key, i))
+                if r is None:
+                    r = own_rows[(key, i)] = base + i
                 if py_ids:
-                    tel = node.tel[link_id]
+                    r = r.copy()
+                    tel = tels[link_id]
                     if st is None and not STATUS_IDS.isdisjoint(py_ids):
                         st = status[i]()
                     for j, mid in zip(pos, py_ids):
@@ -129,6 +142,7 @@ class SwarmStreams:
                 queued = b"".join([link.codec.encode(m) for m in extra]) if extra else b""
                 links.append((node, link_id, link, queued, ids))
                 rows.append(r)
+        due: frozenset[int] = frozenset().union(*used)
         if not links:
             return
         n_rows = first_py + len(py)
@@ -136,7 +150,7 @@ class SwarmStreams:
         filler.grow(n_rows)
         if n_rows > len(self._valid):
             self._rows_meta(2 * n_rows)
-        key = frozenset(due)
+        key = due
         due_slots = self._due_slots.get(key)
         if due_slots is None:
             due_slots = np.zeros(len(self._slot), dtype=bool)
