@@ -1,22 +1,22 @@
-"""The high-rate streams of every vehicle filled at once, as MAVLink 2 payload rows.
+"""The sample-driven streams of every vehicle filled at once, as MAVLink 2 payload rows.
 
 ``sitl_mock.px4.telemetry`` fills one message object per vehicle and link and packs it; at
-PX4's rates that is about 13 frames per vehicle per 20 ms tick, and its per-message Python
-sets how many vehicles the mock can run. Here each message type of the sample-driven
-streams is filled for all the vehicles due to send it in one pass of numpy column
-assignments into a structured array laid out as the message's wire payload (field order
-and types read from pymavlink's generated class, so ``rows.view(uint8)`` are the bytes
-pymavlink's ``Struct`` would pack). Field by field it computes what telemetry.py's
-fillers compute (the same formulas, rounding half to even as Python's ``round``), and the
-tests hold its payloads to pymavlink's packing of those fillers' messages, byte for byte.
+PX4's rates that is about 13 frames per vehicle per 20 ms tick, and that per-message Python
+set how many vehicles the mock could run. Here one compiled pass (:func:`fill_kernel`)
+writes, for every vehicle, the varying fields of each due message straight into its
+payload row: the field offsets and wire types come from pymavlink's generated class
+(:func:`wire_dtype`, :func:`field_layout`), the values are computed as telemetry.py's
+fillers compute them (the same formulas in double precision, ``round`` half to even), and
+the tests hold every row to pymavlink's packing of those fillers' messages, byte for byte
+(tests/unit/sitl_mock/test_stream_batch.py).
 
 Constant fields (ODOMETRY's covariances, HIGHRES_IMU's magnetometer, NaN markers) come
 from a template row per vehicle: the payload of that vehicle's prebuilt message
-(:meth:`Telemetry.template_payload`). Messages filled from the commander's state, the
+(:meth:`Telemetry.prebuilt`), written once. Messages filled from the commander's state, the
 per-link GPS_GLOBAL_ORIGIN and anything a client requests stay on telemetry.py's path.
 
-Pure: numpy and pymavlink's dialect only; the framing (header, sequence, CRC) is
-``sitl_mock.io.framing``'s.
+Pure: numpy, pymavlink's dialect and the kernels' ``njit``; the framing (header, sequence,
+CRC) is ``sitl_mock.io.framing``'s.
 """
 
 from __future__ import annotations
@@ -140,9 +140,10 @@ def fill_kernel(kinds, due, offs, codes, payload, n, t_us, unix_us, pos, vel, q,
         k = kinds[s]
         for i in range(n):
             w, x, y, z = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-            yaw = 0.0
-            if k == K_GLOBAL or k == K_VFR:
-                yaw = math.degrees(math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+            yaw_rad = 0.0
+            if k == K_GLOBAL or k == K_VFR or k == K_ATT:  # ZYX yaw, as rotation.yaw_of
+                yaw_rad = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            yaw = math.degrees(yaw_rad)
             if k == K_GLOBAL:
                 v[0] = ms
                 v[1] = np.rint(lat[i] * 1e7)
@@ -169,7 +170,7 @@ def fill_kernel(kinds, due, offs, codes, payload, n, t_us, unix_us, pos, vel, q,
                 v[0] = ms
                 v[1] = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
                 v[2] = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-                v[3] = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+                v[3] = yaw_rad
                 for j in range(3):
                     v[4 + j] = rates[i, j]
             elif k == K_IMU:
