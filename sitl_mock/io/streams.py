@@ -19,13 +19,12 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from sitl_mock.io.framing import frame_buffers, frame_rows
-from sitl_mock.io.link import MAV, frame_parts
-from sitl_mock.io.vehicle import VehicleNode
+from sitl_mock.io.link import frame_parts
+from sitl_mock.io.vehicle import PER_LINK, VehicleNode
 from sitl_mock.px4.stream_batch import FIELDS, SEND_IF, BatchFiller, payload_of
 from sitl_mock.px4.telemetry import LAST_ID, STATUS_IDS, VehicleStatus
 from sitl_mock.samples import SampleBlock
 
-_PER_LINK = frozenset({MAV.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN})
 _CACHE_MAX = 20_000
 """Most (due streams, vehicle) row lists kept: the due patterns repeat with the schedule's
 period, so this bound is only reached after many rate changes."""
@@ -136,7 +135,7 @@ class SwarmStreams:
                                     raise ValueError(f"stream {mid} has char fields: not framed here")
                                 row = first_py + len(py)
                                 py.append((parts[0], parts[1][0], payload_of(msg)))
-                            if mid not in _PER_LINK:
+                            if mid not in PER_LINK:
                                 shared[mid] = row
                         r[j] = row
                 queued = b"".join([link.codec.encode(m) for m in extra]) if extra else b""

@@ -28,7 +28,7 @@ from sitl_mock.samples import SampleBlock, TelemetrySample
 _OTHER_LINK = {"api": "gcs", "gcs": "api"}
 
 _UNPACKED = object()
-_PER_LINK = frozenset({MAV.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN})
+PER_LINK = frozenset({MAV.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN})
 """Sent once per link (Telemetry.build keeps that per link): never shared between links."""
 
 IGNORED_TYPES = frozenset({"HEARTBEAT", "SYSTEM_TIME", "STATUSTEXT", "PING", "RADIO_STATUS"})
@@ -244,7 +244,7 @@ class VehicleNode:
                     if packed is _UNPACKED:
                         msg = tel.build(mid, sample, st)
                         packed = None if msg is None else (frame_parts(msg) or msg)
-                        if mid not in _PER_LINK:
+                        if mid not in PER_LINK:
                             shared[mid] = packed
                     if packed is None:  # nothing new to send (a setpoint stream without setpoint)
                         continue
