@@ -12,6 +12,7 @@ methods.png to --out.
     python bench/bench_methods.py --seeds 1 2 3 --jobs 2
     python bench/bench_methods.py --scenarios paper_hop swap7_plane --methods ours orca --noise on
     python bench/bench_methods.py --scenarios paper_hop --methods ours --noise on --controller X=0.5
+    python bench/bench_methods.py --scenarios paper_mission --methods ours orca cbf --noise on   # the paper's 168 s
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import yaml
 
 from harness.compare import RunOutcome, fly
 from harness.methods import METHODS
-from harness.scenarios import default_scenarios
+from harness.scenarios import all_scenarios, default_scenarios
 
 DEFAULT_METHODS = ("ours", "tracking", "orca", "cbf")
 COLUMNS = ("scenario", "dist", "method", "success", "contacts", "min sep m", "t<1.5m s", "t goal s", "deadlocks",
@@ -42,7 +43,7 @@ COLUMNS = ("scenario", "dist", "method", "success", "contacts", "min sep m", "t<
 
 def _one(args: tuple[str, str, bool, int, str, dict]) -> dict:
     scenario, method, dist, seed, work, controller = args
-    sc = default_scenarios(seed)[scenario]
+    sc = all_scenarios(seed)[scenario]
     sc.doc["controller"].update(controller)
     out: RunOutcome = fly(sc, method, dist, seed, Path(work) / f"{scenario}_{method}_{int(dist)}_{seed}")
     return {**out.as_dict(), "controller": controller}
@@ -80,6 +81,12 @@ def _mean(xs: list) -> float:
     return float(np.mean(v)) if v else math.nan
 
 
+def _sum(xs: list) -> int | None:
+    """Sum of a count over runs; None if no run has it (not applicable: harness.metrics)."""
+    v = [x for x in xs if x is not None]
+    return sum(v) if v else None
+
+
 def aggregate(runs: list[dict]) -> list[dict]:
     """One row per (scenario, disturbance, method) over its seeds."""
     rows = []
@@ -94,7 +101,8 @@ def aggregate(runs: list[dict]) -> list[dict]:
             "time_below_s": _mean([m["time_below_s"] for m in rs]),
             "time_to_goal_s": _mean([m["time_to_goal_s"] for m in rs]),
             "arrived": sum(m["arrived"] for m in rs), "uavs": sum(m["n"] for m in rs),
-            "deadlocks": sum(m["deadlocks"] for m in rs), "orbiting": sum(m["orbiting"] for m in rs),
+            "deadlocks": _sum([m["deadlocks"] for m in rs]), "orbiting": _sum([m["orbiting"] for m in rs]),
+            "hops_reached": _sum([m.get("hops_reached") for m in rs]), "hops_total": _sum([m.get("hops_total") for m in rs]),
             "path_ratio": _mean([m["path_ratio"] for m in rs]), "effort_m2_s3": _mean([m["effort_m2_s3"] for m in rs]),
             "compute_us": _mean([m["compute_us"] for m in rs]),
             "solver_failures": sum(m["solver_failures"] for m in rs)})
@@ -116,17 +124,23 @@ def _f(x: float, fmt: str) -> str:
     return "—" if x is None or not math.isfinite(x) else format(x, fmt)
 
 
+def _n(x: int | None) -> str:
+    return "—" if x is None else str(x)
+
+
 def markdown(rows: list[dict]) -> str:
     """The results table."""
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     for r in rows:
         ttg = _f(r["time_to_goal_s"], ".1f")
-        if r["arrived"] < r["uavs"]:
+        if r.get("hops_total") is not None:  # a mission of several hops: per reached hop (harness.metrics)
+            ttg += f" ({r['hops_reached']}/{r['hops_total']} hops)"
+        elif r["arrived"] < r["uavs"]:
             ttg += f" ({r['arrived']}/{r['uavs']} UAVs)"
         lines.append("| " + " | ".join([
             r["scenario"], "noise+gusts" if r["noise_gusts"] else "none", r["method"], f"{r['success']}/{r['runs']}",
-            str(r["contacts"]), _f(r["min_sep_m"], ".2f"), _f(r["time_below_s"], ".2f"), ttg, str(r["deadlocks"]),
-            str(r["orbiting"]), _f(r["path_ratio"], ".2f"), _f(r["effort_m2_s3"], ".0f"), _f(r["compute_us"], ".0f")])
+            str(r["contacts"]), _f(r["min_sep_m"], ".2f"), _f(r["time_below_s"], ".2f"), ttg, _n(r["deadlocks"]),
+            _n(r["orbiting"]), _f(r["path_ratio"], ".2f"), _f(r["effort_m2_s3"], ".0f"), _f(r["compute_us"], ".0f")])
             + " |")
     return "\n".join(lines)
 
@@ -185,7 +199,8 @@ def plot(rows: list[dict], runs: list[dict], path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     names = list(default_scenarios().keys())
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenarios", nargs="+", default=names, choices=names)
+    ap.add_argument("--scenarios", nargs="+", default=names, choices=list(all_scenarios().keys()),
+                    help="default: every scenario but paper_mission (harness.scenarios)")
     ap.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS), choices=list(METHODS))
     ap.add_argument("--seeds", nargs="+", type=int, default=[1])
     ap.add_argument("--noise", choices=("on", "off", "both"), default="both",

@@ -6,7 +6,8 @@ agents (harness.methods), sensor noise and the paper's disturbances both on or b
 and measures the window from mission t = 0 to the end of the hold (no landing is flown:
 the run stops at the window's end). A contact damages both UAVs as in the mock (they fall;
 harness.run), so a UAV that collided does not arrive. Ours flies with the GP off, ``ours_gp`` with GP
-compensation from the start.
+compensation from the start. A mission of several hops per UAV (``paper_mission``) is measured
+by ``harness.metrics.mission_metrics`` (per-hop arrival), one hop by ``run_metrics``.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from harness.methods import agent_factory
-from harness.metrics import MetricParams, RunMetrics, run_metrics
+from harness.metrics import HopWindow, MetricParams, RunMetrics, mission_metrics, run_metrics
 from harness.run import HarnessError, mission_timing, run_mission
 from harness.scenarios import Scenario, write_mission
 from mission.model import load_mission
@@ -78,9 +79,23 @@ def fly(scenario: Scenario, method: str, noise_gusts: bool, seed: int, workdir: 
     agents = {a.sysid: a for a in factory.created}
     records = [getattr(agents[s], "records", []) for s in sysids]
     p = params or MetricParams(contact_m=mission.contact_distance_m, safety_m=mission.controller.safety_distance_m)
-    m = run_metrics(res.t_s[win] - t_start, res.pos_ned_m[win], starts, goals, depart, arrive, records, p)
+    if any(len(v.hops) > 1 for v in mission.vehicles):
+        m = mission_metrics(res.t_s[win] - t_start, res.pos_ned_m[win], [hop_windows(by_sysid[s].hops) for s in sysids],
+                            records, p)
+    else:
+        m = run_metrics(res.t_s[win] - t_start, res.pos_ned_m[win], starts, goals, depart, arrive, records, p)
     return RunOutcome(scenario.name, method, noise_gusts, seed, m, wall, res.sim_time_s, res.contacts, len(res.damaged),
                       res.cpu_time_s, in_sensing_mean(res.pos_ned_m[win], mission.controller.sensing_radius_m))
+
+
+def hop_windows(hops) -> list[HopWindow]:  # type: ignore[no-untyped-def]
+    """A vehicle's hops (mission.model.Hop) as the windows they count as reached in: to the next
+    hop's departure, the last one to its arrival plus hold (mission.report.hop_metrics)."""
+    out = []
+    for k, h in enumerate(hops):
+        end = hops[k + 1].depart_s if k + 1 < len(hops) else h.arrive_s + h.hold_s
+        out.append(HopWindow(h.depart_s, end, tuple(h.origin.pos_ned_m), tuple(h.target.pos_ned_m)))
+    return out
 
 
 def in_sensing_mean(pos_m: np.ndarray, radius_m: float) -> float:
@@ -95,4 +110,4 @@ def in_sensing_mean(pos_m: np.ndarray, radius_m: float) -> float:
 
 
 
-__all__ = ["RunOutcome", "fly", "in_sensing_mean"]
+__all__ = ["RunOutcome", "fly", "hop_windows", "in_sensing_mean"]

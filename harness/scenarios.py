@@ -22,12 +22,24 @@ harness's ``noise`` switch (the mock's Pixhawk-grade models, DESIGN section 5).
   flies to another's start, the derangement of least total distance (mostly pairs that swap,
   some short cycles), so every target is a near neighbour's start (hops of 8-10 m on
   average, about half inside d_c). For flights of 7-100 UAVs.
+- ``paper_mission``: the paper's whole mission (missions/aerial_filming.yaml) as the file
+  has it: its schedule (21 hops of 8 s per UAV with no hold, 168 s), its vehicles and
+  routes, its disturbances at their own times (the gust and the force/torque step from
+  50 s), its controller section with the camera term on; the GP as every scenario has it
+  (below). The window is the whole mission, t = 0 to 168 s; the metrics take their
+  multi-hop form (harness.metrics). Not in ``default_scenarios``: one run flies 168 s
+  against the others' 20-30 s windows, about as long as every default scenario together,
+  so it would make the default sweep (5 scenarios, 4 methods, noise on and off) about twice
+  as long; ``all_scenarios`` (what ``bench/bench_methods.py --scenarios`` accepts) has it.
 
 The paper's disturbances (aerial_filming.yaml's 5 m/s 1-cos gust across the cameras' axis
 and its force/torque step) start at mission t = 0 instead of 50 s, so they act within the
-window. Every scenario uses the paper's controller section; the camera term is on only in
-``paper_hop`` (the others have no filming target), the GP is off (its switch-on at 80 s lies
-beyond every window).
+window (``paper_mission`` keeps them at 50 s, its window covers them). Every scenario uses
+the paper's controller section; the camera term is on only in ``paper_hop`` and
+``paper_mission`` (the others have no filming target). The GP is off in every file: the
+method switches it (harness.compare: ``ours`` flies ``gp_mode="off"``, ``ours_gp``
+``gp_mode="on"``, learning and compensating from t = 0). In ``paper_mission`` this replaces
+the file's switch-on at 80 s: ``ours`` never compensates, ``ours_gp`` from the start.
 """
 
 from __future__ import annotations
@@ -61,11 +73,13 @@ class Scenario:
     hold_s: float
     """Hold at the target after arrival [s]; the window is hop_s + hold_s."""
     disturbances: dict[str, Any]
-    """The paper's disturbances, shifted to t = 0."""
+    """The paper's disturbances, shifted to t = 0 (``paper_mission``: at their own times)."""
+    end_s: float | None = None
+    """The window's end for a mission of several hops (its schedule's end) [s]; None: one hop."""
 
     @property
     def window_s(self) -> float:
-        return self.hop_s + self.hold_s
+        return self.end_s if self.end_s is not None else self.hop_s + self.hold_s
 
 
 def _paper() -> dict[str, Any]:
@@ -119,6 +133,19 @@ def paper_hop(hold_s: float = 12.0) -> Scenario:
     doc["controller"] = _controller(base, len(doc["vehicles"]), camera=True)
     doc.pop("disturbances", None)
     return Scenario("paper_hop", doc, len(doc["vehicles"]), hop_s, hold_s, _paper_disturbances(base))
+
+
+def paper_mission() -> Scenario:
+    """The paper's whole mission as its file has it (module docstring)."""
+    base = _paper()
+    doc = copy.deepcopy(base)
+    doc["name"] = "paper_mission"
+    doc["description"] = "The paper's whole mission (aerial_filming.yaml): 21 hops of 8 s per UAV, 168 s."
+    doc["controller"] = _controller(base, len(doc["vehicles"]), camera=True)
+    disturbances = doc.pop("disturbances")
+    sched = doc["schedule"]
+    return Scenario("paper_mission", doc, len(doc["vehicles"]), float(sched["hop_time_s"]), float(sched["hold_s"]),
+                    disturbances, end_s=float(sched["end_s"]))
 
 
 def swap_circle(n: int, radius_m: float = 10.0, alt_m: float = 6.0, offset_m: float = 0.0, hop_s: float = 16.0,
@@ -223,6 +250,11 @@ def default_scenarios(seed: int = 0) -> dict[str, Scenario]:
     """The scenarios ``bench/bench_methods.py`` flies by default; ``seed`` draws random6's layout."""
     out = [paper_hop(), swap_circle(7), swap_circle(7, offset_m=0.5), crossing(6), random_swap(6, seed=seed)]
     return {s.name: s for s in out}
+
+
+def all_scenarios(seed: int = 0) -> dict[str, Scenario]:
+    """Every scenario ``bench/bench_methods.py --scenarios`` accepts: the defaults and ``paper_mission``."""
+    return {**default_scenarios(seed), "paper_mission": paper_mission()}
 
 
 def write_mission(scenario: Scenario, noise_gusts: bool, directory: str | Path) -> Path:

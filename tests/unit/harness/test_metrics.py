@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from harness.methods.base import StepRecord
-from harness.metrics import MetricParams, arrival_time, contact_events, effort, run_metrics, stalled
+from harness.metrics import (HopWindow, MetricParams, arrival_time, contact_events, effort, hop_reached_time,
+                             mission_metrics, run_metrics, stalled)
 
 DT = 0.01
 
@@ -110,3 +111,56 @@ def test_arrival_time_needs_to_stay() -> None:
     d = np.array([5.0, 0.5, 2.0, 0.8, 0.2, 0.1])
     assert arrival_time(t, d, 1.0) == 3.0
     assert math.isnan(arrival_time(t, np.append(d[:-1], 3.0), 1.0))
+
+
+def _legs(points: list, speed: float) -> np.ndarray:
+    """A polyline flown at constant speed, sampled every DT (the points' distances multiples of speed DT)."""
+    pts = [np.asarray(points[0], float)]
+    for q in points[1:]:
+        p0, q = pts[-1], np.asarray(q, float)
+        n = int(round(np.linalg.norm(q - p0) / (speed * DT)))
+        pts += [p0 + (q - p0) * k / n for k in range(1, n + 1)]
+    return np.array(pts)
+
+
+def test_mission_metrics_hand_worked() -> None:
+    """Two hops of 5 s per UAV, no hold (as the paper's mission). A flies (0,0,0) -> (10,0,0)
+    -> (10,10,0) at 2 m/s: each target within 1 m from 0.5 s before it, so hops reached at
+    4.5 s and 9.5 s, 4.5 s after each departure; its path is the route, ratio 1. B, 50 m away,
+    flies its first leg at 1 m/s: within 1 m of (10,50,0) only from 9 s, after that hop's window
+    ends at the next departure (5 s), and never at (10,60,0): 0 of 2 hops. So 2 of 4 hops, 1 of
+    2 UAVs with every hop, no success; the ratio only over A; deadlocks and orbits not
+    applicable. Tolerances: crossing times exact to one sample (DT), lengths to rounding."""
+    t = _t(10.0)
+    a = _legs([(0, 0, 0), (10, 0, 0), (10, 10, 0)], 2.0)
+    b = _legs([(0, 50, 0), (10, 50, 0)], 1.0)
+    pos = np.stack([a, b], axis=1)
+    assert pos.shape == (len(t), 2, 3)
+    hops = [[HopWindow(0.0, 5.0, (0, 0, 0), (10, 0, 0)), HopWindow(5.0, 10.0, (10, 0, 0), (10, 10, 0))],
+            [HopWindow(0.0, 5.0, (0, 50, 0), (10, 50, 0)), HopWindow(5.0, 10.0, (10, 50, 0), (10, 60, 0))]]
+    m = mission_metrics(t, pos, hops, [[], []])
+    assert (m.hops_reached, m.hops_total, m.arrived, m.n) == (2, 4, 1, 2)
+    assert m.time_to_goal_s == pytest.approx(4.5, abs=DT)
+    assert m.path_ratio == pytest.approx(1.0, abs=1e-9)
+    assert not m.success and m.contacts == 0
+    assert m.deadlocks is None and m.orbiting is None and math.isnan(m.goal_speed_m_s)
+    assert m.min_sep_m == pytest.approx(50.0 - 10.0, abs=1e-9)  # A at (10, 10), B at (10, 50) at the end
+    assert math.isnan(hop_reached_time(t, b, hops[1][0], 1.0))  # the same target, a window to 10 s: reached at 9 s
+    assert hop_reached_time(t, b, HopWindow(0.0, 10.0, (0, 50, 0), (10, 50, 0)), 1.0) == pytest.approx(9.0, abs=DT)
+
+
+def test_mission_metrics_every_hop_and_a_contact() -> None:
+    """Both UAVs fly their two 10 m hops at 2 m/s, B 0.3 m beside A's path (y = 0.3): every hop
+    reached (4 of 4) but the pair stays 0.3 m apart, one contact entry (it starts inside 0.5 m),
+    so no success; the separation below 1.5 m the whole 10 s (to one sample)."""
+    t = _t(10.0)
+    a = _legs([(0, 0, 0), (10, 0, 0), (0, 0, 0)], 2.0)
+    b = a + np.array([0.0, 0.3, 0.0])
+    pos = np.stack([a, b], axis=1)
+    hops = [[HopWindow(0.0, 5.0, tuple(o), tuple(g)), HopWindow(5.0, 10.0, tuple(g), tuple(o))]
+            for o, g in (((0, 0, 0), (10, 0, 0)), ((0, 0.3, 0), (10, 0.3, 0)))]
+    m = mission_metrics(t, pos, hops, [[], []])
+    assert (m.hops_reached, m.hops_total, m.arrived) == (4, 4, 2)
+    assert m.contacts == 1 and not m.success
+    assert m.time_below_s == pytest.approx(10.0, abs=2 * DT)
+    assert m.path_ratio == pytest.approx(1.0, abs=1e-9)

@@ -2,17 +2,20 @@
 
 References: the geometry each scenario states (closed form: antipodal targets on the circle,
 two streams through one point, a derangement of the starts), the paper's mission file for
-the hop, and mission.validate for the paper's condition G_i > X at every target
+the hop and the whole mission, and mission.validate for the paper's condition G_i > X at every target
 configuration. Positions are written to the file in mm (3 decimals): tolerance 1e-3 m.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from harness.scenarios import (PAPER_MISSION, ScenarioError, crossing, default_scenarios, pair_swap, paper_hop,
-                               swap_circle, write_mission)
+from harness.compare import hop_windows
+from harness.scenarios import (PAPER_MISSION, ScenarioError, all_scenarios, crossing, default_scenarios, pair_swap,
+                               paper_hop, paper_mission, swap_circle, write_mission)
 from mission.model import load_mission
 from mission.validate import validate
 
@@ -92,3 +95,50 @@ def test_pair_swap_holds_density_and_swaps_among_neighbours(n: int, tmp_path) ->
     assert gap.min() >= 6.0 - 1e-3
     total = np.linalg.norm(goals - starts, axis=1).sum()
     assert total <= np.linalg.norm(np.roll(starts, 1, axis=0) - starts, axis=1).sum() + 1e-6
+
+
+def test_paper_mission_is_the_paper_file(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """paper_mission against missions/aerial_filming.yaml itself (the reference): the same
+    vehicles, hops (21 per UAV, 8 s, no hold), targets, schedule end (168 s, the window) and,
+    with disturbances on, the same gust and wrench at their own times (50 s); the controller
+    section is the file's but for the GP (off: the method switches it) with the camera on.
+    The document is copied, not recomputed: positions and times compare exactly."""
+    full = load_mission(PAPER_MISSION)
+    sc = paper_mission()
+    assert sc.window_s == full.end_s == 168.0 and sc.n == 7
+    for dist in (False, True):
+        m = load_mission(write_mission(sc, dist, tmp_path))
+        assert validate(m).ok
+        assert m.end_s == full.end_s
+        for a, b in zip(full.vehicles, m.vehicles):
+            assert a.sysid == b.sysid and len(b.hops) == 21
+            assert [(h.depart_s, h.arrive_s, h.hold_s, h.target.pos_ned_m) for h in a.hops] == \
+                [(h.depart_s, h.arrive_s, h.hold_s, h.target.pos_ned_m) for h in b.hops]
+        if dist:
+            assert m.disturbances == full.disturbances
+            assert [g.start_s for g in m.disturbances.wind.gusts] == [50.0]
+        else:
+            assert m.disturbances.wind is None or not m.disturbances.wind.gusts
+            assert not m.disturbances.wrenches
+        assert m.controller.camera == full.controller.camera and m.controller.camera.enabled
+        assert not m.controller.gp.enabled and full.controller.gp.enabled
+        assert replace(m.controller, gp=full.controller.gp) == full.controller
+
+
+def test_paper_mission_selectable_but_not_default() -> None:
+    """Its 168 s window is about the default scenarios' windows together (module docstring)."""
+    assert "paper_mission" not in default_scenarios()
+    assert set(all_scenarios()) == set(default_scenarios()) | {"paper_mission"}
+    assert sum(s.window_s for s in default_scenarios().values()) == pytest.approx(138.0)
+
+
+def test_paper_mission_hop_windows_follow_its_schedule(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """harness.compare.hop_windows against the file's schedule (hop m departs at 8 m s, no hold):
+    21 windows per UAV, each from its departure to the next one, the last to 168 s; each hop
+    starts where the previous one ended (the route), the first at the UAV's start."""
+    m = load_mission(write_mission(paper_mission(), True, tmp_path))
+    for v in m.vehicles:
+        w = hop_windows(v.hops)
+        assert [(h.depart_s, h.end_s) for h in w] == [(8.0 * k, 8.0 * (k + 1)) for k in range(21)]
+        assert w[0].origin_m == tuple(v.start_ned)
+        assert all(p.target_m == q.origin_m for p, q in zip(w, w[1:]))
