@@ -1,4 +1,4 @@
-"""bench/bench_methods.py: --render's merge (a run flown again replaces the earlier one), --controller.
+"""bench/bench_methods.py: --render's merge (a run flown again replaces the earlier one), --controller, the rows of a multi-hop mission.
 
 Reference: the definitions (the key is scenario, method, disturbance, seed, later files win;
 the value of KEY=VALUE is YAML); exact, no tolerance (dictionaries compared as they are).
@@ -42,3 +42,24 @@ def test_controller_overrides_are_typed_and_checked() -> None:
         "X": 0.5, "max_neighbours": 4, "camera": {"enabled": False}}
     with pytest.raises(SystemExit):
         b.controller_overrides(["X0.5"])
+
+
+def test_mission_rows_sum_hops_and_show_not_applicable_as_a_dash() -> None:
+    """A multi-hop run (harness.metrics.mission_metrics: deadlocks and orbits None) aggregates to
+    the hops summed over seeds and a dash where a count does not apply; a one-hop run keeps its
+    counts. Hand-built runs, exact."""
+    b = _bench()
+    base = {"success": False, "contacts": 0, "min_sep_m": 2.5, "time_below_s": 0.0, "time_to_goal_s": 6.5,
+            "arrived": 0, "n": 7, "path_ratio": None, "effort_m2_s3": 1.0, "compute_us": 1.0, "solver_failures": 0}
+    mission = [{"scenario": "paper_mission", "method": "ours", "noise_gusts": True, "seed": s,
+                "metrics": {**base, "deadlocks": None, "orbiting": None, "hops_reached": h, "hops_total": 147}}
+               for s, h in ((1, 134), (2, 140))]
+    hop = [{"scenario": "paper_hop", "method": "ours", "noise_gusts": True, "seed": 1,
+            "metrics": {**base, "deadlocks": 1, "orbiting": 0}}]
+    rows = {r["scenario"]: r for r in b.aggregate(mission + hop)}
+    assert (rows["paper_mission"]["hops_reached"], rows["paper_mission"]["hops_total"]) == (274, 294)
+    assert rows["paper_mission"]["deadlocks"] is None and rows["paper_hop"]["deadlocks"] == 1
+    assert rows["paper_hop"]["hops_total"] is None
+    lines = b.markdown([rows["paper_mission"], rows["paper_hop"]]).splitlines()
+    assert "| 6.5 (274/294 hops) | — | — |" in lines[2]
+    assert "| 6.5 (0/7 UAVs) | 1 | 0 |" in lines[3]
