@@ -102,7 +102,8 @@ def aggregate(runs: list[dict]) -> list[dict]:
             "time_to_goal_s": _mean([m["time_to_goal_s"] for m in rs]),
             "arrived": sum(m["arrived"] for m in rs), "uavs": sum(m["n"] for m in rs),
             "deadlocks": _sum([m["deadlocks"] for m in rs]), "orbiting": _sum([m["orbiting"] for m in rs]),
-            "hops_reached": _sum([m.get("hops_reached") for m in rs]), "hops_total": _sum([m.get("hops_total") for m in rs]),
+            "hops_reached": _sum([m.get("hops_reached") for m in rs]),
+            "hops_total": _sum([m.get("hops_total") for m in rs]),
             "path_ratio": _mean([m["path_ratio"] for m in rs]), "effort_m2_s3": _mean([m["effort_m2_s3"] for m in rs]),
             "compute_us": _mean([m["compute_us"] for m in rs]),
             "solver_failures": sum(m["solver_failures"] for m in rs)})

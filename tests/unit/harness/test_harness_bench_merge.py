@@ -1,4 +1,5 @@
-"""bench/bench_methods.py: --render's merge (a run flown again replaces the earlier one), --controller, the rows of a multi-hop mission.
+"""bench/bench_methods.py: --render's merge (a run flown again replaces the earlier one), --controller,
+the rows of a multi-hop mission.
 
 Reference: the definitions (the key is scenario, method, disturbance, seed, later files win;
 the value of KEY=VALUE is YAML); exact, no tolerance (dictionaries compared as they are).
