@@ -90,7 +90,7 @@ def fly(scenario: Scenario, method: str, noise_gusts: bool, seed: int, workdir: 
 
 def hop_windows(hops) -> list[HopWindow]:  # type: ignore[no-untyped-def]
     """A vehicle's hops (mission.model.Hop) as the windows they count as reached in: to the next
-    hop's departure, the last one to its arrival plus hold (mission.report.hop_metrics)."""
+    hop's departure, the last one to its arrival plus hold (mission.report_flight.hop_metrics)."""
     out = []
     for k, h in enumerate(hops):
         end = hops[k + 1].depart_s if k + 1 < len(hops) else h.arrive_s + h.hold_s

@@ -30,9 +30,9 @@ min_sep_m, time_below_s, effort and compute as above (they are about the whole w
 whatever its hops). The others were written for one hop and an arrival that is followed by a
 hold; their mission forms:
 
-- per-hop arrival, as ``mission report``'s "hops on time" (mission.report.hop_metrics): a hop
-  is reached if the UAV comes within ``goal_tol_m`` (1 m, mission.report.HOP_REACHED_M) of
-  its target between the hop's departure and the next hop's departure (the last hop: its
+- per-hop arrival, as ``mission report``'s "hops on time" (mission.report_flight.hop_metrics):
+  a hop is reached if the UAV comes within ``goal_tol_m`` (1 m, report_flight.HOP_REACHED_M)
+  of its target between the hop's departure and the next hop's departure (the last hop: its
   arrival plus hold, the window's end); ``hops_reached`` of ``hops_total``. Passing through
   counts: the next hop departs at the arrival, so there is no hold in which to stay.
 - ``arrived``: UAVs that reached every hop of theirs; ``success``: every hop of every UAV
@@ -173,7 +173,7 @@ def effort(t_s: Sequence[float], accel_m_s2: np.ndarray) -> float:
 
 def hop_reached_time(t_s: np.ndarray, pos_m: np.ndarray, hop: HopWindow, tol_m: float) -> float:
     """First instant in [depart_s, end_s] at which the (T, 3) positions are within tol_m of the
-    hop's target (mission.report.hop_metrics); NaN if none."""
+    hop's target (mission.report_flight.hop_metrics); NaN if none."""
     w = (t_s >= hop.depart_s) & (t_s <= hop.end_s + 1e-9)
     hit = np.flatnonzero(np.linalg.norm(pos_m[w] - np.asarray(hop.target_m), axis=1) <= tol_m)
     return float(t_s[w][hit[0]]) if hit.size else math.nan

@@ -164,3 +164,11 @@ def test_mission_metrics_every_hop_and_a_contact() -> None:
     assert m.contacts == 1 and not m.success
     assert m.time_below_s == pytest.approx(10.0, abs=2 * DT)
     assert m.path_ratio == pytest.approx(1.0, abs=1e-9)
+
+
+def test_hop_tolerance_is_the_mission_reports() -> None:
+    """The multi-hop form counts a hop as the SITL report does (mission.report_flight): the same
+    1 m, exactly."""
+    from mission.report_flight import HOP_REACHED_M
+
+    assert MetricParams().goal_tol_m == HOP_REACHED_M
