@@ -96,7 +96,7 @@ class SwarmStreams:
         links: list[tuple[VehicleNode, str, Any, bytes, list[int]]] = []
         rows: list[np.ndarray] = []
         used: set[frozenset[int]] = set()
-        py: list[tuple[int, int, bytes]] = []  # (msgid, crc extra, full payload)
+        py: list[tuple[int, int, bytes]] = []  # (msgid, crc extra, payload)
         first_py = self._skip_row + 1
         plan_of, own_rows = self._plan, self._own_rows
         if len(own_rows) > _CACHE_MAX:  # schedules changed often: start again
@@ -134,7 +134,7 @@ class SwarmStreams:
                                 if parts is None:
                                     raise ValueError(f"stream {mid} has char fields: not framed here")
                                 row = first_py + len(py)
-                                py.append((parts[0], parts[1][0], payload_of(msg)))
+                                py.append((parts[0], parts[1][0], parts[2]))  # the cut payload: the kernel's cut leaves it
                             if mid not in PER_LINK:
                                 shared[mid] = row
                         r[j] = row
